@@ -143,52 +143,93 @@ def _sigma_min_m2(cols, k):
     return out
 
 
-def _jacobi_sweeps(dtype) -> int:
-    """Cyclic Jacobi converges quadratically: 3 sweeps reach float32 precision, 4 float64."""
-    return 3 if jnp.finfo(dtype).bits <= 32 else 4
+def _chebyshev_root_start(degree: int = 8) -> np.ndarray:
+    """Power-series coefficients (in t = 2x - 1) of a fit to cos(arccos(x) / 3) on [0, 1].
 
-
-def _sym3_eigenvalues(g00, g11, g22, g01, g02, g12, sweeps: int | None = None):
-    """Eigenvalues of a symmetric 3 x 3, descending, by cyclic Jacobi rotations.
-
-    Jacobi is accurate to eps * ||A|| for every eigenvalue, also for double
-    ones, where the trigonometric closed form loses half the digits.
+    Fitted here, not tabulated: the function is analytic on [0, 1] (its
+    nearest singularity is at x = -1), so degree 8 is within 2e-9 and one
+    Newton step on 4c^3 - 3c = x (derivative >= 6 there) reaches float64.
     """
-    a = {(0, 0): g00, (1, 1): g11, (2, 2): g22, (0, 1): g01, (0, 2): g02, (1, 2): g12}
-    sweeps = _jacobi_sweeps(jnp.result_type(g00)) if sweeps is None else sweeps
+    nodes = 0.5 + 0.5 * np.cos(np.pi * (np.arange(64) + 0.5) / 64)
+    fit = np.polynomial.chebyshev.chebfit(2 * nodes - 1, np.cos(np.arccos(nodes) / 3), degree)
+    return np.polynomial.chebyshev.cheb2poly(fit)
 
-    def rotate(a, p, q, r):
-        app, aqq, apq = a[p, p], a[q, q], a[p, q]
-        arp, arq = a[min(r, p), max(r, p)], a[min(r, q), max(r, q)]
-        # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 with
-        # theta = (aqq - app) / (2 apq), multiplied through by 2 apq: one sqrt, one
-        # division and one rsqrt per rotation (each costly op XLA keeps in memory).
-        d = aqq - app
-        sign = jnp.where(d < 0, -1.0, 1.0).astype(d.dtype)
-        denom = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
-        t = jnp.where(denom > 0, 2 * apq * sign / jnp.where(denom > 0, denom, 1), 0)
-        c = jax.lax.rsqrt(t * t + 1)
-        s = t * c
-        a = dict(a)
-        a[p, p], a[q, q], a[p, q] = app - t * apq, aqq + t * apq, jnp.zeros_like(apq)
-        a[min(r, p), max(r, p)] = c * arp - s * arq
-        a[min(r, q), max(r, q)] = s * arp + c * arq
-        return a
 
-    for _ in range(sweeps):
-        for p, q, r in ((0, 1, 2), (0, 2, 1), (1, 2, 0)):
-            a = rotate(a, p, q, r)
-    d0, d1, d2 = a[0, 0], a[1, 1], a[2, 2]
-    hi = jnp.maximum(jnp.maximum(d0, d1), d2)
-    lo = jnp.minimum(jnp.minimum(d0, d1), d2)
-    return hi, d0 + d1 + d2 - hi - lo, lo
+_ROOT_START = _chebyshev_root_start()
+
+
+def _cos_third_arccos(x):
+    """cos(arccos(x) / 3) for x in [0, 1]: the largest root of T_3(c) = 4c^3 - 3c = x.
+
+    A polynomial and one Newton step: XLA's arccos and cos on CPU cost more
+    than the rest of the eigen-solver together.
+    """
+    t = 2 * x - 1
+    c = functools.reduce(lambda acc, a: acc * t + a, _ROOT_START[-2::-1], jnp.full_like(t, _ROOT_START[-1]))
+    return c - (4 * c * c * c - 3 * c - x) / (12 * c * c - 3)
+
+
+def _sym3_extreme_eigenvalues(g00, g11, g22, g01, g02, g12):
+    """(lambda_1, lambda_3) of a symmetric 3 x 3, each to eps * ||A|| also at double eigenvalues.
+
+    The trigonometric closed form gives the eigenvalue farthest from the
+    other two (lambda_1 where det(A - tr/3) >= 0, else lambda_3) to full
+    accuracy, but the close pair only to eps ||A||^2 / gap (half the digits
+    at a double eigenvalue).  So, as in Eberly's robust 3 x 3 solver, that
+    one eigenvalue's eigenvector v (a cross product of two rows of
+    A - lambda I) deflates A to a 2 x 2 on the plane normal to v, whose
+    eigenvalues are stable for any gap.  v needs no more than eps / gap
+    accuracy: its error moves the deflated eigenvalues only to second order.
+    """
+    q = (g00 + g11 + g22) / 3
+    b00, b11, b22 = g00 - q, g11 - q, g22 - q
+    p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2 * (g01 * g01 + g02 * g02 + g12 * g12)) / 6
+    p = jnp.sqrt(p2)
+    det = b00 * (b11 * b22 - g12 * g12) - g01 * (g01 * b22 - g12 * g02) + g02 * (g01 * g12 - b11 * g02)
+    spread = p > 0  # p = 0: a multiple of the identity, every eigenvalue is q
+    r = jnp.where(spread, det / jnp.where(spread, 2 * p2 * p, 1), 0)
+    top = r >= 0
+    c = _cos_third_arccos(jnp.clip(jnp.abs(r), 0, 1))
+    lam_far = q + jnp.where(top, 2 * p * c, -2 * p * c)
+
+    rows = ((g00 - lam_far, g01, g02), (g01, g11 - lam_far, g12), (g02, g12, g22 - lam_far))
+    candidates = [_cross(rows[0], rows[1]), _cross(rows[0], rows[2]), _cross(rows[1], rows[2])]
+    norms = [_dot(x, x) for x in candidates]
+    v, norm = candidates[0], norms[0]
+    for x, nx in zip(candidates[1:], norms[1:]):
+        larger = nx > norm
+        v, norm = tuple(jnp.where(larger, b, a) for a, b in zip(v, x)), jnp.maximum(norm, nx)
+    # norm = 0 only when A - lambda I vanishes (p = 0): any v will do.
+    found = norm > 0
+    scale = jax.lax.rsqrt(jnp.where(found, norm, 1))
+    v = (jnp.where(found, v[0] * scale, 1), jnp.where(found, v[1] * scale, 0), jnp.where(found, v[2] * scale, 0))
+    # An orthonormal basis (u, w) of the plane normal to v.
+    zero = jnp.zeros_like(v[0])
+    first = jnp.abs(v[0]) > jnp.abs(v[1])
+    u = tuple(jnp.where(first, a, b) for a, b in zip((-v[2], zero, v[0]), (zero, v[2], -v[1])))
+    u = tuple(e * jax.lax.rsqrt(_dot(u, u)) for e in u)
+    w = _cross(v, u)
+
+    def times_a(x):
+        return (g00 * x[0] + g01 * x[1] + g02 * x[2], g01 * x[0] + g11 * x[1] + g12 * x[2],
+                g02 * x[0] + g12 * x[1] + g22 * x[2])
+
+    au, aw = times_a(u), times_a(w)
+    m00, m01, m11 = _dot(u, au), _dot(u, aw), _dot(w, aw)
+    mean, half_gap = 0.5 * (m00 + m11), 0.5 * (m00 - m11)
+    radius = jnp.sqrt(half_gap * half_gap + m01 * m01)
+    return jnp.where(top, lam_far, mean + radius), jnp.where(top, mean - radius, lam_far)
+
+
+def _dot(u, v):
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
 def _sigma_min_m3(cols, k):
-    """3 x (n - k): Jacobi on the reduced Gram, sharpened by its invariants.
+    """3 x (n - k): a robust closed form on the reduced Gram, sharpened by its invariants.
 
-    Jacobi gives lambda_1 to full relative accuracy but lambda_3 only to
-    eps * lambda_1.  The invariants e1 = sum |c_i|^2, e2 = sum |c_i x c_j|^2,
+    The closed form gives lambda_1 to full relative accuracy but lambda_3
+    only to eps * lambda_1.  The invariants e1 = sum |c_i|^2, e2 = sum |c_i x c_j|^2,
     e3 = sum det(c_i, c_j, c_l)^2 are sums of squares, hence relatively
     accurate, and lambda_2 lambda_3 = e3 / lambda_1, lambda_2 + lambda_3 =
     (e2 - lambda_2 lambda_3) / lambda_1 (no cancellation: e2 >= 3 lambda_2
@@ -209,16 +250,16 @@ def _sigma_min_m3(cols, k):
     g = [_masked_sum(_keep_masks(n, k, 1), [p[e] for p in prods]) for e in range(6)]
     e2 = _masked_sum(_keep_masks(n, k, 2), [cross_sq[p] for p in pairs])
     e3 = _masked_sum(_keep_masks(n, k, 3), list(dets_sq.values()))
-    lam1, _, lam3_jacobi = _sym3_eigenvalues(*g)
+    lam1, lam3_direct = _sym3_extreme_eigenvalues(*g)
     ok = lam1 > 0
     lam1s = jnp.where(ok, lam1, 1)
     prod = e3 / lam1s
     total = jnp.maximum(e2 - prod, 0) / lam1s
     lam2 = 0.5 * total + jnp.sqrt(jnp.maximum(0.25 * total * total - prod, 0))
     lam3_quad = jnp.where(lam2 > 0, prod / jnp.where(lam2 > 0, lam2, 1), 0)
-    # Error bounds: quadratic ~ eps lambda_2^2 / gap, Jacobi ~ eps lambda_1.
+    # Error bounds: quadratic ~ eps lambda_2^2 / gap, direct ~ eps lambda_1.
     use_quad = (lam2 - lam3_quad) * lam1 >= lam2 * lam2
-    lam3 = jnp.where(use_quad, lam3_quad, lam3_jacobi)
+    lam3 = jnp.where(use_quad, lam3_quad, lam3_direct)
     return list(jnp.sqrt(jnp.where(ok, jnp.clip(lam3, 0, None), 0)))
 
 

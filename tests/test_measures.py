@@ -90,6 +90,41 @@ def test_3x3_with_repeated_singular_values(sigmas):
     assert_close(got, np.full(50, min(sigmas)), rtol=1e-9, atol=64 * EPS64 * max(sigmas))
 
 
+SPECTRA = [(3.0, 1.0, 0.2), (1.0, 0.3, 0.3), (1.0, 1.0, 0.01), (0.7, 0.7, 0.7), (0.0, 0.0, 0.0), (2.0, 0.0, 0.0),
+           (1.0, 1.0, 0.0), (1.0, -1.0, -1.0), (3.0, 1.0, -2.0), (1.0, 1.0 - 1e-9, 1e-12), (1.0, 1e-8, 1e-8 + 1e-17)]
+
+
+@pytest.mark.parametrize("rotated", [True, False], ids=["rotated", "diagonal"])
+@pytest.mark.parametrize("spectrum", SPECTRA, ids=str)
+def test_sym3_extreme_eigenvalues_match_numpy(spectrum, rotated):
+    """lambda_1 and lambda_3 of any symmetric 3 x 3 to a few eps ||A||, double and triple eigenvalues included."""
+    count = 200 if rotated else 1
+    basis = np.linalg.qr(RNG.normal(size=(count, 3, 3)))[0] if rotated else np.eye(3)[None]
+    a = basis @ np.diag(spectrum) @ np.swapaxes(basis, -1, -2)
+    a = 0.5 * (a + np.swapaxes(a, -1, -2))
+    check_sym3_extremes(a)
+
+
+def test_sym3_extreme_eigenvalues_of_random_symmetric_matrices():
+    a = RNG.normal(size=(2000, 3, 3)) * 10.0 ** RNG.uniform(-3, 3, size=(2000, 1, 1))
+    check_sym3_extremes(0.5 * (a + np.swapaxes(a, -1, -2)))
+
+
+def check_sym3_extremes(a):
+    entries = [a[:, i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
+    lam1, lam3 = (np.asarray(x) for x in _measures._sym3_extreme_eigenvalues(*entries))
+    reference = np.linalg.eigvalsh(a)
+    scale = np.abs(reference).max(axis=-1)
+    scale = np.where(scale > 0, scale, 1.0)  # the zero matrix: exact zeros expected
+    assert_close(lam1 / scale, reference[:, 2] / scale, rtol=0, atol=16 * EPS64)
+    assert_close(lam3 / scale, reference[:, 0] / scale, rtol=0, atol=16 * EPS64)
+
+
+def test_cos_third_arccos_is_the_chebyshev_root():
+    x = np.concatenate([np.linspace(0, 1, 10001), 1 - np.logspace(-16, -1, 200), np.logspace(-16, -1, 200)])
+    assert_close(np.asarray(_measures._cos_third_arccos(x)), np.cos(np.arccos(x) / 3), rtol=0, atol=4 * EPS64)
+
+
 def test_optimal_planar_3r_jacobian():
     """SPEC §2: isotropic (sigma = 1) and K_1 = 1/sqrt(3) for each of the three failures."""
     jac = math.sqrt(2 / 3) * np.array([[1, -0.5, -0.5], [0, math.sqrt(3) / 2, -math.sqrt(3) / 2]])
