@@ -75,6 +75,8 @@ class MaxKCurve:
 def k_and_distance_block(robot, values, failures: int, dtype):
     """(K, |p|) on per-joint value arrays of broadcastable shapes (a grid block)."""
     columns, p = kinematics.jacobian_columns(robot, values)
+    if robot.task_dim == 3:
+        columns = measures.materialized(columns, dtype)
     k = measures.fault_tolerance_columns(columns, failures, dtype)
     dist = jnp.sqrt(functools.reduce(jnp.add, [c * c for c in p]))
     return k, dist

@@ -116,6 +116,18 @@ def _cross(u, v):
     return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
 
 
+def materialized(cols, dtype):
+    """The columns, computed once and kept in memory (for the m = 3 closed form).
+
+    Otherwise XLA fuses the kinematics into each of the ~100 terms that read
+    the columns and recomputes the whole chain per term: from q, the 7-DOF
+    positional kernel ran 9x slower than from a given Jacobian, and its grid
+    step 1.6x slower (and compiled 2x longer).  For m = 2 the recomputation
+    is cheaper than the round trip through memory, except for long arms.
+    """
+    return columns_of(jax.lax.optimization_barrier(kinematics.stack_columns(cols, dtype)))
+
+
 def columns_of(jac):
     """Column form of a Jacobian array (m, n, *batch)."""
     m, n = jac.shape[:2]
@@ -391,6 +403,8 @@ def _robot_core(robot, q, failures, measure):
         # the closed forms are elementwise over configurations.
         flat = q.reshape((-1, q.shape[-1]))
         cols, _ = kinematics.jacobian_columns(robot, list(flat.T))
+        if robot.task_dim == 3:
+            cols = materialized(cols, q.dtype)
         return _columns_measure(cols, failures, measure, q.shape[:-1], q.dtype)
     jac = kinematics.jacobian(robot, q)
     return _jacobian_measure(jac, failures, measure)
