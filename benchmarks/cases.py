@@ -49,7 +49,7 @@ KERNELS = [
 CURVES = [
     CurveCase("planar 3R k=1", ftws.Planar([1.0, 0.8, 0.5]), 1, 4096, 1024, 1 << 18, 1 << 20),
     CurveCase("planar 4R k=2", ftws.Planar([1.0, 0.8, 0.5, 0.3]), 2, 256, 64, 1 << 17, 1 << 19),
-    CurveCase("spatial 7-DOF position k=1", DH7_POSITION, 1, 10, 6, 1 << 14, 1 << 16),
+    CurveCase("spatial 7-DOF position k=1", DH7_POSITION, 1, 10, 8, 1 << 14, 1 << 16),
 ]
 
 # Targets of issue 5 (float32, end to end, ratio to batched numpy SVD in the same run).
