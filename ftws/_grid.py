@@ -59,13 +59,14 @@ class JointGrid:
         for start in range(0, self.size, chunk_size):
             yield self.digits(start), min(chunk_size, self.size - start)
 
-    def points(self, base_digits, chunk_size: int, dtype):
-        """Joint angles (chunk_size, n) of the points base, base + 1, ... (jittable).
+    def points(self, base_digits, chunk_size: int, dtype, offset=0):
+        """Joint angles (chunk_size, n) of the points base + offset, base + offset + 1, ... (jittable).
 
         Adds the local offset to the base digits with carries, so every
-        intermediate stays far below 2**31.
+        intermediate stays far below 2**31 (offset + chunk_size must too).
         """
-        digits, _ = _add_with_carry(base_digits, jnp.arange(chunk_size, dtype=jnp.int32), self.resolution)
+        local = offset + jnp.arange(chunk_size, dtype=jnp.int32)
+        digits, _ = _add_with_carry(base_digits, local, self.resolution)
         return self.angles(digits, dtype)
 
     def angles(self, digits, dtype):

@@ -20,14 +20,13 @@ lands in it, so every set is first dilated by ``dilation`` cells (in the
 points thin out like rho, by one more cell): the FTWS found contains the
 exact one's cells and its boundary is within about dilation + 1 cells of the
 exact boundary.  The critical-value curves come from
-:func:`ftws.singular_image`.  Chunks of the grid are sharded over
-``jax.devices()`` when there are several.
+:func:`ftws.singular_image`.  The grid is split across every device and
+process as for :func:`ftws.max_k_curve` (:mod:`ftws._sharding`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
 
@@ -35,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _kinematics as kinematics, _measures as measures
+from . import _kinematics as kinematics, _measures as measures, _sharding as sharding
 from ._catalog import CatalogEntry
 from ._critical import cell_index, singular_image
 from ._curve import _progress, provenance
@@ -157,45 +156,46 @@ def cells_single(robot, q, grid, reach, bins, phi_bins):
     return cell2, cell3, cell2_previous, digits
 
 
-@functools.lru_cache(maxsize=None)
-def device_mesh():
-    """A 1-D mesh over all devices, or None with one device."""
-    devices = jax.devices()
-    if len(devices) < 2:
-        return None
-    return jax.sharding.Mesh(np.asarray(devices), ("points",))
+def _occupancy_chunks(replicated, first_chunk, end_chunk, base_digits, occupied, *, grid, bins, phi_bins,
+                      chunk_size, last_valid, chunks):
+    """Mark the cells hit by chunks first_chunk .. first_chunk + chunks - 1 (those below end_chunk).
 
-
-@functools.partial(jax.jit, static_argnames=("grid", "bins", "phi_bins", "chunk_size", "mesh"),
-                   donate_argnums=(4,))
-def _occupancy_step(robot, base_digits, n_valid, reach, occupied, *, grid, bins, phi_bins, chunk_size, mesh):
+    ``base_digits`` are the grid digits of chunk first_chunk's first point;
+    chunk j's points follow it by j * chunk_size + 0 .. chunk_size - 1.
+    The last chunk of the grid holds ``last_valid`` points.  A body for
+    :func:`ftws._sharding.scan_chunks`: each device marks its own chunks,
+    and the devices' cell sets are OR-ed afterwards.
+    """
     measures.TRACES["occupancy_step"] += 1
-    q = grid.points(base_digits, chunk_size, reach.dtype)
-    if mesh is not None:
-        # Each device evaluates its share of the chunk; the scatters into the (replicated)
-        # occupancy grids are combined by XLA.
-        spec = jax.sharding.PartitionSpec("points", None)
-        q = jax.lax.with_sharding_constraint(q, jax.sharding.NamedSharding(mesh, spec))
-    cell2, cell3, cell2_previous, digits = jax.vmap(
-        lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins))(q)  # (chunk, S) x 3, (chunk, J)
-    valid = (jnp.arange(chunk_size) < n_valid)[:, None]
+    robot, reach, n_chunks = replicated
     n_cells = bins[0] * bins[1]
-    # Invalid points (past the grid's end) go to a spare cell that is dropped afterwards.
-    cell2 = jnp.where(valid, cell2, n_cells)
-    cell2_previous = jnp.where(valid, cell2_previous, n_cells)
-    cell3 = jnp.where(valid, cell3, n_cells * phi_bins)
-    # A slice with joint j locked must not move joint j: the last joint's slice takes the
-    # chords along the joint before it.
-    n_grid = digits.shape[1]
-    is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
-    slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
-    joint_index = jnp.broadcast_to(jnp.arange(n_grid)[None, :, None], slice_cells.shape)
-    lock_digit = jnp.broadcast_to(digits[:, :, None], slice_cells.shape)
-    return {
-        "reachable": occupied["reachable"].at[cell2.ravel()].set(True),
-        "base": occupied["base"].at[cell3.ravel()].set(True),
-        "locked": occupied["locked"].at[joint_index, lock_digit, slice_cells].set(True),
-    }
+    n_grid = len(grid.joints)
+    offsets = jnp.arange(chunk_size, dtype=jnp.int32)
+
+    def one_chunk(j, occupied):
+        chunk = first_chunk + j
+        q = grid.points(base_digits, chunk_size, reach.dtype, offset=j * chunk_size)
+        cell2, cell3, cell2_previous, lock_digits = jax.vmap(
+            lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins))(q)  # (chunk, S) x 3, (chunk, J)
+        valid = (chunk < end_chunk) & ((chunk < n_chunks - 1) | (offsets < last_valid))
+        valid = valid[:, None]
+        # Invalid points (past the grid's or this worker's end) go to a spare cell, dropped afterwards.
+        cell2 = jnp.where(valid, cell2, n_cells)
+        cell2_previous = jnp.where(valid, cell2_previous, n_cells)
+        cell3 = jnp.where(valid, cell3, n_cells * phi_bins)
+        # A slice with joint j locked must not move joint j: the last joint's slice takes the
+        # chords along the joint before it.
+        is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
+        slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
+        joint_index = jnp.broadcast_to(jnp.arange(n_grid)[None, :, None], slice_cells.shape)
+        lock_digit = jnp.broadcast_to(lock_digits[:, :, None], slice_cells.shape)
+        return {
+            "reachable": occupied["reachable"].at[cell2.ravel()].set(True),
+            "base": occupied["base"].at[cell3.ravel()].set(True),
+            "locked": occupied["locked"].at[joint_index, lock_digit, slice_cells].set(True),
+        }
+
+    return jax.lax.fori_loop(0, chunks, one_chunk, occupied)
 
 
 # ---------------------------------------------------------- dilation
@@ -297,23 +297,23 @@ def spatial_ftws(arm, failures: int | None = None, *, resolution: int = 48, bins
 
 
 def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
-    """Stream the grid: (reachable (B_rho, B_z), base (B_rho, B_phi, B_z), locked (J, G, B_rho, B_z)) cells hit."""
-    reach = robot.reach()
-    mesh = device_mesh()
-    n_dev = 1 if mesh is None else mesh.size
+    """Stream the grid: (reachable (B_rho, B_z), base (B_rho, B_phi, B_z), locked (J, G, B_rho, B_z)) cells hit.
+
+    Split across every device and process (:mod:`ftws._sharding`); a cell
+    set is the union of the workers' sets, so it does not depend on how.
+    """
     chunk_size = int(min(chunk_size, grid.size))
-    chunk_size = n_dev * math.ceil(chunk_size / n_dev)
+    n_chunks = math.ceil(grid.size / chunk_size)
     n_cells = bins[0] * bins[1]
-    with measures.precision(dtype):
-        occupied = {"reachable": jnp.zeros(n_cells + 1, bool), "base": jnp.zeros(n_cells * phi_bins + 1, bool),
-                    "locked": jnp.zeros((len(grid.joints), max(grid.resolution), n_cells + 1), bool)}
-        reach_j = jnp.asarray(reach, dtype)
-        with _progress(math.ceil(grid.size / chunk_size), progress, "cross-section") as bar:
-            for base, n_valid in grid.chunks(chunk_size):
-                occupied = _occupancy_step(robot, base, n_valid, reach_j, occupied, grid=grid, bins=bins,
-                                           phi_bins=phi_bins, chunk_size=chunk_size, mesh=mesh)
-                bar.update()
-        occupied = {key: np.asarray(value) for key, value in occupied.items()}
+    occupied = {"reachable": np.zeros(n_cells + 1, bool), "base": np.zeros(n_cells * phi_bins + 1, bool),
+                "locked": np.zeros((len(grid.joints), max(grid.resolution), n_cells + 1), bool)}
+    statics = dict(grid=grid, bins=bins, phi_bins=phi_bins, chunk_size=chunk_size,
+                   last_valid=grid.size - (n_chunks - 1) * chunk_size)
+    with measures.precision(dtype), _progress(n_chunks, progress, "cross-section") as bar:
+        replicated = (robot, np.asarray(robot.reach(), dtype), np.int32(n_chunks))
+        per_worker = sharding.scan_chunks(_occupancy_chunks, statics, replicated, occupied, n_chunks, chunk_size,
+                                          lambda first: (grid.digits(first * chunk_size),), progress=bar)
+    occupied = {key: value.any(axis=0) for key, value in per_worker.items()}
     reachable = occupied["reachable"][:-1].reshape(bins)
     base = occupied["base"][:-1].reshape(bins[0], phi_bins, bins[1])
     locked = occupied["locked"][:, :, :-1].reshape(len(grid.joints), -1, *bins)
@@ -345,8 +345,8 @@ def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolutio
                                progress=progress)
         points = image.points
     meta = provenance(dtype, time.perf_counter() - start)
-    meta.update(chunk_size=chunk_size, grid_size=grid.size,
-                devices_used=1 if device_mesh() is None else device_mesh().size)
+    meta.update(chunk_size=chunk_size, grid_size=grid.size, devices_used=len(jax.devices()),
+                **sharding.describe())
     if image is not None:
         meta["critical_grid"] = image.grid.describe()
     return SpatialFTWS(robot=robot, failures=1, rho_edges=rho_edges, z_edges=z_edges,

@@ -1,4 +1,4 @@
-"""Grids split over devices and hosts give bit-identical curves to one device.
+"""Grids split over devices and hosts give bit-identical curves (and spatial cell sets) to one device.
 
 The multi-device and multi-process runs happen in subprocesses (a JAX
 process fixes its devices at start-up): 2 forced host CPU devices, and 2
@@ -26,6 +26,9 @@ CASES = [
     ("dh5", "ftws.DH(d=[0, 0.3, -0.3, 0.2, -0.2], a=[1, 1, 1, 1, 1], alpha=[1.5707963, 0, 1.5707963, 0, 0])", 1, 6, 250),
 ]
 RESULT_FIELDS = ("max_k", "argmax_q", "argmax_distance", "sigmas")
+# spatial_ftws: chunks of 999 points, 12 of them, so slabs and device runs are uneven too.
+SPATIAL = dict(resolution=12, bins=(16, 32), critical=False, chunk_size=999)
+SPATIAL_FIELDS = ("ftws", "reachable", "tolerant")
 
 RUNNER = textwrap.dedent("""
     import sys, jax, numpy as np
@@ -41,6 +44,9 @@ RUNNER = textwrap.dedent("""
         for field in FIELDS:
             out[name + "/" + field] = getattr(c, field)
         out[name + "/meta_processes"] = c.metadata["processes"]
+    f = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], **SPATIAL, dtype=np.float64, progress=False)
+    for field in SPATIAL_FIELDS:
+        out["spatial/" + field] = getattr(f, field)
     np.savez(sys.argv[1], **out)
     if len(sys.argv) > 2:
         jax.distributed.shutdown()
@@ -48,7 +54,7 @@ RUNNER = textwrap.dedent("""
 
 
 def _script():
-    return f"CASES = {CASES!r}\nFIELDS = {RESULT_FIELDS!r}\n" + RUNNER
+    return f"CASES = {CASES!r}\nFIELDS = {RESULT_FIELDS!r}\nSPATIAL = {SPATIAL!r}\nSPATIAL_FIELDS = {SPATIAL_FIELDS!r}\n" + RUNNER
 
 
 def _env(devices=1):
@@ -60,17 +66,23 @@ def _env(devices=1):
 
 @pytest.fixture(scope="module")
 def single_device():
-    return {name: ftws.max_k_curve(eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk,
-                                   dtype=np.float64, progress=False)
-            for name, robot, failures, resolution, chunk in CASES}
+    curves = {name: ftws.max_k_curve(eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk,
+                                     dtype=np.float64, progress=False)
+              for name, robot, failures, resolution, chunk in CASES}
+    spatial = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], **SPATIAL, dtype=np.float64, progress=False)
+    return curves, spatial
 
 
 def assert_bit_identical(saved, single_device):
-    for name, curve in single_device.items():
+    curves, spatial = single_device
+    for name, curve in curves.items():
         for field in RESULT_FIELDS:
             # assert_array_equal: NaN (empty bins) equals NaN, every other value must match exactly.
             np.testing.assert_array_equal(saved[name + "/" + field], getattr(curve, field), err_msg=f"{name} {field}")
         assert np.isfinite(curve.max_k).sum() > 10
+    for field in SPATIAL_FIELDS:
+        np.testing.assert_array_equal(saved["spatial/" + field], getattr(spatial, field), err_msg=f"spatial {field}")
+    assert spatial.ftws.any() and not spatial.ftws.all()
 
 
 def test_each_case_spans_several_chunks_per_worker():

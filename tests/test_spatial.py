@@ -6,11 +6,6 @@ numpy Denavit-Hartenberg forward kinematics, solved for targets by
 Gauss-Newton / damped Newton from many starts; finite-difference Jacobians.
 """
 
-import os
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
@@ -194,28 +189,6 @@ def test_published_boundary_lies_on_critical_curves(pk):
     boundary = published_boundary(40)
     nearest = np.min(np.linalg.norm(boundary[:, None] - pk.critical[None], axis=-1), axis=1)
     assert nearest.max() < np.hypot(*pk.cell)
-
-
-# ------------------------------------------------------------- devices
-def test_sharded_over_two_devices_gives_the_same_sets(tmp_path):
-    code = textwrap.dedent("""
-        import sys, jax, numpy as np
-        jax.config.update("jax_enable_x64", True)
-        import ftws
-        assert len(jax.devices()) == 2
-        f = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], resolution=12, bins=(16, 32), critical=False,
-                              progress=False, dtype=np.float64, chunk_size=999)
-        assert f.metadata["devices_used"] == 2 and f.metadata["chunk_size"] % 2 == 0
-        np.savez(sys.argv[1], ftws=f.ftws, reachable=f.reachable, tolerant=f.tolerant)
-    """)
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    out = tmp_path / "sharded.npz"
-    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env, timeout=300)
-    one = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], resolution=12, bins=(16, 32), critical=False,
-                            progress=False, dtype=np.float64, chunk_size=999)
-    sharded = np.load(out)
-    for key in ("ftws", "reachable", "tolerant"):
-        np.testing.assert_array_equal(sharded[key], getattr(one, key))
 
 
 # --------------------------------------------------------------- errors
