@@ -19,9 +19,18 @@ _DH_TASKS = ("position", "full")
 
 
 def _is_concrete(x) -> bool:
-    return not isinstance(x, jax.core.Tracer) and not (
-        type(x) is object or x is None
-    )
+    """Real parameter values, not what JAX puts in the leaves when it rebuilds a pytree.
+
+    Those are tracers, ``object()`` sentinels, and, when a jitted function
+    is lowered (``jax.jit(f).lower(robot, ...)``), placeholders that carry
+    an abstract value (``ArgInfo``, ``ShapeDtypeStruct``).
+    """
+    if isinstance(x, jax.core.Tracer):
+        return False
+    if isinstance(x, jax.Array):
+        return True
+    return not (type(x) is object or x is None or isinstance(x, jax.ShapeDtypeStruct)
+                or hasattr(x, "_aval") or hasattr(x, "aval"))
 
 
 def _as_vector(name: str, value, n: int | None = None) -> np.ndarray:

@@ -156,3 +156,14 @@ def test_robots_are_pytrees_with_static_structure():
     assert jax.tree_util.tree_unflatten(treedef, leaves).task == "pose"
     dh = dh_arms()[1]
     assert len(jax.tree_util.tree_leaves(dh)) == 4  # d, a, alpha, offset; joint types are structure
+
+
+@pytest.mark.parametrize("robot", [ftws.Planar([1.0, 0.5, 0.8], task="pose")] + dh_arms(), ids=lambda r: repr(r))
+def test_kernels_lower_ahead_of_time_with_robot_arguments(robot):
+    """jax.jit(f).lower(robot, q) rebuilds the robot from placeholder leaves; validation must let it."""
+    q = RNG.uniform(-1, 1, (5, robot.n_joints))
+    compiled = jax.jit(_kinematics.jacobian).lower(robot, q).compile()
+    assert_close(compiled(robot, q), _kinematics.jacobian(robot, q), rtol=1e-12)
+    abstract = jax.ShapeDtypeStruct(q.shape, q.dtype)
+    position = jax.jit(_kinematics.position).lower(robot, abstract).compile()
+    assert_close(position(robot, q), _kinematics.position(robot, q), rtol=1e-12)
