@@ -149,6 +149,11 @@ def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.
     return ds
 
 
+def dataset_reader(group: h5py.Group) -> Callable[[str], np.ndarray]:
+    """``read(name)``: the dataset ``name`` of ``group``, read whole into a numpy array."""
+    return lambda name: np.asarray(group[name][()])
+
+
 # ------------------------------------------------------------ save / load
 @dataclasses.dataclass(frozen=True)
 class Header:
@@ -365,8 +370,7 @@ def _curve_to_h5(curve: MaxKCurve, root: h5py.Group) -> None:
 def _curve_from_h5(root: h5py.Group, metadata: dict) -> MaxKCurve:
     inputs = read_attrs(root["inputs"])
 
-    def array(name):
-        return np.asarray(root[name][()])
+    array = dataset_reader(root)
 
     return MaxKCurve(robot=robot_from_description(inputs["robot"]), failures=int(inputs["failures"]),
                      bin_edges=array("bin_edges"), max_k=array("max_k"), argmax_q=array("argmax_q"),

@@ -10,7 +10,8 @@ import h5py
 import numpy as np
 
 from ._locked import LockedJointFTWS
-from ._results import _grid_from_description, failure_label, read_attrs, register, write_attrs, write_dataset
+from ._results import (_grid_from_description, dataset_reader, failure_label, read_attrs, register, write_attrs,
+                       write_dataset)
 from ._robots import robot_from_description
 from ._spatial import SpatialFTWS
 
@@ -46,8 +47,7 @@ def _locked_to_h5(result: LockedJointFTWS, root: h5py.Group) -> None:
 def _locked_from_h5(root: h5py.Group, metadata: dict) -> LockedJointFTWS:
     inputs = read_attrs(root["inputs"])
 
-    def array(name):
-        return np.asarray(root[name][()])
+    array = dataset_reader(root)
 
     return LockedJointFTWS(robot=robot_from_description(inputs["robot"]), failures=int(inputs["failures"]),
                            annuli=array("annuli").reshape(-1, 2), raw_annuli=array("raw_annuli").reshape(-1, 2),
@@ -99,8 +99,7 @@ def _spatial_to_h5(result: SpatialFTWS, root: h5py.Group) -> None:
 def _spatial_from_h5(root: h5py.Group, metadata: dict) -> SpatialFTWS:
     inputs = read_attrs(root["inputs"])
 
-    def array(name):
-        return np.asarray(root[name][()])
+    array = dataset_reader(root)
 
     return SpatialFTWS(robot=robot_from_description(inputs["robot"]), failures=int(inputs["failures"]),
                        rho_edges=array("rho_edges"), z_edges=array("z_edges"), reachable=array("reachable"),
