@@ -205,40 +205,41 @@ def _fmt_rate(r):
     return f"{r / 1e6:.3g} M/s" if r >= 1e5 else f"{r / 1e3:.3g} k/s"
 
 
+def _table(title: str, note: str, columns: list[str], rows: list[list[str]]) -> list[str]:
+    """"**title** (note)" and a markdown table, as lines."""
+    return ([f"**{title}** ({note})", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+            + ["| " + " | ".join(row) + " |" for row in rows])
+
+
 def markdown(results) -> str:
     env = results["environment"]
     lines = [f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores), {env['platform']}; "
              f"jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; mode "
              f"{'quick' if results['quick'] else 'full'}.", ""]
+    baselines = ("numpy_svd", "numpy_closed_form", "jax_vmap_svd")
     for title, rows in (("Kernel: K_k of the same Jacobians", results["kernel"]),
                         ("End to end: max_k_curve (grid, kernel, binning)", results["end_to_end"])):
-        lines += [f"**{title}** (configurations per second; ratio = ftws / baseline)", "",
-                  "| case | dtype | ftws | numpy SVD (a) | numpy closed form (b) | jax.vmap SVD (c) |",
-                  "|---|---|---|---|---|---|"]
-        for row in rows:
-            r, x = row["configs_per_s"], row["ratio"]
-            lines.append(f"| {row['case']} | {row['dtype']} | {_fmt_rate(r['ftws'])} | "
-                         + " | ".join(f"{_fmt_rate(r[b])} ({x[b]:.0f}x)" for b in
-                                      ("numpy_svd", "numpy_closed_form", "jax_vmap_svd")) + " |")
+        lines += _table(title, "configurations per second; ratio = ftws / baseline",
+                        ["case", "dtype", "ftws", "numpy SVD (a)", "numpy closed form (b)", "jax.vmap SVD (c)"],
+                        [[row["case"], row["dtype"], _fmt_rate(row["configs_per_s"]["ftws"])]
+                         + [f"{_fmt_rate(row['configs_per_s'][b])} ({row['ratio'][b]:.0f}x)" for b in baselines]
+                         for row in rows])
         lines.append("")
     lines += ["**Targets** (float32, end to end, ratio to batched numpy SVD)", ""]
     lines += [f"- {t['case']}: {t['ratio']:.0f}x (target {t['target']:.0f}x: {'met' if t['met'] else 'NOT met'})"
               for t in results["targets"]]
     if results.get("scaling"):
-        lines += ["", "**Scaling** (planar 3R k=1, float32, fresh process per size)", "",
-                  "| grid points | seconds | configs/s | peak RSS (MiB) |", "|---|---|---|---|"]
-        lines += [f"| {s['points']:,} | {s['seconds']:.3f} | {_fmt_rate(s['configs_per_s'])} | "
-                  f"{s['rss_peak_mib']:.0f} |" for s in results["scaling"]]
-    if results.get("chunk_lever"):
-        lines += ["", "**Chunk size lever** (float32, end to end)", "", "| case | grid points | chunk | configs/s |",
-                  "|---|---|---|---|"]
-        lines += [f"| {s['case']} | {s['points']:,} | {s['chunk_size']} | {_fmt_rate(s['configs_per_s'])} |"
-                  for s in results["chunk_lever"]]
-    if results.get("devices"):
-        lines += ["", "**Devices** (forced host CPU devices, float32, end to end)", "",
-                  "| case | grid points | devices | configs/s |", "|---|---|---|---|"]
-        lines += [f"| {s['case']} | {s['points']:,} | {s['devices']} | {_fmt_rate(s['configs_per_s'])} |"
-                  for s in results["devices"]]
+        lines += [""] + _table("Scaling", "planar 3R k=1, float32, fresh process per size",
+                               ["grid points", "seconds", "configs/s", "peak RSS (MiB)"],
+                               [[f"{s['points']:,}", f"{s['seconds']:.3f}", _fmt_rate(s["configs_per_s"]),
+                                 f"{s['rss_peak_mib']:.0f}"] for s in results["scaling"]])
+    for key, title, note, field, column in (
+            ("chunk_lever", "Chunk size lever", "float32, end to end", "chunk_size", "chunk"),
+            ("devices", "Devices", "forced host CPU devices, float32, end to end", "devices", "devices")):
+        if results.get(key):
+            lines += [""] + _table(title, note, ["case", "grid points", column, "configs/s"],
+                                   [[s["case"], f"{s['points']:,}", str(s[field]), _fmt_rate(s["configs_per_s"])]
+                                    for s in results[key]])
     return "\n".join(lines) + "\n"
 
 
