@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import math
 
 import jax
 import jax.numpy as jnp
@@ -73,7 +72,7 @@ def _k_single_svd(jac, kept):
     return jnp.min(jnp.linalg.svd(red, compute_uv=False)[:, -1])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def vmap_k(n, k):
     """jit(vmap(per-configuration K by jnp SVD)), Jacobians (N, m, n) -> (N,)."""
     kept = kept_columns(n, k)
@@ -152,12 +151,12 @@ def numpy_curve(robot, grid, k, bins, count, dtype, kernel=numpy_svd_k, chunk=1 
     return best
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _vmap_step(n, k, bins, chunk):
     kept = kept_columns(n, k)
 
     def step(robot, q, reach, best):
-        from ftws import _kinematics
+        from ftws.kinematics import forward as _kinematics
 
         kk = jax.vmap(lambda qi: _k_single_svd(_kinematics.jacobian_single(robot, qi), kept))(q)
         dist = jax.vmap(lambda qi: _kinematics.distance_single(robot, qi))(q)
@@ -176,4 +175,3 @@ def vmap_curve(robot, grid, k, bins, count, dtype, chunk=1 << 14):
         q = grid_configurations(grid, start, chunk, dtype)  # a full chunk: one compiled shape
         best = step(robot, jnp.asarray(q), reach, best)
     return np.asarray(best)
-

@@ -9,8 +9,11 @@ import ftws
 
 # A generic 7-DOF spatial arm (standard DH, alternating +-90 degree twists, small offsets a_i so
 # that every joint moves the wrist point): the positional case is m = 3, the full case m = 6.
-_DH7 = dict(d=[0.34, 0.0, 0.40, 0.0, 0.40, 0.0, 0.126], a=[0.05] * 7,
-            alpha=[-math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, 0.0])
+_DH7 = dict(
+    d=[0.34, 0.0, 0.40, 0.0, 0.40, 0.0, 0.126],
+    a=[0.05] * 7,
+    alpha=[-math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, 0.0],
+)
 DH7_POSITION = ftws.DH(**_DH7)
 DH7_FULL = ftws.DH(**_DH7, task="full", length_scale=0.5)
 

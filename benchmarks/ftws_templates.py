@@ -36,14 +36,21 @@ def row(lengths, k, expected, template):
     result = ftws.locked_joint_ftws(ftws.Planar(lengths), k, progress=False, dtype=np.float64)
     wall = time.perf_counter() - start
     critical = signed_sums(lengths)
-    boundaries = [(value, raw, kind) for value, raw, kind in zip(result.annuli.ravel(), result.raw_annuli.ravel(),
-                                                               result.boundary_kind.ravel()) if kind != "centre"]
+    boundaries = [
+        (value, raw, kind)
+        for value, raw, kind in zip(result.annuli.ravel(), result.raw_annuli.ravel(), result.boundary_kind.ravel())
+        if kind != "centre"
+    ]
     # The grid's boundaries before snapping, and how far each is from the nearest critical value.
     raw_gap = max((float(np.min(np.abs(critical - raw))) for _, raw, _ in boundaries), default=0.0)
     on_critical = all(np.min(np.abs(critical - value)) < 1e-12 for value, _, _ in boundaries)
     return {
-        "links": "(" + ", ".join(f"{a:g}" for a in lengths) + ")", "n": len(lengths), "k": k, "template": template,
-        "FTWS": result.describe(), "expected (SPEC)": expected,
+        "links": "(" + ", ".join(f"{a:g}" for a in lengths) + ")",
+        "n": len(lengths),
+        "k": k,
+        "template": template,
+        "FTWS": result.describe(),
+        "expected (SPEC)": expected,
         "matches": "yes" if result.describe() == expected else "NO",
         "has area": "yes" if result.has_area else "no",
         "boundary radii": ", ".join(f"{value:.6g}" for value, _, _ in boundaries) or "-",
@@ -99,11 +106,26 @@ def main(argv=None):
     print(f"wrote {args.out / 'ftws_templates.csv'}")
 
     # A boundary that is not a critical value: k = 2, a run of three links closing into a triangle.
-    closure, closure_result = row((0.292, 0.783, 0.942, 0.974, 0.212, 0.891), 2, "annulus 1.304 <= r <= 1.395",
-                                  "counterexample")
-    kinds = ", ".join(f"{v:.6g} {k}" for v, k in zip(closure_result.annuli.ravel(), closure_result.boundary_kind.ravel()))
-    shown = ["links", "k", "template", "FTWS", "expected (SPEC)", "matches", "boundary radii",
-             "all boundaries critical", "raw gap to critical", "area / reach disk", "lock grid", "wall s"]
+    closure, closure_result = row(
+        (0.292, 0.783, 0.942, 0.974, 0.212, 0.891), 2, "annulus 1.304 <= r <= 1.395", "counterexample"
+    )
+    kinds = ", ".join(
+        f"{v:.6g} {k}" for v, k in zip(closure_result.annuli.ravel(), closure_result.boundary_kind.ravel())
+    )
+    shown = [
+        "links",
+        "k",
+        "template",
+        "FTWS",
+        "expected (SPEC)",
+        "matches",
+        "boundary radii",
+        "all boundaries critical",
+        "raw gap to critical",
+        "area / reach disk",
+        "lock grid",
+        "wall s",
+    ]
     device = jax.devices()[0]
     text = [
         "# Locked-joint FTWS: design templates",
@@ -136,8 +158,14 @@ def main(argv=None):
 
     if not args.no_spatial:
         start = time.perf_counter()
-        spatial = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], resolution=64, bins=(64, 128),
-                                    critical_resolution=20, progress=False, dtype=np.float64)
+        spatial = ftws.spatial_ftws(
+            ftws.catalog["pk1996-5dof"],
+            resolution=64,
+            bins=(64, 128),
+            critical_resolution=20,
+            progress=False,
+            dtype=np.float64,
+        )
         print(f"pk1996-5dof cross-section in {time.perf_counter() - start:.1f} s")
         ftws.save(spatial, args.out / "pk1996-5dof-ftws-k1.h5")
         fig = ftws.plot_spatial_ftws(spatial)
@@ -145,8 +173,9 @@ def main(argv=None):
         # The published boundary: arcs of the circle of radius 2 about (1, 0) and rho = 2, |z| <= sqrt(3).
         for t in (np.radians(np.linspace(60, 120, 100)), np.radians(np.linspace(240, 300, 100))):
             ax.plot(1 + 2 * np.cos(t), 2 * np.sin(t), color="tab:red", ls="--", lw=1.0, zorder=4)
-        ax.plot([2, 2], [-np.sqrt(3), np.sqrt(3)], color="tab:red", ls="--", lw=1.0, zorder=4,
-                label="published boundary")
+        ax.plot(
+            [2, 2], [-np.sqrt(3), np.sqrt(3)], color="tab:red", ls="--", lw=1.0, zorder=4, label="published boundary"
+        )
         ax.legend(loc="upper right", fontsize=6, frameon=True, framealpha=0.85)
         save_small(fig, args.out / "pk1996-5dof-ftws-k1.png")
 

@@ -24,7 +24,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ftws  # noqa: E402
-from ftws._study import DESIGNS_3R, DESIGNS_4R  # noqa: E402
+from ftws.study.planar import DESIGNS_3R, DESIGNS_4R  # noqa: E402
 
 TOL = 1e-6
 
@@ -33,20 +33,24 @@ def compare(name, bins, resolutions=(48, 256)):
     curves, seconds = [], []
     for res in resolutions:
         start = time.perf_counter()
-        curves.append(ftws.max_k_curve(name, resolution=res, bins=bins, refine=True, dtype=np.float64,
-                                       progress=False))
+        curves.append(ftws.max_k_curve(name, resolution=res, bins=bins, refine=True, dtype=np.float64, progress=False))
         seconds.append(time.perf_counter() - start)
     a, b = curves
     diff = np.abs(a.max_k - b.max_k)
     worst = int(np.nanargmax(diff))
     off = diff > TOL
-    return {"design": name, "k": a.failures, "bins": bins, "max abs diff": float(np.nanmax(diff)),
-            f"bins > {TOL:g}": int(off.sum()),
-            "where (distance)": ", ".join(f"{d:.3f}" for d in a.distance[off][:6])
-                                + (" ..." if off.sum() > 6 else ""),
-            "worst bin (distance)": float(a.distance[worst]),
-            "better there": "256" if b.max_k[worst] > a.max_k[worst] else "48",
-            "time 48 (s)": seconds[0], "time 256 (s)": seconds[1]}
+    return {
+        "design": name,
+        "k": a.failures,
+        "bins": bins,
+        "max abs diff": float(np.nanmax(diff)),
+        f"bins > {TOL:g}": int(off.sum()),
+        "where (distance)": ", ".join(f"{d:.3f}" for d in a.distance[off][:6]) + (" ..." if off.sum() > 6 else ""),
+        "worst bin (distance)": float(a.distance[worst]),
+        "better there": "256" if b.max_k[worst] > a.max_k[worst] else "48",
+        "time 48 (s)": seconds[0],
+        "time 256 (s)": seconds[1],
+    }
 
 
 def main(argv=None):
@@ -59,21 +63,33 @@ def main(argv=None):
     rows = []
     for name in args.designs:
         rows.append(compare(name, args.bins))
-        print(", ".join(f"{k}: {v:.3g}" if isinstance(v, float) else f"{k}: {v}" for k, v in rows[-1].items()),
-              flush=True)
+        print(
+            ", ".join(f"{k}: {v:.3g}" if isinstance(v, float) else f"{k}: {v}" for k, v in rows[-1].items()), flush=True
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "grid_independence.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     agree = sum(r[f"bins > {TOL:g}"] == 0 for r in rows)
-    lines = [f"# Refined max-K curves: grid 48 against 256 per joint, {args.bins} bins, float64", "",
-             f"{agree} of {len(rows)} designs agree to {TOL:g} in every bin. ftws {ftws.__version__}, JAX "
-             f"{jax.__version__} on {', '.join(str(d) for d in jax.devices())}.", "",
-             "| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    lines = [
+        f"# Refined max-K curves: grid 48 against 256 per joint, {args.bins} bins, float64",
+        "",
+        f"{agree} of {len(rows)} designs agree to {TOL:g} in every bin. ftws {ftws.__version__}, JAX "
+        f"{jax.__version__} on {', '.join(str(d) for d in jax.devices())}.",
+        "",
+        "| " + " | ".join(rows[0]) + " |",
+        "|" + "---|" * len(rows[0]),
+    ]
     for r in rows:
-        lines.append("| " + " | ".join(f"{v:.2e}" if k == "max abs diff" else f"{v:.3f}" if isinstance(v, float)
-                                        else str(v) for k, v in r.items()) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                f"{v:.2e}" if k == "max abs diff" else f"{v:.3f}" if isinstance(v, float) else str(v)
+                for k, v in r.items()
+            )
+            + " |"
+        )
     (args.out / "grid_independence.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out / 'grid_independence.md'}")
 

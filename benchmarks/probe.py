@@ -54,11 +54,19 @@ def main(argv=None) -> dict:
         start = time.perf_counter()
         curve = ftws.max_k_curve(case.robot, case.failures, resolution=args.resolution, **kwargs)
         times.append(time.perf_counter() - start)
-    out = {"case": case.name, "resolution": args.resolution, "points": curve.grid.size, "dtype": dtype.name,
-           "chunk_size": curve.metadata["chunk_size"], "devices": len(jax.devices()),
-           "first_run_s": times[0], "seconds": min(times[1:] or times),
-           "configs_per_s": curve.grid.size / min(times[1:] or times),
-           "rss_floor_mib": floor, "rss_peak_mib": _max_rss_mib()}
+    out = {
+        "case": case.name,
+        "resolution": args.resolution,
+        "points": curve.grid.size,
+        "dtype": dtype.name,
+        "chunk_size": curve.metadata["chunk_size"],
+        "devices": len(jax.devices()),
+        "first_run_s": times[0],
+        "seconds": min(times[1:] or times),
+        "configs_per_s": curve.grid.size / min(times[1:] or times),
+        "rss_floor_mib": floor,
+        "rss_peak_mib": _max_rss_mib(),
+    }
     print(json.dumps(out))
     return out
 

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 import ftws  # noqa: E402
 from benchmarks import baselines, cases  # noqa: E402
-from ftws import _measures  # noqa: E402
+from ftws.kernel import measures as _measures
 
 ROOT = Path(__file__).resolve().parent.parent
 DTYPES = (np.float32, np.float64)
@@ -52,14 +52,23 @@ def environment() -> dict:
         pass
     import jaxlib
 
-    return {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-            "machine": platform.machine(), "platform": platform.platform(), "cpu": cpu,
-            "cpu_count": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "jax": jax.__version__, "jaxlib": jaxlib.__version__, "ftws": ftws.__version__,
-            "backend": jax.default_backend(), "devices": [str(d) for d in jax.devices()],
-            "xla_flags": os.environ.get("XLA_FLAGS", ""),
-            # OpenBLAS's core-type override slows numpy's LAPACK (the baselines): say if it was set.
-            "openblas_env": {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS")}}
+    return {
+        "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "machine": platform.machine(),
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "ftws": ftws.__version__,
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in jax.devices()],
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        # OpenBLAS's core-type override slows numpy's LAPACK (the baselines): say if it was set.
+        "openblas_env": {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS")},
+    }
 
 
 def best_time(fn, budget: float, max_repeats: int = 50) -> float:
@@ -107,10 +116,17 @@ def kernel_case(case, dtype, quick: bool) -> dict:
     reference = baselines.numpy_svd_k(jac64, k)
     sigma_max = np.linalg.svd(jac64, compute_uv=False)[:, 0]
     errors = {name: float(np.max(np.abs(v - reference) / sigma_max)) for name, v in values.items()}
-    return {"case": case.name, "dtype": np.dtype(dtype).name, "configs": count, "m": case.robot.task_dim,
-            "n": case.robot.n_joints, "failures": k, "configs_per_s": rates,
-            "ratio": {name: rates["ftws"] / r for name, r in rates.items() if name != "ftws"},
-            "max_error_over_sigma_max": errors}
+    return {
+        "case": case.name,
+        "dtype": np.dtype(dtype).name,
+        "configs": count,
+        "m": case.robot.task_dim,
+        "n": case.robot.n_joints,
+        "failures": k,
+        "configs_per_s": rates,
+        "ratio": {name: rates["ftws"] / r for name, r in rates.items() if name != "ftws"},
+        "max_error_over_sigma_max": errors,
+    }
 
 
 def _jacobian64(robot, q):
@@ -140,18 +156,29 @@ def curve_case(case, dtype, quick: bool) -> dict:
     n_vmap -= n_vmap % (1 << 12)
     pipelines = {
         "numpy_svd": (n_numpy, lambda: baselines.numpy_curve(case.robot, grid, k, bins, n_numpy, dtype)),
-        "numpy_closed_form": (n_numpy, lambda: baselines.numpy_curve(case.robot, grid, k, bins, n_numpy, dtype,
-                                                                     kernel=baselines.numpy_closed_form_k)),
-        "jax_vmap_svd": (n_vmap, lambda: baselines.vmap_curve(case.robot, grid, k, bins, n_vmap, dtype,
-                                                              chunk=1 << 12)),
+        "numpy_closed_form": (
+            n_numpy,
+            lambda: baselines.numpy_curve(
+                case.robot, grid, k, bins, n_numpy, dtype, kernel=baselines.numpy_closed_form_k
+            ),
+        ),
+        "jax_vmap_svd": (n_vmap, lambda: baselines.vmap_curve(case.robot, grid, k, bins, n_vmap, dtype, chunk=1 << 12)),
     }
     with _measures.precision(dtype):
         for name, (count, fn) in pipelines.items():
             counts[name] = count
             rates[name] = count / best_time(fn, 0.0 if quick else 0.5, max_repeats=2)
-    return {"case": case.name, "dtype": np.dtype(dtype).name, "resolution": resolution, "points": points,
-            "chunk_size": curve.metadata["chunk_size"], "first_call_s": first, "configs": counts,
-            "configs_per_s": rates, "ratio": {n: rates["ftws"] / r for n, r in rates.items() if n != "ftws"}}
+    return {
+        "case": case.name,
+        "dtype": np.dtype(dtype).name,
+        "resolution": resolution,
+        "points": points,
+        "chunk_size": curve.metadata["chunk_size"],
+        "first_call_s": first,
+        "configs": counts,
+        "configs_per_s": rates,
+        "ratio": {n: rates["ftws"] / r for n, r in rates.items() if n != "ftws"},
+    }
 
 
 # ------------------------------------------------ fresh-process probes
@@ -159,8 +186,7 @@ def probe(case: str, resolution: int, *, dtype="float32", chunk=None, devices=1,
     env = dict(os.environ)
     if devices > 1:
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}").strip()
-    cmd = [sys.executable, "-m", "benchmarks.probe", case, str(resolution), "--dtype", dtype,
-           "--repeats", str(repeats)]
+    cmd = [sys.executable, "-m", "benchmarks.probe", case, str(resolution), "--dtype", dtype, "--repeats", str(repeats)]
     if chunk:
         cmd += ["--chunk", str(chunk)]
     out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
@@ -176,8 +202,10 @@ def scaling(quick: bool) -> list[dict]:
 
 def chunk_lever(quick: bool) -> list[dict]:
     """The chunk-size lever: the same grid with chunks of 2^10 .. 2^17 points (3R and 7-DOF)."""
-    runs = [(cases.CURVES[0].name, 4096, (1 << 10, 1 << 12, 1 << 13, 1 << 14, 1 << 15, 1 << 16, 1 << 17)),
-            (cases.CURVES[2].name, 9, (1 << 11, 1 << 13, 1 << 15, 1 << 17))]
+    runs = [
+        (cases.CURVES[0].name, 4096, (1 << 10, 1 << 12, 1 << 13, 1 << 14, 1 << 15, 1 << 16, 1 << 17)),
+        (cases.CURVES[2].name, 9, (1 << 11, 1 << 13, 1 << 15, 1 << 17)),
+    ]
     return [probe(name, res, chunk=c) for name, res, chunks in runs for c in chunks]
 
 
@@ -206,40 +234,62 @@ def _fmt_rate(r):
 
 
 def _table(title: str, note: str, columns: list[str], rows: list[list[str]]) -> list[str]:
-    """"**title** (note)" and a markdown table, as lines."""
-    return ([f"**{title}** ({note})", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-            + ["| " + " | ".join(row) + " |" for row in rows])
+    """ "**title** (note)" and a markdown table, as lines."""
+    return [f"**{title}** ({note})", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)] + [
+        "| " + " | ".join(row) + " |" for row in rows
+    ]
 
 
 def markdown(results) -> str:
     env = results["environment"]
-    lines = [f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores), {env['platform']}; "
-             f"jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; mode "
-             f"{'quick' if results['quick'] else 'full'}.", ""]
+    lines = [
+        f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores), {env['platform']}; "
+        f"jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; mode "
+        f"{'quick' if results['quick'] else 'full'}.",
+        "",
+    ]
     baselines = ("numpy_svd", "numpy_closed_form", "jax_vmap_svd")
-    for title, rows in (("Kernel: K_k of the same Jacobians", results["kernel"]),
-                        ("End to end: max_k_curve (grid, kernel, binning)", results["end_to_end"])):
-        lines += _table(title, "configurations per second; ratio = ftws / baseline",
-                        ["case", "dtype", "ftws", "numpy SVD (a)", "numpy closed form (b)", "jax.vmap SVD (c)"],
-                        [[row["case"], row["dtype"], _fmt_rate(row["configs_per_s"]["ftws"])]
-                         + [f"{_fmt_rate(row['configs_per_s'][b])} ({row['ratio'][b]:.0f}x)" for b in baselines]
-                         for row in rows])
+    for title, rows in (
+        ("Kernel: K_k of the same Jacobians", results["kernel"]),
+        ("End to end: max_k_curve (grid, kernel, binning)", results["end_to_end"]),
+    ):
+        lines += _table(
+            title,
+            "configurations per second; ratio = ftws / baseline",
+            ["case", "dtype", "ftws", "numpy SVD (a)", "numpy closed form (b)", "jax.vmap SVD (c)"],
+            [
+                [row["case"], row["dtype"], _fmt_rate(row["configs_per_s"]["ftws"])]
+                + [f"{_fmt_rate(row['configs_per_s'][b])} ({row['ratio'][b]:.0f}x)" for b in baselines]
+                for row in rows
+            ],
+        )
         lines.append("")
     lines += ["**Targets** (float32, end to end, ratio to batched numpy SVD)", ""]
-    lines += [f"- {t['case']}: {t['ratio']:.0f}x (target {t['target']:.0f}x: {'met' if t['met'] else 'NOT met'})"
-              for t in results["targets"]]
+    lines += [
+        f"- {t['case']}: {t['ratio']:.0f}x (target {t['target']:.0f}x: {'met' if t['met'] else 'NOT met'})"
+        for t in results["targets"]
+    ]
     if results.get("scaling"):
-        lines += [""] + _table("Scaling", "planar 3R k=1, float32, fresh process per size",
-                               ["grid points", "seconds", "configs/s", "peak RSS (MiB)"],
-                               [[f"{s['points']:,}", f"{s['seconds']:.3f}", _fmt_rate(s["configs_per_s"]),
-                                 f"{s['rss_peak_mib']:.0f}"] for s in results["scaling"]])
+        lines += [""] + _table(
+            "Scaling",
+            "planar 3R k=1, float32, fresh process per size",
+            ["grid points", "seconds", "configs/s", "peak RSS (MiB)"],
+            [
+                [f"{s['points']:,}", f"{s['seconds']:.3f}", _fmt_rate(s["configs_per_s"]), f"{s['rss_peak_mib']:.0f}"]
+                for s in results["scaling"]
+            ],
+        )
     for key, title, note, field, column in (
-            ("chunk_lever", "Chunk size lever", "float32, end to end", "chunk_size", "chunk"),
-            ("devices", "Devices", "forced host CPU devices, float32, end to end", "devices", "devices")):
+        ("chunk_lever", "Chunk size lever", "float32, end to end", "chunk_size", "chunk"),
+        ("devices", "Devices", "forced host CPU devices, float32, end to end", "devices", "devices"),
+    ):
         if results.get(key):
-            lines += [""] + _table(title, note, ["case", "grid points", column, "configs/s"],
-                                   [[s["case"], f"{s['points']:,}", str(s[field]), _fmt_rate(s["configs_per_s"])]
-                                    for s in results[key]])
+            lines += [""] + _table(
+                title,
+                note,
+                ["case", "grid points", column, "configs/s"],
+                [[s["case"], f"{s['points']:,}", str(s[field]), _fmt_rate(s["configs_per_s"])] for s in results[key]],
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -295,8 +345,7 @@ def main(argv=None) -> dict:
     env = results["environment"]
     say(f"ftws benchmarks ({'quick' if quick else 'full'}), {env['date']}")
     say(f"{env['cpu']} x{env['cpu_count']}, {env['platform']}")
-    say(f"python {env['python']}, numpy {env['numpy']}, jax {env['jax']}, ftws {env['ftws']}, "
-        f"devices {env['devices']}")
+    say(f"python {env['python']}, numpy {env['numpy']}, jax {env['jax']}, ftws {env['ftws']}, devices {env['devices']}")
 
     say("\nKernel: K_k of the same Jacobians (configs/s; ftws / baseline)")
     results["kernel"] = []
@@ -307,9 +356,11 @@ def main(argv=None) -> dict:
             row = kernel_case(case, dtype, quick)
             results["kernel"].append(row)
             r, x = row["configs_per_s"], row["ratio"]
-            say(f"  {case.name:28s} {row['dtype']}: ftws {_fmt_rate(r['ftws'])} | "
+            say(
+                f"  {case.name:28s} {row['dtype']}: ftws {_fmt_rate(r['ftws'])} | "
                 + " | ".join(f"{b} {x[b]:.0f}x" for b in x)
-                + f" | max err/sigma_max {row['max_error_over_sigma_max']['ftws']:.1e}")
+                + f" | max err/sigma_max {row['max_error_over_sigma_max']['ftws']:.1e}"
+            )
 
     say("\nEnd to end: max_k_curve (grid, kernel, binning)")
     results["end_to_end"] = []
@@ -320,8 +371,10 @@ def main(argv=None) -> dict:
             row = curve_case(case, dtype, quick)
             results["end_to_end"].append(row)
             r, x = row["configs_per_s"], row["ratio"]
-            say(f"  {case.name:28s} {row['dtype']}: {row['points']:,} points, ftws {_fmt_rate(r['ftws'])} | "
-                + " | ".join(f"{b} {x[b]:.0f}x" for b in x))
+            say(
+                f"  {case.name:28s} {row['dtype']}: {row['points']:,} points, ftws {_fmt_rate(r['ftws'])} | "
+                + " | ".join(f"{b} {x[b]:.0f}x" for b in x)
+            )
     results["targets"] = targets(results["end_to_end"])
     for t in results["targets"]:
         say(f"  target {t['case']}: {t['ratio']:.0f}x vs {t['target']:.0f}x -> {'met' if t['met'] else 'NOT met'}")
@@ -330,8 +383,10 @@ def main(argv=None) -> dict:
         say("\nScaling (fresh process per size): points, seconds, configs/s, peak RSS")
         results["scaling"] = scaling(quick)
         for s in results["scaling"]:
-            say(f"  {s['points']:>11,} {s['seconds']:8.3f}s {_fmt_rate(s['configs_per_s']):>11s} "
-                f"{s['rss_peak_mib']:6.0f} MiB (floor {s['rss_floor_mib']:.0f})")
+            say(
+                f"  {s['points']:>11,} {s['seconds']:8.3f}s {_fmt_rate(s['configs_per_s']):>11s} "
+                f"{s['rss_peak_mib']:6.0f} MiB (floor {s['rss_floor_mib']:.0f})"
+            )
         if not quick:
             say("\nChunk size lever")
             results["chunk_lever"] = chunk_lever(quick)
@@ -347,7 +402,10 @@ def main(argv=None) -> dict:
     (args.out / "benchmarks.md").write_text(markdown(results))
     if results.get("scaling"):
         figure(results, args.out / "benchmarks.png")
-    say(f"\nwrote {args.out / 'benchmarks.json'}, benchmarks.md" + (", benchmarks.png" if results.get("scaling") else ""))
+    say(
+        f"\nwrote {args.out / 'benchmarks.json'}, benchmarks.md"
+        + (", benchmarks.png" if results.get("scaling") else "")
+    )
     return results
 
 

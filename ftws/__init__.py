@@ -1,13 +1,22 @@
 """ftws: global fault-tolerant workspace maps of robot manipulators, in JAX.
 
-This module only re-exports the public names; each concept lives in the
-private module named after it (``_measures``, ``_curve``, ...).
+This module only re-exports the public names.  Each concept lives in the
+module named after it, in a subpackage by layer:
+
+* ``ftws.kinematics``: robot models, forward kinematics, Jacobians;
+* ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
+* ``ftws.maps``: max-K curves, refinement, regions, paths, locked-joint FTWS, critical values,
+  spatial cross-sections;
+* ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
+* ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
+* ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
+
+Each layer imports only the ones before it in this list.
 """
 
-from ._catalog import CatalogEntry, catalog, load_robot_file, resolve, write_robot_file
-from ._critical import SingularImage, critical_radii, singular_image
-from ._curve import MaxKCurve, max_k_curve
-from ._designs import (
+from ftws._version import __version__
+from ftws.designs.catalog import CatalogEntry, catalog, load_robot_file, resolve, write_robot_file
+from ftws.designs.gram import (
     PlanarDesign,
     enumerate_designs,
     gram,
@@ -16,10 +25,10 @@ from ._designs import (
     planar_design,
     signed_permutations,
 )
-from ._grid import JointGrid, joint_grid
-from ._kinematics import distance, jacobian, joint_positions, position
-from ._locked import LockedJointFTWS, closure_values, locked_joint_ftws
-from ._measures import (
+from ftws.designs.reliability import reliability
+from ftws.io.results import load, save
+from ftws.kernel.grid import JointGrid, joint_grid
+from ftws.kernel.measures import (
     failure_sets,
     fault_tolerance,
     fault_tolerance_of,
@@ -29,17 +38,17 @@ from ._measures import (
     relative_manipulability_of,
     singular_values,
 )
-from ._paths import RadialPath, radial_path
-from ._plot import plot_curve
-from ._refine import max_k_at, refine_curve
-from ._regions import FTRegions, ft_regions
-from ._reliability import reliability
-from ._results import load, save
-from ._robots import DH, Planar
-from ._spatial import SpatialFTWS, spatial_ftws
-from ._version import __version__
-from . import _workspace_results as _workspace_results  # registers the FTWS result kinds
-from ._workspace_plot import plot_locked_ftws, plot_spatial_ftws
+from ftws.kinematics.forward import distance, jacobian, joint_positions, position
+from ftws.kinematics.robots import DH, Planar
+from ftws.maps.critical import SingularImage, critical_radii, singular_image
+from ftws.maps.curve import MaxKCurve, max_k_curve
+from ftws.maps.locked import LockedJointFTWS, closure_values, locked_joint_ftws
+from ftws.maps.paths import RadialPath, radial_path
+from ftws.maps.refine import max_k_at, refine_curve
+from ftws.maps.regions import FTRegions, ft_regions
+from ftws.maps.spatial import SpatialFTWS, spatial_ftws
+from ftws.plot.curve import plot_curve
+from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
 __all__ = [
     "CatalogEntry",

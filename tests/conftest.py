@@ -7,7 +7,7 @@ jax.config.update("jax_enable_x64", True)
 
 import pytest  # noqa: E402
 
-from ftws import _curve  # noqa: E402
+from ftws.maps import curve as _curve  # noqa: E402
 
 
 @pytest.fixture

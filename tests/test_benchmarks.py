@@ -31,10 +31,18 @@ def test_baselines_agree_with_numpy_svd_of_each_reduced_jacobian(case):
     k = case.failures
     reference = []  # one numpy SVD per reduced Jacobian, written out loop by loop
     for j in jac:
-        reference.append(min(np.linalg.svd(np.delete(j, list(f), axis=1), compute_uv=False)[-1]
-                             for f in ftws.failure_sets(j.shape[1], k)))
-    for got in (baselines.numpy_svd_k(jac, k), baselines.numpy_closed_form_k(jac, k),
-                np.asarray(baselines.vmap_k(case.robot.n_joints, k)(jac)), ftws.fault_tolerance_of(jac, k)):
+        reference.append(
+            min(
+                np.linalg.svd(np.delete(j, list(f), axis=1), compute_uv=False)[-1]
+                for f in ftws.failure_sets(j.shape[1], k)
+            )
+        )
+    for got in (
+        baselines.numpy_svd_k(jac, k),
+        baselines.numpy_closed_form_k(jac, k),
+        np.asarray(baselines.vmap_k(case.robot.n_joints, k)(jac)),
+        ftws.fault_tolerance_of(jac, k),
+    ):
         np.testing.assert_allclose(got, reference, rtol=1e-6, atol=1e-9)  # the closed form (b) loses digits
 
 
@@ -42,8 +50,10 @@ def test_numpy_pipelines_give_the_ftws_grid_curve():
     robot, k, res, bins = ftws.Planar([1.0, 0.8, 0.5, 0.3]), 2, 9, 15
     curve = ftws.max_k_curve(robot, k, resolution=res, bins=bins, dtype=np.float64, progress=False)
     filled = np.isfinite(curve.max_k)
-    for best in (baselines.numpy_curve(robot, curve.grid, k, bins, curve.grid.size, np.float64),
-                 baselines.vmap_curve(robot, curve.grid, k, bins, curve.grid.size, np.float64, chunk=81)):
+    for best in (
+        baselines.numpy_curve(robot, curve.grid, k, bins, curve.grid.size, np.float64),
+        baselines.vmap_curve(robot, curve.grid, k, bins, curve.grid.size, np.float64, chunk=81),
+    ):
         assert np.array_equal(np.isfinite(best), filled)
         np.testing.assert_allclose(best[filled], curve.max_k[filled], rtol=1e-9, atol=1e-13)
 

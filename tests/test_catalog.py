@@ -7,14 +7,18 @@ import re
 
 import numpy as np
 import pytest
+from helpers import assert_close
 
 import ftws
-from helpers import assert_close
 
 SQ2 = math.sqrt(2)
 SYMBOLS = {
-    "L_s": math.sqrt(2 / 3), "L_l": SQ2,
-    "L_a": math.sqrt(1 - 1 / SQ2), "L_b": 1 / SQ2, "L_c": 1.0, "L_d": math.sqrt(1 + 1 / SQ2),
+    "L_s": math.sqrt(2 / 3),
+    "L_l": SQ2,
+    "L_a": math.sqrt(1 - 1 / SQ2),
+    "L_b": 1 / SQ2,
+    "L_c": 1.0,
+    "L_d": math.sqrt(1 + 1 / SQ2),
 }
 # family: (number of designs, failures, k_opt (sigma = 1), design distance), from SPEC §2 and §4
 FAMILIES = {
@@ -103,14 +107,26 @@ def test_resolve_names_and_planar_specs():
 ROUND_TRIP = {
     "bg2014-4r-7": ftws.catalog["bg2014-4r-7"],
     "pk1996-5dof": ftws.catalog["pk1996-5dof"],
-    "planar-pose": ftws.CatalogEntry("planar-pose", ftws.Planar([1.0, 0.5, 0.25, 0.25], task="pose",
-                                                                length_scale=0.5), failures=1),
+    "planar-pose": ftws.CatalogEntry(
+        "planar-pose", ftws.Planar([1.0, 0.5, 0.25, 0.25], task="pose", length_scale=0.5), failures=1
+    ),
     "dh-full-prismatic": ftws.CatalogEntry(
         "dh-full-prismatic",
-        ftws.DH(d=[0.3, 0, 0, 0.1, 0, 0, 0], a=[0, 1, 0.5, 0, 0.2, 0, 0.1],
-                alpha=[math.pi / 2, 0, -math.pi / 2, math.pi / 2, 0, 0.3, 0], offset=[0, 0.1, 0, 0, 0, 0, 0],
-                prismatic=(False, False, True, False, False, False, False), prismatic_range=(-0.5, 0.5),
-                task="full", length_scale=0.7), failures=1, k_opt=0.25, reference="made up", description='a "quoted" arm'),
+        ftws.DH(
+            d=[0.3, 0, 0, 0.1, 0, 0, 0],
+            a=[0, 1, 0.5, 0, 0.2, 0, 0.1],
+            alpha=[math.pi / 2, 0, -math.pi / 2, math.pi / 2, 0, 0.3, 0],
+            offset=[0, 0.1, 0, 0, 0, 0, 0],
+            prismatic=(False, False, True, False, False, False, False),
+            prismatic_range=(-0.5, 0.5),
+            task="full",
+            length_scale=0.7,
+        ),
+        failures=1,
+        k_opt=0.25,
+        reference="made up",
+        description='a "quoted" arm',
+    ),
 }
 
 
@@ -130,9 +146,11 @@ def test_hand_written_toml_and_json_mean_the_same_dh_arm(tmp_path):
     """Degrees are converted, defaults filled in, and both formats give the DH arm built directly."""
     (tmp_path / "arm.toml").write_text(
         'name = "my-arm"\nfailures = 1\n\n[dh]\nd = [0, 0, 0, 0, 0]\na = [1, 1, 1, 1, 1]\n'
-        'alpha_deg = [90, 0, 90, 0, 0]\n')
-    (tmp_path / "arm.json").write_text(json.dumps(
-        {"dh": {"d": [0] * 5, "a": [1] * 5, "alpha_deg": [90, 0, 90, 0, 0], "offset": None}}))
+        "alpha_deg = [90, 0, 90, 0, 0]\n"
+    )
+    (tmp_path / "arm.json").write_text(
+        json.dumps({"dh": {"d": [0] * 5, "a": [1] * 5, "alpha_deg": [90, 0, 90, 0, 0], "offset": None}})
+    )
     direct = ftws.DH(d=[0] * 5, a=[1] * 5, alpha=[math.pi / 2, 0, math.pi / 2, 0, 0])
     toml_entry, json_entry = ftws.resolve(str(tmp_path / "arm.toml")), ftws.resolve(str(tmp_path / "arm.json"))
     assert toml_entry.name == "my-arm" and json_entry.name == "arm"
@@ -145,7 +163,7 @@ def test_hand_written_toml_and_json_mean_the_same_dh_arm(tmp_path):
 
 def test_planar_file(tmp_path):
     path = tmp_path / "three.toml"
-    path.write_text('failures = 1\ndesign_q = [0.0, 1.0, 2.0]\n[planar]\nlengths = [2, 1.5, 0.5]\n')
+    path.write_text("failures = 1\ndesign_q = [0.0, 1.0, 2.0]\n[planar]\nlengths = [2, 1.5, 0.5]\n")
     entry = ftws.resolve(str(path))
     assert entry.name == "three" and entry.design_q == (0.0, 1.0, 2.0)
     assert_close(entry.robot.lengths, [2, 1.5, 0.5])
@@ -172,17 +190,33 @@ BAD_FILES = [
     ("bad.json", '{"dh": {"a": [1], "alpha": [0]}}', "dh.d is missing"),
     ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1]}}', "dh.alpha"),
     ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1], "alpha": [0, 0, 0, 0]}}', "dh.a must have 4"),
-    ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], "alpha_deg": [0, 0, 0, 0]}}',
-     "not both"),
-    ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], "prismatic": [1, 0, 0, 0]}}',
-     "dh.prismatic"),
-    ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], '
-                 '"prismatic": [true, false, false, false]}}', "prismatic_range"),
-    ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0]}, "task": "full"}',
-     "length_scale"),
-    ("bad.json", '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0]}, "length_scale": -1}',
-     "length_scale must be a finite number > 0"),
-    ("bad.json", b'\xff\xfe', "not valid JSON"),
+    (
+        "bad.json",
+        '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], "alpha_deg": [0, 0, 0, 0]}}',
+        "not both",
+    ),
+    (
+        "bad.json",
+        '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], "prismatic": [1, 0, 0, 0]}}',
+        "dh.prismatic",
+    ),
+    (
+        "bad.json",
+        '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0], '
+        '"prismatic": [true, false, false, false]}}',
+        "prismatic_range",
+    ),
+    (
+        "bad.json",
+        '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0]}, "task": "full"}',
+        "length_scale",
+    ),
+    (
+        "bad.json",
+        '{"dh": {"d": [0, 0, 0, 0], "a": [1, 1, 1, 1], "alpha": [0, 0, 0, 0]}, "length_scale": -1}',
+        "length_scale must be a finite number > 0",
+    ),
+    ("bad.json", b"\xff\xfe", "not valid JSON"),
 ]
 
 

@@ -10,7 +10,8 @@ import pytest
 from test_plot import assert_real_png
 
 import ftws
-from ftws import cli
+from ftws.cli import curve as cli_curve
+from ftws.cli import main as cli
 
 ROBOT = "bg2014-3r-1"
 SMALL = ["--resolution", "24", "--bins", "20", "--dtype", "float64"]
@@ -20,8 +21,6 @@ def run(capsys, *argv):
     code = cli.main(list(argv))
     out, err = capsys.readouterr()
     return code, out, err
-
-
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +65,9 @@ def test_curve_writes_h5_and_png_and_caches(capsys, tmp_path, compute_calls):
 
     # other inputs, same file: refused, the file is kept
     before = h5.read_bytes()
-    code, out, err = run(capsys, "curve", ROBOT, "--resolution", "24", "--bins", "21", "--dtype", "float64",
-                         "-o", str(h5))
+    code, out, err = run(
+        capsys, "curve", ROBOT, "--resolution", "24", "--bins", "21", "--dtype", "float64", "-o", str(h5)
+    )
     assert_one_line_error(code, out, err, 1, str(h5), "bins", "--force")
     assert h5.read_bytes() == before and len(compute_calls) == 2
 
@@ -89,7 +89,7 @@ def test_curve_refine_flag_reaches_max_k_curve(capsys, tmp_path, monkeypatch):
         seen.update(kwargs)
         raise ValueError("stop here")
 
-    monkeypatch.setattr(ftws._curve, "max_k_curve", fake)
+    monkeypatch.setattr(cli_curve, "max_k_curve", fake)
     for flags, refine in (([], True), (["--refine"], True), (["--no-refine"], False)):  # refined by default
         code, out, err = run(capsys, "curve", ROBOT, *SMALL, "-o", str(tmp_path / "c.h5"), *flags)
         assert_one_line_error(code, out, err, 1, "stop here")
@@ -182,8 +182,13 @@ def test_errors_are_one_line(case, capsys, tmp_path, compute_calls):
 
 # ------------------------------------------------------------- subprocess
 def test_python_m_ftws_curve(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "ftws", "curve", ROBOT, *SMALL], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ftws", "curve", ROBOT, *SMALL],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
     h5 = tmp_path / "results" / f"{ROBOT}-k1.h5"
@@ -194,8 +199,9 @@ def test_python_m_ftws_curve(tmp_path):
 
 def test_python_m_ftws_error(tmp_path):
     path = _text_file(tmp_path)
-    proc = subprocess.run([sys.executable, "-m", "ftws", "plot", str(path)], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ftws", "plot", str(path)], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 1 and not proc.stdout
     assert proc.stderr.startswith("ftws: error: ") and proc.stderr.count("\n") == 1, proc.stderr
     assert str(path) in proc.stderr and "Traceback" not in proc.stderr

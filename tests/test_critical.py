@@ -21,8 +21,9 @@ def tip(lengths, theta):
 
 
 def fd_jacobian(lengths, theta, h=1e-6):
-    return np.stack([(tip(lengths, theta + h * e) - tip(lengths, theta - h * e)) / (2 * h)
-                     for e in np.eye(len(theta))], axis=-1)
+    return np.stack(
+        [(tip(lengths, theta + h * e) - tip(lengths, theta - h * e)) / (2 * h) for e in np.eye(len(theta))], axis=-1
+    )
 
 
 def every_signed_sum(lengths):
@@ -62,8 +63,9 @@ def test_collinear_configurations_are_singular():
 # ------------------------------------------------------ numerical image
 @pytest.mark.parametrize("lengths", ARMS)
 def test_singular_image_lands_on_the_critical_circles(lengths):
-    image = ftws.singular_image(ftws.Planar(lengths), resolution=RESOLUTION, bins=BINS, progress=False,
-                                dtype=np.float64)
+    image = ftws.singular_image(
+        ftws.Planar(lengths), resolution=RESOLUTION, bins=BINS, progress=False, dtype=np.float64
+    )
     closed = np.unique(np.round(every_signed_sum(lengths), 12))
     assert image.points.shape[0] > 0
     distance_to_closed = np.min(np.abs(image.points[:, :1] - closed[None, :]), axis=1)
@@ -76,8 +78,9 @@ def test_singular_image_lands_on_the_critical_circles(lengths):
 def test_singular_image_configurations_are_singular(lengths):
     """At the returned q the finite-difference Jacobian loses rank and the tip is at the returned distance."""
     lengths = np.asarray(lengths)
-    image = ftws.singular_image(ftws.Planar(lengths), resolution=RESOLUTION, bins=BINS, progress=False,
-                                dtype=np.float64)
+    image = ftws.singular_image(
+        ftws.Planar(lengths), resolution=RESOLUTION, bins=BINS, progress=False, dtype=np.float64
+    )
     pick = np.random.default_rng(0).choice(image.q.shape[0], 25, replace=False)
     for q, point in zip(image.q[pick], image.points[pick]):
         s = np.linalg.svd(fd_jacobian(lengths, q), compute_uv=False)

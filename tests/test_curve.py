@@ -8,7 +8,7 @@ import pytest
 from helpers import assert_close, numpy_planar_jacobian, numpy_reduced_sigmas
 
 import ftws
-from ftws import _measures
+from ftws.kernel import measures as _measures
 
 L_S, L_L = math.sqrt(2 / 3), math.sqrt(2)
 K_OPT_3R = 1 / math.sqrt(3)
@@ -34,8 +34,10 @@ def brute_force_curve(lengths, failures, resolution, bins, ranges=None):
     return best
 
 
-@pytest.mark.parametrize("lengths,failures,resolution", [
-    ([L_S, L_S, L_S], 1, 48), ([1.0, 0.8, 0.5, 0.3], 2, 14), ([1.0, 0.6, 0.7, 0.2], 1, 14)])
+@pytest.mark.parametrize(
+    "lengths,failures,resolution",
+    [([L_S, L_S, L_S], 1, 48), ([1.0, 0.8, 0.5, 0.3], 2, 14), ([1.0, 0.6, 0.7, 0.2], 1, 14)],
+)
 def test_grid_curve_equals_numpy_brute_force(lengths, failures, resolution):
     bins = 25
     curve = ftws.max_k_curve(ftws.Planar(lengths), failures, resolution=resolution, bins=bins, chunk_size=512)
@@ -143,14 +145,17 @@ def test_metadata_says_what_produced_it():
     assert meta["request"]["grid"]["resolution"] == [16, 16]
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(bins=0), "bins must be an integer >= 1, got 0"),
-    (dict(resolution=(8,)), "one entry per gridded joint"),
-    (dict(resolution=0), "got 0"),
-    (dict(chunk_size=-4), "got -4"),
-    (dict(ranges=[None, (1.0, 0.0), None]), "joint 2"),
-    (dict(failures=2), "between 1 and n - m = 1"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(bins=0), "bins must be an integer >= 1, got 0"),
+        (dict(resolution=(8,)), "one entry per gridded joint"),
+        (dict(resolution=0), "got 0"),
+        (dict(chunk_size=-4), "got -4"),
+        (dict(ranges=[None, (1.0, 0.0), None]), "joint 2"),
+        (dict(failures=2), "between 1 and n - m = 1"),
+    ],
+)
 def test_bad_requests_name_the_value(kwargs, match):
     args = dict(failures=1, resolution=8, bins=4) | kwargs
     with pytest.raises(ValueError, match=match):

@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from helpers import PUBLISHED_6X8, assert_close, numpy_reduced_sigmas
 
 import ftws
-from helpers import PUBLISHED_6X8, assert_close, numpy_reduced_sigmas
 
 SQ2 = math.sqrt(2)
 L_S, L_L = math.sqrt(2 / 3), SQ2
@@ -22,13 +22,21 @@ CASES = {
 }
 
 
-
 @pytest.fixture(scope="module", params=sorted(CASES))
 def case(request):
     make, failures, count, symbols, radius, polygon, k_opt = CASES[request.param]
     jac = make()
-    return dict(name=request.param, jac=jac, failures=failures, count=count, symbols=symbols, radius=radius,
-                polygon=polygon, k_opt=k_opt, designs=ftws.enumerate_designs(jac, failures))
+    return dict(
+        name=request.param,
+        jac=jac,
+        failures=failures,
+        count=count,
+        symbols=symbols,
+        radius=radius,
+        polygon=polygon,
+        k_opt=k_opt,
+        designs=ftws.enumerate_designs(jac, failures),
+    )
 
 
 def brute_force_link_lengths(jac):
@@ -227,13 +235,16 @@ def test_gram_is_jt_j():
     assert_close(ftws.gram(jac), np.einsum("bmi,bmj->bij", jac, jac))
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.ones((2, 3)), "square"),
-    (np.array([[1.0, 0.5], [0.0, 1.0]]), "symmetric"),
-    (np.diag([1.0, 1.0, 1.0]), "rank <= 2"),
-    (np.diag([1.0, -1.0]), "positive semidefinite"),
-    (np.array([[np.nan, 0], [0, 1]]), "finite"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.ones((2, 3)), "square"),
+        (np.array([[1.0, 0.5], [0.0, 1.0]]), "symmetric"),
+        (np.diag([1.0, 1.0, 1.0]), "rank <= 2"),
+        (np.diag([1.0, -1.0]), "positive semidefinite"),
+        (np.array([[np.nan, 0], [0, 1]]), "finite"),
+    ],
+)
 def test_planar_design_rejects_non_planar_grams(bad, match):
     with pytest.raises(ValueError, match=match):
         ftws.planar_design(bad)
@@ -243,7 +254,7 @@ def test_planar_design_rejects_non_planar_grams(bad, match):
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
 def test_signed_permutations_are_all_distinct_signed_permutations(n):
     s = ftws.signed_permutations(n)
-    assert s.shape == (math.factorial(n) * 2 ** n, n, n)
+    assert s.shape == (math.factorial(n) * 2**n, n, n)
     assert all(is_signed_permutation(x) for x in s)
     assert len({x.tobytes() for x in s}) == s.shape[0]
     assert (s[0] == np.eye(n)).all()
@@ -283,11 +294,12 @@ def test_relative_manipulabilities_squared_sum_to_a_binomial(m, n, k):
     for jac in rng.normal(size=(3, m, n)):
         rho = ftws.relative_manipulability_of(jac, k)
         assert rho.shape == (math.comb(n, k),)
-        assert_close(np.sum(rho ** 2), math.comb(n - m, n - m - k))
+        assert_close(np.sum(rho**2), math.comb(n - m, n - m - k))
 
 
-@pytest.mark.parametrize("n, k, published", [(7, 1, 0.378), (8, 1, 0.500), (8, 2, 0.189), (9, 1, 0.577),
-                                             (9, 2, 0.288), (9, 3, 0.109)])
+@pytest.mark.parametrize(
+    "n, k, published", [(7, 1, 0.378), (8, 1, 0.500), (8, 2, 0.189), (9, 1, 0.577), (9, 2, 0.288), (9, 3, 0.109)]
+)
 def test_equal_rho_values_for_m6(n, k, published):
     """rho = sqrt(C(n - k, m) / C(n, m)) is the value when all C(n, k) sets share the Binet-Cauchy sum."""
     m = 6
@@ -311,7 +323,7 @@ def test_equal_rho_is_attained_for_one_failure(n):
     m = 6
     null = harmonic_null_space(n, n - m)
     assert_close(null.T @ null, np.eye(n - m), atol=1e-14)
-    rows = np.linalg.svd(null, full_matrices=True)[0][:, n - m:].T  # orthonormal basis of the complement
+    rows = np.linalg.svd(null, full_matrices=True)[0][:, n - m :].T  # orthonormal basis of the complement
     jac = np.random.default_rng(n).normal(size=(m, m)) @ rows  # any invertible mix keeps rho
     assert_close(ftws.relative_manipulability_of(jac, 1), [math.sqrt(math.comb(n - 1, m) / math.comb(n, m))] * n)
 
@@ -334,14 +346,17 @@ def test_tolerance_absorbs_rounding_noise():
     assert len(ftws.enumerate_designs(jac, 2)) == 14
 
 
-@pytest.mark.parametrize("jac, failures, kw, error, match", [
-    (np.ones((3, 4)), 1, {}, ValueError, "2 x n"),
-    (np.ones((2, 8)), 1, {}, ValueError, "n <= 7"),
-    (np.zeros((2, 3)), 1, {}, ValueError, "zero"),
-    (ftws.optimal_jacobian_3r(), 2, {}, ValueError, "failures"),
-    (ftws.optimal_jacobian_3r(), 1, {"tol": -1.0}, ValueError, "tol"),
-    (np.full((2, 3), np.inf), 1, {}, ValueError, "finite"),
-])
+@pytest.mark.parametrize(
+    "jac, failures, kw, error, match",
+    [
+        (np.ones((3, 4)), 1, {}, ValueError, "2 x n"),
+        (np.ones((2, 8)), 1, {}, ValueError, "n <= 7"),
+        (np.zeros((2, 3)), 1, {}, ValueError, "zero"),
+        (ftws.optimal_jacobian_3r(), 2, {}, ValueError, "failures"),
+        (ftws.optimal_jacobian_3r(), 1, {"tol": -1.0}, ValueError, "tol"),
+        (np.full((2, 3), np.inf), 1, {}, ValueError, "finite"),
+    ],
+)
 def test_enumerate_designs_rejects_bad_input(jac, failures, kw, error, match):
     with pytest.raises(error, match=match):
         ftws.enumerate_designs(jac, failures, **kw)

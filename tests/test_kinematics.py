@@ -9,7 +9,7 @@ import pytest
 from helpers import assert_close, numpy_planar_jacobian
 
 import ftws
-from ftws import _kinematics
+from ftws.kinematics import forward as _kinematics
 
 RNG = np.random.default_rng(7)
 
@@ -17,20 +17,32 @@ RNG = np.random.default_rng(7)
 def dh_arms():
     n = 7
     return [
-        ftws.DH(d=RNG.uniform(-1, 1, n), a=RNG.uniform(0, 1, n), alpha=RNG.uniform(-3, 3, n),
-                offset=RNG.uniform(-3, 3, n)),
-        ftws.DH(d=RNG.uniform(-1, 1, n), a=RNG.uniform(0, 1, n), alpha=RNG.uniform(-3, 3, n),
-                prismatic=(False, True, False, False, True, False, False), prismatic_range=(-0.5, 0.5)),
-        ftws.DH(d=RNG.uniform(-1, 1, n), a=RNG.uniform(0, 1, n), alpha=RNG.uniform(-3, 3, n), task="full",
-                length_scale=0.5, prismatic=(False, False, True, False, False, False, False), prismatic_range=(0, 1)),
+        ftws.DH(
+            d=RNG.uniform(-1, 1, n), a=RNG.uniform(0, 1, n), alpha=RNG.uniform(-3, 3, n), offset=RNG.uniform(-3, 3, n)
+        ),
+        ftws.DH(
+            d=RNG.uniform(-1, 1, n),
+            a=RNG.uniform(0, 1, n),
+            alpha=RNG.uniform(-3, 3, n),
+            prismatic=(False, True, False, False, True, False, False),
+            prismatic_range=(-0.5, 0.5),
+        ),
+        ftws.DH(
+            d=RNG.uniform(-1, 1, n),
+            a=RNG.uniform(0, 1, n),
+            alpha=RNG.uniform(-3, 3, n),
+            task="full",
+            length_scale=0.5,
+            prismatic=(False, False, True, False, False, False, False),
+            prismatic_range=(0, 1),
+        ),
     ]
 
 
 def test_planar_jacobian_is_the_spec_formula():
     lengths = [0.7, 1.3, 0.4, 1.1]
     q = RNG.uniform(-np.pi, np.pi, (50, 4))
-    assert_close(ftws.jacobian(ftws.Planar(lengths), q), numpy_planar_jacobian(lengths, q), rtol=1e-12,
-                 atol=1e-14)
+    assert_close(ftws.jacobian(ftws.Planar(lengths), q), numpy_planar_jacobian(lengths, q), rtol=1e-12, atol=1e-14)
 
 
 def test_planar_pose_adds_a_row_of_length_scale():
@@ -96,8 +108,9 @@ def test_autodiff_of_position_equals_jacobian():
     assert_close(auto, _kinematics.jacobian_single(robot, q), rtol=1e-12, atol=1e-13)
 
 
-@pytest.mark.parametrize("robot", [ftws.Planar([1.0, 0.5, 0.8, 0.3])] + dh_arms()[:2] + [dh_arms()[2]],
-                         ids=lambda r: repr(r))
+@pytest.mark.parametrize(
+    "robot", [ftws.Planar([1.0, 0.5, 0.8, 0.3])] + dh_arms()[:2] + [dh_arms()[2]], ids=lambda r: repr(r)
+)
 def test_distance_and_k_do_not_depend_on_the_first_joint(robot):
     """Why grids drop theta_1: it rotates the whole arm about the base axis."""
     if not robot.free_first_joint:
@@ -107,8 +120,9 @@ def test_distance_and_k_do_not_depend_on_the_first_joint(robot):
     turned[:, 0] += RNG.uniform(-np.pi, np.pi, 20)
     assert_close(ftws.distance(robot, turned), ftws.distance(robot, q), rtol=1e-12)
     k = robot.n_joints - robot.task_dim
-    assert_close(ftws.reduced_sigmas(robot, turned, failures=k), ftws.reduced_sigmas(robot, q, failures=k),
-                 rtol=1e-9, atol=1e-12)
+    assert_close(
+        ftws.reduced_sigmas(robot, turned, failures=k), ftws.reduced_sigmas(robot, q, failures=k), rtol=1e-9, atol=1e-12
+    )
 
 
 def test_joint_positions_end_at_the_end_effector():
@@ -117,15 +131,21 @@ def test_joint_positions_end_at_the_end_effector():
     joints = np.asarray(ftws.joint_positions(robot, q))
     assert joints.shape == (5, 4, 2)
     assert_close(joints[:, -1], ftws.position(robot, q), rtol=1e-12)
-    assert_close(np.linalg.norm(np.diff(joints, axis=1), axis=-1), np.broadcast_to([1.0, 2.0, 0.5], (5, 3)),
-                 rtol=1e-12)
+    assert_close(np.linalg.norm(np.diff(joints, axis=1), axis=-1), np.broadcast_to([1.0, 2.0, 0.5], (5, 3)), rtol=1e-12)
 
 
 # ---------------------------------------------------------- validation
-@pytest.mark.parametrize("lengths,match", [
-    ([1, -0.5, 1], "-0.5"), ([1, float("nan")], "nan"), ([1, float("inf")], "inf"), ([0, 0], "all be zero"),
-    ([], "at least one"), ([[1, 2]], "one-dimensional"),
-])
+@pytest.mark.parametrize(
+    "lengths,match",
+    [
+        ([1, -0.5, 1], "-0.5"),
+        ([1, float("nan")], "nan"),
+        ([1, float("inf")], "inf"),
+        ([0, 0], "all be zero"),
+        ([], "at least one"),
+        ([[1, 2]], "one-dimensional"),
+    ],
+)
 def test_planar_rejects_bad_lengths(lengths, match):
     with pytest.raises(ValueError, match=match):
         ftws.Planar(lengths)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import ftws
+from ftws.io import cache
 
 # Small grids shared by the tests: one compiled shape per (n, k).
 LOCKS = {1: 240, 2: 48}
@@ -44,8 +45,9 @@ def exact_ftws(lengths, k):
     for failed in itertools.combinations(range(n), k):
         free = [j for j in range(n) if j not in failed]
         l0, u0 = segment_range(a, list(range(free[0])))
-        segments = [segment_range(a, list(range(f, free[i + 1] if i + 1 < len(free) else n)))
-                    for i, f in enumerate(free)]
+        segments = [
+            segment_range(a, list(range(f, free[i + 1] if i + 1 < len(free) else n))) for i, f in enumerate(free)
+        ]
         low_sum = sum(lo for lo, _ in segments)
         hi = low_sum - u0
         pieces = [(max(p, 0.0), min(q, hi)) for p, q in pieces if max(p, 0.0) <= min(q, hi)]
@@ -102,8 +104,20 @@ def closest_reach(lengths, failed, locks, target, starts=400, seed=0):
     mu = np.full(x.shape[0], 1e-3)
     for _ in range(60):
         grad = np.stack([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in eye], axis=-1)
-        hess = np.stack([np.stack([(f(x + h * (ei + ej)) - f(x + h * (ei - ej)) - f(x - h * (ei - ej))
-                                    + f(x - h * (ei + ej))) / (4 * h * h) for ej in eye], -1) for ei in eye], -2)
+        hess = np.stack(
+            [
+                np.stack(
+                    [
+                        (f(x + h * (ei + ej)) - f(x + h * (ei - ej)) - f(x - h * (ei - ej)) + f(x - h * (ei + ej)))
+                        / (4 * h * h)
+                        for ej in eye
+                    ],
+                    -1,
+                )
+                for ei in eye
+            ],
+            -2,
+        )
         step = np.linalg.solve(hess + mu[:, None, None] * eye, -grad[..., None])[..., 0]
         better = f(x + step) < f(x)
         x = np.where(better[:, None], x + step, x)
@@ -112,13 +126,16 @@ def closest_reach(lengths, failed, locks, target, starts=400, seed=0):
 
 
 # ------------------------------------------------------ known results
-@pytest.mark.parametrize("lengths, k, expected", [
-    ((1, 1, 1, 1), 1, [(0.0, 2.0)]),  # 2k + 2 equal links: the disk of radius 2l
-    ((0.7,) * 4, 1, [(0.0, 1.4)]),
-    ((1, 1, 1), 1, [(1.0, 1.0)]),  # 2k + 1: no area (a single circle)
-    ((1,) * 6, 2, [(0.0, 2.0)]),
-    ((1,) * 5, 2, [(1.0, 1.0)]),
-])
+@pytest.mark.parametrize(
+    "lengths, k, expected",
+    [
+        ((1, 1, 1, 1), 1, [(0.0, 2.0)]),  # 2k + 2 equal links: the disk of radius 2l
+        ((0.7,) * 4, 1, [(0.0, 1.4)]),
+        ((1, 1, 1), 1, [(1.0, 1.0)]),  # 2k + 1: no area (a single circle)
+        ((1,) * 6, 2, [(0.0, 2.0)]),
+        ((1,) * 5, 2, [(1.0, 1.0)]),
+    ],
+)
 def test_known_results(lengths, k, expected):
     result = ftws_of(lengths, k)
     np.testing.assert_allclose(result.annuli, np.asarray(expected), atol=1e-6, rtol=0)
@@ -126,7 +143,7 @@ def test_known_results(lengths, k, expected):
     assert result.snapped.all()
     # The area fraction of a disk of radius 2l in the reach disk of radius n l.
     lo, hi = expected[0]
-    assert result.area_fraction == pytest.approx((hi ** 2 - lo ** 2) / sum(lengths) ** 2, abs=1e-12)
+    assert result.area_fraction == pytest.approx((hi**2 - lo**2) / sum(lengths) ** 2, abs=1e-12)
 
 
 # ------------------------------------------- against interval analysis
@@ -141,11 +158,15 @@ def random_arms(count, seed):
     return arms
 
 
-@pytest.mark.parametrize("lengths, k", random_arms(10, seed=7) + [
-    ((0.292, 0.783, 0.942, 0.974, 0.212, 0.891), 2),  # an outer boundary at a closure value
-    ((0.65, 0.407, 0.393, 0.91, 0.381, 0.3), 2),  # two annuli
-    ((3.0, 5.5, 4.5, 0.3), 1),  # joint 1 locked leaves two intervals
-])
+@pytest.mark.parametrize(
+    "lengths, k",
+    random_arms(10, seed=7)
+    + [
+        ((0.292, 0.783, 0.942, 0.974, 0.212, 0.891), 2),  # an outer boundary at a closure value
+        ((0.65, 0.407, 0.393, 0.91, 0.381, 0.3), 2),  # two annuli
+        ((3.0, 5.5, 4.5, 0.3), 1),  # joint 1 locked leaves two intervals
+    ],
+)
 def test_matches_interval_analysis(lengths, k):
     result = ftws_of(lengths, k)
     expected = exact_ftws(lengths, k)
@@ -164,8 +185,13 @@ def test_random_arms_include_nonempty_workspaces():
 
 
 # ----------------------------------------------- boundaries are critical
-@pytest.mark.parametrize("lengths", [tuple(np.random.default_rng(s).uniform(0.3, 1.0, n).round(4).tolist())
-                                     for s, n in ((1, 4), (2, 5), (3, 5), (4, 6), (5, 6), (6, 4))])
+@pytest.mark.parametrize(
+    "lengths",
+    [
+        tuple(np.random.default_rng(s).uniform(0.3, 1.0, n).round(4).tolist())
+        for s, n in ((1, 4), (2, 5), (3, 5), (4, 6), (5, 6), (6, 4))
+    ],
+)
 def test_single_failure_boundaries_are_critical_values(lengths):
     """k = 1: every boundary the grid finds, before snapping, is within its error of a |+-a_1 +- ... +- a_n|."""
     result = ftws_of(lengths, 1)
@@ -201,7 +227,7 @@ def test_closure_boundary_is_not_a_critical_value():
 # ---------------------------------------------------- brute-force reach
 @pytest.mark.parametrize("lengths, k", [((1.0, 0.9, 0.8, 0.7), 1), ((0.598, 0.623, 0.829, 0.532, 0.788, 0.769), 2)])
 def test_brute_force_reachability(lengths, k):
-    """Points of the FTWS are reached under sampled failures and locks; points off it are not, under the binding lock."""
+    """FTWS points are reached under sampled failures and locks; points off it are not, under the binding lock."""
     result = ftws_of(lengths, k)
     assert result.has_area
     rng = np.random.default_rng(3)
@@ -229,9 +255,10 @@ def test_brute_force_reachability(lengths, k):
             free = [j for j in range(len(lengths)) if j not in sets[c]]
             theta = np.zeros(len(lengths))
             theta[list(sets[c])] = locks
-            base = tip(np.asarray(lengths)[:free[0]], theta[:free[0]])
-            turns = [locks - np.array([np.arctan2(base[1], base[0]) + shift] + [0.0] * (k - 1))
-                     for shift in (0.0, np.pi)]
+            base = tip(np.asarray(lengths)[: free[0]], theta[: free[0]])
+            turns = [
+                locks - np.array([np.arctan2(base[1], base[0]) + shift] + [0.0] * (k - 1)) for shift in (0.0, np.pi)
+            ]
             gap = max(closest_reach(lengths, sets[c], t, target) for t in turns)
         else:
             gap = closest_reach(lengths, sets[c], locks, target)
@@ -248,19 +275,23 @@ def test_chunk_size_does_not_change_the_result():
 
 
 def test_catalog_entry_defaults():
-    result = ftws.locked_joint_ftws(ftws.catalog["equal-4r"], lock_resolution=LOCKS[1], radii=RADII,
-                                    progress=False, dtype=np.float64)
+    result = ftws.locked_joint_ftws(
+        ftws.catalog["equal-4r"], lock_resolution=LOCKS[1], radii=RADII, progress=False, dtype=np.float64
+    )
     assert result.failures == 1 and result.name == "equal-4r"
     np.testing.assert_allclose(result.annuli, [[0.0, 2.0]], atol=1e-12)
 
 
-@pytest.mark.parametrize("kwargs, error, match", [
-    ({"failures": 3}, ValueError, "failures"),
-    ({"failures": 0}, ValueError, "failures"),
-    ({"lock_resolution": 1}, ValueError, "lock_resolution"),
-    ({"radii": 0}, ValueError, "radii"),
-    ({"snap_tol": -1.0}, ValueError, "snap_tol"),
-])
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"failures": 3}, ValueError, "failures"),
+        ({"failures": 0}, ValueError, "failures"),
+        ({"lock_resolution": 1}, ValueError, "lock_resolution"),
+        ({"radii": 0}, ValueError, "radii"),
+        ({"snap_tol": -1.0}, ValueError, "snap_tol"),
+    ],
+)
 def test_bad_input(kwargs, error, match):
     with pytest.raises(error, match=match):
         ftws.locked_joint_ftws(ftws.Planar([1, 1, 1, 1]), **({"failures": 1} | kwargs), progress=False)
@@ -273,34 +304,69 @@ def test_spatial_arm_is_refused():
 
 # ------------------------------------------------------ files, CLI, plot
 def test_save_load_round_trip_and_cache(tmp_path):
-    from ftws import _results
-
     path = tmp_path / "ftws.h5"
-    first = ftws.locked_joint_ftws(ftws.Planar([1, 1, 1, 1]), 1, lock_resolution=LOCKS[1], radii=RADII,
-                                   progress=False, dtype=np.float64, cache=path)
-    hits = _results.CACHE_EVENTS["hit"]
-    again = ftws.locked_joint_ftws(ftws.Planar([1, 1, 1, 1]), 1, lock_resolution=LOCKS[1], radii=RADII,
-                                   progress=False, dtype=np.float64, cache=path)
-    assert _results.CACHE_EVENTS["hit"] == hits + 1
+    first = ftws.locked_joint_ftws(
+        ftws.Planar([1, 1, 1, 1]),
+        1,
+        lock_resolution=LOCKS[1],
+        radii=RADII,
+        progress=False,
+        dtype=np.float64,
+        cache=path,
+    )
+    hits = cache.CACHE_EVENTS["hit"]
+    again = ftws.locked_joint_ftws(
+        ftws.Planar([1, 1, 1, 1]),
+        1,
+        lock_resolution=LOCKS[1],
+        radii=RADII,
+        progress=False,
+        dtype=np.float64,
+        cache=path,
+    )
+    assert cache.CACHE_EVENTS["hit"] == hits + 1
     loaded = ftws.load(path)
     for result in (again, loaded):
         assert isinstance(result, ftws.LockedJointFTWS)
-        for name in ("annuli", "raw_annuli", "boundary_kind", "critical_radii", "closure_values", "radii", "margin",
-                     "binding_locks"):
+        for name in (
+            "annuli",
+            "raw_annuli",
+            "boundary_kind",
+            "critical_radii",
+            "closure_values",
+            "radii",
+            "margin",
+            "binding_locks",
+        ):
             np.testing.assert_array_equal(getattr(result, name), getattr(first, name))
         assert result.robot.describe() == first.robot.describe() and result.snap_tol == first.snap_tol
     assert loaded.metadata["request"]["kind"] == "locked_joint_ftws" and "jax_version" in loaded.metadata
     with pytest.raises(ValueError, match="different result"):
-        ftws.locked_joint_ftws(ftws.Planar([1, 1, 1, 1]), 1, lock_resolution=12, radii=RADII, progress=False,
-                               cache=path)
+        ftws.locked_joint_ftws(
+            ftws.Planar([1, 1, 1, 1]), 1, lock_resolution=12, radii=RADII, progress=False, cache=path
+        )
 
 
 def test_cli_writes_result_and_figure(tmp_path, capsys):
-    from ftws.cli import main
+    from ftws.cli.main import main
 
     out = tmp_path / "four.h5"
-    rc = main(["ftws", "planar:1,1,1,1", "-k", "1", "--lock-resolution", str(LOCKS[1]), "--radii", str(RADII),
-               "--dtype", "float64", "-o", str(out)])
+    rc = main(
+        [
+            "ftws",
+            "planar:1,1,1,1",
+            "-k",
+            "1",
+            "--lock-resolution",
+            str(LOCKS[1]),
+            "--radii",
+            str(RADII),
+            "--dtype",
+            "float64",
+            "-o",
+            str(out),
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "disk r <= 2" in text and "critical" in text
     assert out.exists() and out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -320,7 +386,8 @@ def test_plot_draws_annuli_and_critical_circles():
     circles = [p for p in plane.patches if isinstance(p, Circle) and not isinstance(p, Wedge)]
     radii = sorted(round(c.get_radius(), 9) for c in circles)
     # The FTWS circle r = 1 (no area) and every positive critical / closure value.
-    expected = sorted([1.0] + [round(r, 9) for r in np.concatenate([result.critical_radii, result.closure_values])
-                               if r > 0])
+    expected = sorted(
+        [1.0] + [round(r, 9) for r in np.concatenate([result.critical_radii, result.closure_values]) if r > 0]
+    )
     assert radii == expected
     assert len(fig.axes) == 2 and fig.axes[1].lines  # the margin panel

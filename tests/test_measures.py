@@ -7,7 +7,7 @@ import pytest
 from helpers import EPS64, PUBLISHED_6X8, assert_close, numpy_reduced_sigmas
 
 import ftws
-from ftws import _measures
+from ftws.kernel import measures as _measures
 
 RNG = np.random.default_rng(20141)
 
@@ -17,16 +17,23 @@ def random_planar(n, task="position"):
 
 
 def random_dh(n, task="position"):
-    return ftws.DH(d=RNG.uniform(-1, 1, n), a=RNG.uniform(0, 1.5, n), alpha=RNG.uniform(-np.pi, np.pi, n),
-                   offset=RNG.uniform(-np.pi, np.pi, n), task=task, length_scale=0.7 if task == "full" else None)
+    return ftws.DH(
+        d=RNG.uniform(-1, 1, n),
+        a=RNG.uniform(0, 1.5, n),
+        alpha=RNG.uniform(-np.pi, np.pi, n),
+        offset=RNG.uniform(-np.pi, np.pi, n),
+        task=task,
+        length_scale=0.7 if task == "full" else None,
+    )
 
 
 def configurations(n, count=300):
     """Random configurations, half of them within 1e-7..1e-3 of a stretched or folded arm."""
     q = RNG.uniform(-np.pi, np.pi, (count, n))
-    near = q[count // 2:]
+    near = q[count // 2 :]
     near[:] = RNG.choice([0.0, np.pi], size=near.shape) + RNG.normal(size=near.shape) * 10.0 ** RNG.uniform(
-        -7, -3, size=near.shape)
+        -7, -3, size=near.shape
+    )
     return q
 
 
@@ -78,8 +85,9 @@ def test_raw_jacobians_match_numpy_including_rank_deficient(m, n):
         check_against_numpy(jac, k, ftws.reduced_sigmas_of(jac, k))
 
 
-@pytest.mark.parametrize("sigmas", [(1, 1, 1e-3), (1, 1, 0.5), (1, 1 + 1e-9, 1e-6), (1, 0.3, 0.3), (1, 1, 1),
-                                    (2, 1, 1), (5, 1e-3, 1e-6)])
+@pytest.mark.parametrize(
+    "sigmas", [(1, 1, 1e-3), (1, 1, 0.5), (1, 1 + 1e-9, 1e-6), (1, 0.3, 0.3), (1, 1, 1), (2, 1, 1), (5, 1e-3, 1e-6)]
+)
 def test_3x3_with_repeated_singular_values(sigmas):
     """Repeated singular values break the trigonometric eigen formula; the m=3 path must not care."""
     u, _ = np.linalg.qr(RNG.normal(size=(50, 3, 3)))
@@ -90,8 +98,19 @@ def test_3x3_with_repeated_singular_values(sigmas):
     assert_close(got, np.full(50, min(sigmas)), rtol=1e-9, atol=64 * EPS64 * max(sigmas))
 
 
-SPECTRA = [(3.0, 1.0, 0.2), (1.0, 0.3, 0.3), (1.0, 1.0, 0.01), (0.7, 0.7, 0.7), (0.0, 0.0, 0.0), (2.0, 0.0, 0.0),
-           (1.0, 1.0, 0.0), (1.0, -1.0, -1.0), (3.0, 1.0, -2.0), (1.0, 1.0 - 1e-9, 1e-12), (1.0, 1e-8, 1e-8 + 1e-17)]
+SPECTRA = [
+    (3.0, 1.0, 0.2),
+    (1.0, 0.3, 0.3),
+    (1.0, 1.0, 0.01),
+    (0.7, 0.7, 0.7),
+    (0.0, 0.0, 0.0),
+    (2.0, 0.0, 0.0),
+    (1.0, 1.0, 0.0),
+    (1.0, -1.0, -1.0),
+    (3.0, 1.0, -2.0),
+    (1.0, 1.0 - 1e-9, 1e-12),
+    (1.0, 1e-8, 1e-8 + 1e-17),
+]
 
 
 @pytest.mark.parametrize("rotated", [True, False], ids=["rotated", "diagonal"])
@@ -130,8 +149,6 @@ def test_optimal_planar_3r_jacobian():
     jac = math.sqrt(2 / 3) * np.array([[1, -0.5, -0.5], [0, math.sqrt(3) / 2, -math.sqrt(3) / 2]])
     assert_close(np.linalg.svd(jac, compute_uv=False), [1, 1], rtol=1e-14)
     assert_close(ftws.reduced_sigmas_of(jac, 1), np.full(3, 1 / math.sqrt(3)), rtol=1e-14)
-
-
 
 
 def test_published_optimal_6x8_jacobian():

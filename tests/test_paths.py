@@ -4,12 +4,11 @@ import math
 
 import numpy as np
 import pytest
+from test_refine import BINS, numpy_k, planar_fk
 
 import ftws
-from ftws import _paths
-from ftws._curve import MaxKCurve
-
-from test_refine import BINS, numpy_k, planar_fk
+from ftws.maps import paths as _paths
+from ftws.maps.curve import MaxKCurve
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +80,16 @@ def test_design_point_outside_the_region_gives_an_empty_crossing():
 
 def test_non_planar_arms_are_refused():
     robot = ftws.catalog["pk1996-5dof"].robot
-    curve = MaxKCurve(robot=robot, failures=1, bin_edges=np.linspace(0, 5, 5), max_k=np.ones(4),
-                      argmax_q=np.zeros((4, 5)), argmax_distance=np.ones(4), sigmas=np.ones((4, 5)),
-                      grid=ftws.joint_grid(robot, 4), dtype="float64")
+    curve = MaxKCurve(
+        robot=robot,
+        failures=1,
+        bin_edges=np.linspace(0, 5, 5),
+        max_k=np.ones(4),
+        argmax_q=np.zeros((4, 5)),
+        argmax_distance=np.ones(4),
+        sigmas=np.ones((4, 5)),
+        grid=ftws.joint_grid(robot, 4),
+        dtype="float64",
+    )
     with pytest.raises(ValueError, match="planar"):
         ftws.radial_path(curve, threshold=0.1, design_distance=1.0)

@@ -1,4 +1,4 @@
-"""Figures (ftws._plot): real image files, and the drawn data is the curve's."""
+"""Figures (ftws.plot.curve): real image files, and the drawn data is the curve's."""
 
 import dataclasses
 import re
@@ -10,7 +10,8 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 import ftws
-from ftws import _plot
+from ftws.plot.results import plot
+from ftws.plot.style import save_figure
 
 ENTRY = ftws.catalog["bg2014-3r-1"]
 
@@ -105,11 +106,11 @@ def test_failed_save_keeps_the_existing_figure(curve, tmp_path, monkeypatch):
 
     monkeypatch.setattr(fig, "savefig", broken)
     with pytest.raises(OSError, match="disk full"):
-        _plot.save_figure(fig, path)
+        save_figure(fig, path)
     assert path.read_bytes() == before and sorted(tmp_path.iterdir()) == [path]
 
 
 def test_plot_dispatches_on_the_result_type(curve):
-    assert _plot.plot(curve).axes[0].get_lines()
+    assert plot(curve).axes[0].get_lines()
     with pytest.raises(TypeError, match="no plot for a dict"):
-        _plot.plot({"max_k": [1.0]})
+        plot({"max_k": [1.0]})

@@ -13,7 +13,7 @@ import pytest
 from helpers import numpy_reduced_sigmas
 
 import ftws
-from ftws import _refine
+from ftws.maps import refine as _refine
 
 SQRT_2_3 = math.sqrt(2 / 3)
 BINS = 40  # one bin count (one compiled shape) for every curve here
@@ -47,8 +47,7 @@ def brute_force_curve(lengths, failures, resolution, edges, chunk=1 << 16):
         q = np.concatenate([np.zeros((idx.size, 1)), axis[digits]], axis=1)
         p, jac = planar_fk(lengths, q)
         k = numpy_k(jac, failures)
-        b = np.clip(np.floor(np.hypot(p[:, 0], p[:, 1]) / edges[-1] * (len(edges) - 1)).astype(int), 0,
-                    len(edges) - 2)
+        b = np.clip(np.floor(np.hypot(p[:, 0], p[:, 1]) / edges[-1] * (len(edges) - 1)).astype(int), 0, len(edges) - 2)
         np.maximum.at(best, b, k)
     return best
 
@@ -58,17 +57,19 @@ THREE_R = [f"bg2014-3r-{i}" for i in range(1, 5)]
 
 @pytest.fixture(scope="module")
 def refined_3r():
-    return {name: ftws.max_k_curve(name, resolution=48, bins=BINS, refine=True, progress=False)
-            for name in THREE_R}
+    return {name: ftws.max_k_curve(name, resolution=48, bins=BINS, refine=True, progress=False) for name in THREE_R}
 
 
 # -------------------------------------------------- the local model is right
-@pytest.mark.parametrize("robot, failures, seed", [
-    (ftws.Planar([0.7, 1.1, 0.5]), 1, 0),
-    (ftws.catalog["bg2014-4r-7"].robot, 2, 1),
-    (ftws.Planar([0.7, 1.1, 0.5, 0.9], task="pose", length_scale=0.8), 1, 2),  # m = 3: eigh path
-    (ftws.catalog["pk1996-5dof"].robot, 1, 3),
-])
+@pytest.mark.parametrize(
+    "robot, failures, seed",
+    [
+        (ftws.Planar([0.7, 1.1, 0.5]), 1, 0),
+        (ftws.catalog["bg2014-4r-7"].robot, 2, 1),
+        (ftws.Planar([0.7, 1.1, 0.5, 0.9], task="pose", length_scale=0.8), 1, 2),  # m = 3: eigh path
+        (ftws.catalog["pk1996-5dof"].robot, 1, 3),
+    ],
+)
 def test_sigma_gradients_match_finite_differences(robot, failures, seed):
     grid = ftws.joint_grid(robot, 4)
     local = jax.jit(_refine.sigmas_and_gradients, static_argnums=(1, 3))
@@ -77,9 +78,17 @@ def test_sigma_gradients_match_finite_differences(robot, failures, seed):
     x = rng.uniform(-np.pi, np.pi, len(grid.joints))
     sig, grad = (np.asarray(a) for a in local(robot, space, x, failures))
     h = 1e-6
-    fd = np.stack([(np.asarray(local(robot, space, x + h * e, failures)[0])
-                    - np.asarray(local(robot, space, x - h * e, failures)[0])) / (2 * h)
-                   for e in np.eye(x.size)], axis=1)
+    fd = np.stack(
+        [
+            (
+                np.asarray(local(robot, space, x + h * e, failures)[0])
+                - np.asarray(local(robot, space, x - h * e, failures)[0])
+            )
+            / (2 * h)
+            for e in np.eye(x.size)
+        ],
+        axis=1,
+    )
     np.testing.assert_allclose(grad, fd, atol=1e-7 * (1 + np.abs(fd).max()))
 
 
@@ -159,8 +168,11 @@ def test_max_k_at_pins_the_distance_and_never_beats_its_bin(refined_3r):
 # -------------------------------------------------------- grid independence
 @pytest.mark.parametrize("name", THREE_R + ["bg2014-4r-1", "bg2014-4r-2"])
 def test_resolutions_48_and_256_agree(refined_3r, name):
-    coarse = refined_3r[name] if name in refined_3r else \
-        ftws.max_k_curve(name, resolution=48, bins=BINS, refine=True, progress=False)
+    coarse = (
+        refined_3r[name]
+        if name in refined_3r
+        else ftws.max_k_curve(name, resolution=48, bins=BINS, refine=True, progress=False)
+    )
     fine = ftws.max_k_curve(name, resolution=256, bins=BINS, refine=True, progress=False)
     np.testing.assert_allclose(coarse.max_k, fine.max_k, atol=1e-6, rtol=0)
 

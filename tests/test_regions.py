@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws._curve import MaxKCurve
+from ftws.maps.curve import MaxKCurve
 
 
 def synthetic_curve(values, reach, k_opt=None, name=None):
@@ -14,9 +14,19 @@ def synthetic_curve(values, reach, k_opt=None, name=None):
     values = np.asarray(values, float)
     bins = values.size
     robot = ftws.Planar([reach / 2, reach / 2])
-    return MaxKCurve(robot=robot, failures=1, bin_edges=np.linspace(0, reach, bins + 1), max_k=values,
-                     argmax_q=np.zeros((bins, 2)), argmax_distance=np.zeros(bins), sigmas=values[:, None],
-                     grid=ftws.joint_grid(robot, 4), dtype="float64", k_opt=k_opt, name=name)
+    return MaxKCurve(
+        robot=robot,
+        failures=1,
+        bin_edges=np.linspace(0, reach, bins + 1),
+        max_k=values,
+        argmax_q=np.zeros((bins, 2)),
+        argmax_distance=np.zeros(bins),
+        sigmas=values[:, None],
+        grid=ftws.joint_grid(robot, 4),
+        dtype="float64",
+        k_opt=k_opt,
+        name=name,
+    )
 
 
 # ------------------------------------------------------------- known annuli
@@ -28,7 +38,7 @@ def test_piecewise_constant_curve_gives_its_annuli_exactly():
     np.testing.assert_allclose(regions.annuli, [[0.3, 0.5], [1.0, 1.6]], atol=1e-12)
     assert regions.pieces == 2
     assert regions.design_piece == 1 and regions.design_annulus == pytest.approx((1.0, 1.6))
-    assert regions.area_fraction == pytest.approx(((0.5 ** 2 - 0.3 ** 2) + (1.6 ** 2 - 1.0 ** 2)) / reach ** 2)
+    assert regions.area_fraction == pytest.approx(((0.5**2 - 0.3**2) + (1.6**2 - 1.0**2)) / reach**2)
     assert regions.radial_fraction == pytest.approx((0.2 + 0.6) / reach)
     assert regions.in_region.sum() == 40
 
@@ -44,8 +54,8 @@ def test_smooth_curve_region_contains_the_true_annulus_within_one_bin():
     r_in, r_out = regions.annuli[0]
     width = reach / bins
     assert r_in <= 0.5 <= r_in + width and r_out - width <= 1.5 <= r_out
-    exact_area = (1.5 ** 2 - 0.5 ** 2) / reach ** 2
-    assert exact_area <= regions.area_fraction <= exact_area + 2 * 2 * width * 1.5 / reach ** 2
+    exact_area = (1.5**2 - 0.5**2) / reach**2
+    assert exact_area <= regions.area_fraction <= exact_area + 2 * 2 * width * 1.5 / reach**2
 
 
 def test_region_is_empty_above_the_maximum_and_the_whole_disk_below_the_minimum():
@@ -91,15 +101,18 @@ def test_design_distance_comes_from_the_catalog():
     assert ftws.ft_regions(curve).design_distance == pytest.approx(math.sqrt(2 / 3))
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(threshold=0.5, fraction=0.9), "not both"),
-    (dict(threshold=-0.1), "threshold"),
-    (dict(threshold=float("nan")), "threshold"),
-    (dict(fraction=0.0), "fraction"),
-    (dict(threshold=0.5, rtol=1.5), "rtol"),
-    (dict(threshold=0.5, rtol=-1e-3), "rtol"),
-    (dict(threshold=0.5, design_distance=-1.0), "design_distance"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(threshold=0.5, fraction=0.9), "not both"),
+        (dict(threshold=-0.1), "threshold"),
+        (dict(threshold=float("nan")), "threshold"),
+        (dict(fraction=0.0), "fraction"),
+        (dict(threshold=0.5, rtol=1.5), "rtol"),
+        (dict(threshold=0.5, rtol=-1e-3), "rtol"),
+        (dict(threshold=0.5, design_distance=-1.0), "design_distance"),
+    ],
+)
 def test_bad_arguments_are_value_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ftws.ft_regions(synthetic_curve(np.ones(4), 1.0, k_opt=1.0), **kwargs)

@@ -1,4 +1,4 @@
-"""HDF5 result files and the cache on them (ftws._results).
+"""HDF5 result files and the cache on them (ftws.io.hdf5).
 
 Round trips are checked field by field against the saved object; the file
 layout is read back with h5py directly (not through ``ftws.load``), and the
@@ -18,9 +18,10 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws import _curve, _results
-from ftws._curve import MaxKCurve, curve_request
-from ftws._grid import joint_grid
+from ftws.io import cache, hdf5, results
+from ftws.io.provenance import provenance
+from ftws.kernel.grid import joint_grid
+from ftws.maps.curve import MaxKCurve, curve_request
 
 # A 3R arm whose reach disk has a hole (|p| >= 0.6): the bins below are empty (NaN).
 HOLE = ftws.Planar([1.0, 0.2, 0.2])
@@ -29,8 +30,9 @@ RES, BINS = 24, 20
 
 @pytest.fixture(scope="module")
 def curve64():
-    return ftws.max_k_curve(HOLE, resolution=RES, bins=BINS, dtype=np.float64, k_opt=0.125, name="hole-3r",
-                            progress=False)
+    return ftws.max_k_curve(
+        HOLE, resolution=RES, bins=BINS, dtype=np.float64, k_opt=0.125, name="hole-3r", progress=False
+    )
 
 
 @pytest.fixture(scope="module")
@@ -50,22 +52,39 @@ def synthetic_curve(robot, failures, seed=0, resolution=3, bins=7):
     k = sigmas.min(axis=1)
     dist = np.where(empty, np.nan, rng.uniform(0.0, robot.reach(), bins))
     request = curve_request(robot, failures, grid, bins, np.float64, False)
-    metadata = dict(_curve.provenance(np.float64, 0.25), request=request, note={"nested": [1, 2.5, None]})
-    return MaxKCurve(robot=robot, failures=failures, bin_edges=np.linspace(0.0, robot.reach(), bins + 1),
-                     max_k=k, argmax_q=q, argmax_distance=dist, sigmas=sigmas, grid=grid, dtype="float64",
-                     metadata=metadata)
+    metadata = dict(provenance(np.float64, 0.25), request=request, note={"nested": [1, 2.5, None]})
+    return MaxKCurve(
+        robot=robot,
+        failures=failures,
+        bin_edges=np.linspace(0.0, robot.reach(), bins + 1),
+        max_k=k,
+        argmax_q=q,
+        argmax_distance=dist,
+        sigmas=sigmas,
+        grid=grid,
+        dtype="float64",
+        metadata=metadata,
+    )
 
 
 SYNTHETIC = {
     "dh-full-prismatic": lambda: synthetic_curve(
-        ftws.DH(d=[0.3, 0.0, 0.1, 0.0, 0.2, 0.0, 0.1], a=[0.0, 1.0, 0.5, 0.0, 0.4, 0.3, 0.0],
-                alpha=[np.pi / 2, 0.0, -np.pi / 2, np.pi / 2, 0.0, -np.pi / 2, 0.0],
-                offset=[0.0, 0.1, 0.0, -0.2, 0.0, 0.0, 0.3],
-                prismatic=(False, False, True, False, False, False, False), task="full", length_scale=0.7,
-                prismatic_range=(-0.5, 0.5)), failures=1),
+        ftws.DH(
+            d=[0.3, 0.0, 0.1, 0.0, 0.2, 0.0, 0.1],
+            a=[0.0, 1.0, 0.5, 0.0, 0.4, 0.3, 0.0],
+            alpha=[np.pi / 2, 0.0, -np.pi / 2, np.pi / 2, 0.0, -np.pi / 2, 0.0],
+            offset=[0.0, 0.1, 0.0, -0.2, 0.0, 0.0, 0.3],
+            prismatic=(False, False, True, False, False, False, False),
+            task="full",
+            length_scale=0.7,
+            prismatic_range=(-0.5, 0.5),
+        ),
+        failures=1,
+    ),
     "dh-position": lambda: synthetic_curve(ftws.catalog["pk1996-5dof"].robot, failures=2, seed=1),
-    "planar-pose": lambda: synthetic_curve(ftws.Planar([1.0, 0.7, 0.5, 0.3, 0.2], task="pose", length_scale=0.5),
-                                           failures=2, seed=2),
+    "planar-pose": lambda: synthetic_curve(
+        ftws.Planar([1.0, 0.7, 0.5, 0.3, 0.2], task="pose", length_scale=0.5), failures=2, seed=2
+    ),
 }
 
 
@@ -114,8 +133,7 @@ class TestRoundTrip:
         loaded = ftws.load(ftws.save(curve64, tmp_path / "c.h5"))
         # the restored robot is a real robot: the kernel gives the stored K at the stored configuration
         valid = np.isfinite(loaded.max_k)
-        k = ftws.fault_tolerance(loaded.robot, loaded.argmax_q[valid], failures=loaded.failures,
-                                 dtype=np.float64)
+        k = ftws.fault_tolerance(loaded.robot, loaded.argmax_q[valid], failures=loaded.failures, dtype=np.float64)
         np.testing.assert_allclose(k, loaded.max_k[valid], rtol=1e-12)
 
     def test_save_creates_folders(self, curve64, tmp_path):
@@ -137,8 +155,10 @@ def planar_k_numpy(lengths, q, failures):
     joints = np.concatenate([np.zeros((2, 1)), np.cumsum(links, axis=1)[:, :-1]], axis=1)
     r = p[:, None] - joints
     jac = np.stack([-r[1], r[0]])  # R90 (p - p_i)
-    sig = [np.linalg.svd(np.delete(jac, list(f), axis=1), compute_uv=False)[-1]
-           for f in itertools.combinations(range(len(lengths)), failures)]
+    sig = [
+        np.linalg.svd(np.delete(jac, list(f), axis=1), compute_uv=False)[-1]
+        for f in itertools.combinations(range(len(lengths)), failures)
+    ]
     return min(sig), np.linalg.norm(p)
 
 
@@ -146,14 +166,18 @@ class TestFileLayout:
     def test_format_marker_and_kind(self, curve64, tmp_path):
         with h5py.File(ftws.save(curve64, tmp_path / "c.h5"), "r") as f:
             assert f.attrs["ftws_format"] == "ftws-result"
-            assert int(f.attrs["ftws_format_version"]) == _results.FORMAT_VERSION
+            assert int(f.attrs["ftws_format_version"]) == hdf5.FORMAT_VERSION
             assert f.attrs["kind"] == "max_k_curve"
 
     def test_inputs_are_attributes(self, curve64, tmp_path):
         with h5py.File(ftws.save(curve64, tmp_path / "c.h5"), "r") as f:
             inputs = dict(f["inputs"].attrs)
-            assert json.loads(inputs["robot"]) == {"type": "Planar", "lengths": [1.0, 0.2, 0.2],
-                                                   "task": "position", "length_scale": 1.0}
+            assert json.loads(inputs["robot"]) == {
+                "type": "Planar",
+                "lengths": [1.0, 0.2, 0.2],
+                "task": "position",
+                "length_scale": 1.0,
+            }
             assert int(inputs["failures"]) == 1 and int(inputs["bins"]) == BINS
             assert inputs["dtype"] == "float64" and inputs["name"] == "hole-3r"
             assert float(inputs["k_opt"]) == 0.125
@@ -161,12 +185,19 @@ class TestFileLayout:
             assert grid["joints"] == [1, 2] and grid["resolution"] == [RES, RES]  # theta_1 is dropped
             assert grid["lower"] == [-np.pi] * 2 and grid["upper"] == [np.pi] * 2
             request = json.loads(f.attrs["request"])
-        assert request == {"kind": "max_k_curve", "robot": json.loads(inputs["robot"]), "failures": 1,
-                           "grid": grid, "bins": BINS, "dtype": "float64", "refine": False}
+        assert request == {
+            "kind": "max_k_curve",
+            "robot": json.loads(inputs["robot"]),
+            "failures": 1,
+            "grid": grid,
+            "bins": BINS,
+            "dtype": "float64",
+            "refine": False,
+        }
 
     def test_provenance(self, curve64, tmp_path):
         with h5py.File(ftws.save(curve64, tmp_path / "c.h5"), "r") as f:
-            prov = _results.read_attrs(f["provenance"])
+            prov = hdf5.read_attrs(f["provenance"])
         assert prov["ftws_version"] == ftws.__version__
         assert prov["jax_version"] == jax.__version__ and prov["numpy_version"] == np.__version__
         assert prov["devices"] == [str(d) for d in jax.devices()] and prov["backend"] == jax.default_backend()
@@ -194,12 +225,21 @@ class TestFileLayout:
             assert data["critical_failure"][b] == np.argmin(sig[b])
 
     def test_attributes_round_trip_exactly(self, tmp_path):
-        values = {"i": 3, "f": 0.1, "nan": float("nan"), "s": "text", "b": True, "none": None,
-                  "list": [1, 2.5, "x"], "dict": {"a": [1, {"b": None}]}, "big": 2**40}
+        values = {
+            "i": 3,
+            "f": 0.1,
+            "nan": float("nan"),
+            "s": "text",
+            "b": True,
+            "none": None,
+            "list": [1, 2.5, "x"],
+            "dict": {"a": [1, {"b": None}]},
+            "big": 2**40,
+        }
         with h5py.File(tmp_path / "a.h5", "w") as f:
-            _results.write_attrs(f, values)
+            hdf5.write_attrs(f, values)
         with h5py.File(tmp_path / "a.h5", "r") as f:
-            back = _results.read_attrs(f)
+            back = hdf5.read_attrs(f)
         assert math.isnan(back.pop("nan"))
         del values["nan"]
         assert back == values
@@ -255,7 +295,7 @@ def test_not_a_result_is_a_clear_value_error(case, curve64, tmp_path):
         ftws.load(path)
     if case != "missing-dataset":  # the header alone is intact there
         with pytest.raises(ValueError, match=re.escape(str(path))):
-            _results.read_header(path)
+            hdf5.read_header(path)
 
 
 # -------------------------------------------------------------- atomic save
@@ -263,13 +303,13 @@ def test_not_a_result_is_a_clear_value_error(case, curve64, tmp_path):
 def test_failed_save_keeps_the_existing_file(error, curve64, curve32, tmp_path, monkeypatch):
     path = ftws.save(curve64, tmp_path / "c.h5")
     before = path.read_bytes()
-    entry = _results.KINDS["max_k_curve"]
+    entry = results.KINDS["max_k_curve"]
 
     def half_written(curve, root):
         root.create_dataset("max_k", data=np.zeros(3))
         raise error
 
-    monkeypatch.setitem(_results.KINDS, "max_k_curve", dataclasses.replace(entry, to_h5=half_written))
+    monkeypatch.setitem(results.KINDS, "max_k_curve", dataclasses.replace(entry, to_h5=half_written))
     with pytest.raises(type(error)):
         ftws.save(curve32, path)
     monkeypatch.undo()
@@ -278,8 +318,8 @@ def test_failed_save_keeps_the_existing_file(error, curve64, curve32, tmp_path, 
     assert sorted(tmp_path.iterdir()) == [path]  # no temporary file left behind
 
 
-def test_register_a_new_kind(tmp_path):
-    """Another module can add a result type without touching _results."""
+def test_a_new_kind_in_the_table(tmp_path, monkeypatch):
+    """A result type is savable and loadable by its entry in the table of kinds, and only then."""
 
     @dataclasses.dataclass
     class Annuli:
@@ -288,21 +328,19 @@ def test_register_a_new_kind(tmp_path):
         metadata: dict
 
     def to_h5(result, root):
-        _results.write_attrs(root.create_group("inputs"), {"threshold": result.threshold})
-        _results.write_dataset(root, "radii", result.radii, "(r_in, r_out) per annulus")
+        hdf5.write_attrs(root.create_group("inputs"), {"threshold": result.threshold})
+        hdf5.write_dataset(root, "radii", result.radii, "(r_in, r_out) per annulus")
 
     def from_h5(root, metadata):
-        return Annuli(root["radii"][()], _results.read_attrs(root["inputs"])["threshold"], metadata)
+        return Annuli(root["radii"][()], hdf5.read_attrs(root["inputs"])["threshold"], metadata)
 
-    try:
-        _results.register("test_annuli", Annuli, to_h5, from_h5)
+    with monkeypatch.context() as patch:
+        patch.setitem(results.KINDS, "test_annuli", hdf5.ResultKind("test_annuli", Annuli, to_h5, from_h5))
         original = Annuli(np.array([[0.5, 1.0], [1.5, 2.0]]), 0.9, {"request": {"kind": "test_annuli", "x": 1}})
         loaded = ftws.load(ftws.save(original, tmp_path / "a.h5"))
         assert isinstance(loaded, Annuli) and loaded.threshold == 0.9 and loaded.metadata == original.metadata
         np.testing.assert_array_equal(loaded.radii, original.radii)
-        assert _results.read_header(tmp_path / "a.h5").kind == "test_annuli"
-    finally:
-        _results.KINDS.pop("test_annuli", None)
+        assert hdf5.read_header(tmp_path / "a.h5").kind == "test_annuli"
     with pytest.raises(ValueError, match=r"kind 'test_annuli'.*cannot read"):
         ftws.load(tmp_path / "a.h5")
 
@@ -310,8 +348,6 @@ def test_register_a_new_kind(tmp_path):
 # -------------------------------------------------------------------- cache
 BASE = dict(resolution=8, bins=BINS, dtype=np.float64)
 ARM4 = [1.0, 0.8, 0.6, 0.4]
-
-
 
 
 @pytest.fixture
@@ -332,35 +368,37 @@ class TestCache:
 
         path = tmp_path / "c.h5"
         request = curve64.metadata["request"]
-        first = _results.cached(path, request, compute)
-        second = _results.cached(path, request, compute)
+        first = cache.cached(path, request, compute, results.KINDS["max_k_curve"])
+        second = cache.cached(path, request, compute, results.KINDS["max_k_curve"])
         assert len(calls) == 1
         assert_same_curve(second, first)
         # overwrite recomputes even when the file holds the same request
-        _results.cached(path, request, compute, overwrite=True)
+        cache.cached(path, request, compute, results.KINDS["max_k_curve"], overwrite=True)
         assert len(calls) == 2
 
     def test_same_request_is_served_from_the_file(self, cached_file, compute_calls):
         path, curve = cached_file
         stamp = path.stat().st_mtime_ns
-        hits = _results.CACHE_EVENTS["hit"]
+        hits = cache.CACHE_EVENTS["hit"]
         # chunk size and progress do not change the values, so they are not part of the key
-        again = ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, chunk_size=100, progress=True,
-                                 **BASE)
+        again = ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, chunk_size=100, progress=True, **BASE)
         assert len(compute_calls) == 1
-        assert _results.CACHE_EVENTS["hit"] == hits + 1
+        assert cache.CACHE_EVENTS["hit"] == hits + 1
         assert path.stat().st_mtime_ns == stamp
         assert_same_curve(again, curve)
 
-    @pytest.mark.parametrize("change, differs", [
-        (dict(failures=2), "failures"),
-        (dict(resolution=9), "grid.resolution"),
-        (dict(bins=BINS + 1), "bins"),
-        (dict(robot=[1.0, 0.8, 0.6, 0.5]), "robot.lengths"),
-        (dict(dtype=np.float32), "dtype"),
-        (dict(refine=True), "refine"),
-        (dict(ranges=[None, (-1.0, 1.0), None, None]), "grid.lower"),
-    ])
+    @pytest.mark.parametrize(
+        "change, differs",
+        [
+            (dict(failures=2), "failures"),
+            (dict(resolution=9), "grid.resolution"),
+            (dict(bins=BINS + 1), "bins"),
+            (dict(robot=[1.0, 0.8, 0.6, 0.5]), "robot.lengths"),
+            (dict(dtype=np.float32), "dtype"),
+            (dict(refine=True), "refine"),
+            (dict(ranges=[None, (-1.0, 1.0), None, None]), "grid.lower"),
+        ],
+    )
     def test_changed_input_misses(self, change, differs, cached_file, compute_calls):
         path, _ = cached_file
         before = path.read_bytes()

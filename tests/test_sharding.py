@@ -17,13 +17,19 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws import _sharding
+from ftws.kernel import sharding as _sharding
 
 # Small grids, chunk sizes that give several chunks per worker and slabs of unequal length.
 CASES = [
     ("planar3", "ftws.Planar([1.0, 0.8, 0.5])", 1, 40, 192),
     ("planar4", "ftws.Planar([1.0, 0.9, 0.6, 0.3])", 2, 11, 100),
-    ("dh5", "ftws.DH(d=[0, 0.3, -0.3, 0.2, -0.2], a=[1, 1, 1, 1, 1], alpha=[1.5707963, 0, 1.5707963, 0, 0])", 1, 6, 250),
+    (
+        "dh5",
+        "ftws.DH(d=[0, 0.3, -0.3, 0.2, -0.2], a=[1, 1, 1, 1, 1], alpha=[1.5707963, 0, 1.5707963, 0, 0])",
+        1,
+        6,
+        250,
+    ),
 ]
 RESULT_FIELDS = ("max_k", "argmax_q", "argmax_distance", "sigmas")
 # spatial_ftws: chunks of 999 points, 12 of them, so slabs and device runs are uneven too.
@@ -54,7 +60,10 @@ RUNNER = textwrap.dedent("""
 
 
 def _script():
-    return f"CASES = {CASES!r}\nFIELDS = {RESULT_FIELDS!r}\nSPATIAL = {SPATIAL!r}\nSPATIAL_FIELDS = {SPATIAL_FIELDS!r}\n" + RUNNER
+    return (
+        f"CASES = {CASES!r}\nFIELDS = {RESULT_FIELDS!r}\nSPATIAL = {SPATIAL!r}\nSPATIAL_FIELDS = {SPATIAL_FIELDS!r}\n"
+        + RUNNER
+    )
 
 
 def _env(devices=1):
@@ -66,9 +75,12 @@ def _env(devices=1):
 
 @pytest.fixture(scope="module")
 def single_device():
-    curves = {name: ftws.max_k_curve(eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk,
-                                     dtype=np.float64, progress=False)
-              for name, robot, failures, resolution, chunk in CASES}
+    curves = {
+        name: ftws.max_k_curve(
+            eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk, dtype=np.float64, progress=False
+        )
+        for name, robot, failures, resolution, chunk in CASES
+    }
     spatial = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], **SPATIAL, dtype=np.float64, progress=False)
     return curves, spatial
 
@@ -86,7 +98,7 @@ def assert_bit_identical(saved, single_device):
 
 
 def test_each_case_spans_several_chunks_per_worker():
-    for _, robot, failures, resolution, chunk in CASES:
+    for _, robot, _failures, resolution, chunk in CASES:
         robot = eval(robot)
         grid = ftws.joint_grid(robot, resolution)
         _, rows, inner = grid.layout(chunk)
@@ -111,8 +123,15 @@ def _free_port():
 def test_two_processes_give_the_one_device_curves(tmp_path, single_device):
     address = f"127.0.0.1:{_free_port()}"
     outs = [tmp_path / f"process{i}.npz" for i in range(2)]
-    procs = [subprocess.Popen([sys.executable, "-c", _script(), str(out), address, "2", str(i)], env=_env(),
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT) for i, out in enumerate(outs)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _script(), str(out), address, "2", str(i)],
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        for i, out in enumerate(outs)
+    ]
     try:
         logs = [p.communicate(timeout=240)[0].decode(errors="replace") for p in procs]
     finally:

@@ -20,8 +20,9 @@ def pk_arm(a=0.0, b=0.0):
 
 @pytest.fixture(scope="module")
 def pk():
-    return ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], resolution=RES, bins=BINS, critical_resolution=12,
-                             progress=False, dtype=np.float64)
+    return ftws.spatial_ftws(
+        ftws.catalog["pk1996-5dof"], resolution=RES, bins=BINS, critical_resolution=12, progress=False, dtype=np.float64
+    )
 
 
 # ------------------------------------------------------------- oracles
@@ -33,8 +34,15 @@ def dh_tip(arm, q):
         t, d, a, al = q[..., i], arm.d[i], arm.a[i], arm.alpha[i]
         ct, st, ca, sa = np.cos(t), np.sin(t), np.cos(al), np.sin(al)
         z, o = np.zeros_like(t), np.ones_like(t)
-        link = np.stack([np.stack([ct, -st * ca, st * sa, a * ct], -1), np.stack([st, ct * ca, -ct * sa, a * st], -1),
-                         np.stack([z, z + sa, z + ca, z + d], -1), np.stack([z, z, z, o], -1)], -2)
+        link = np.stack(
+            [
+                np.stack([ct, -st * ca, st * sa, a * ct], -1),
+                np.stack([st, ct * ca, -ct * sa, a * st], -1),
+                np.stack([z, z + sa, z + ca, z + d], -1),
+                np.stack([z, z, z, o], -1),
+            ],
+            -2,
+        )
         pose = pose @ link
     return pose[..., :3, 3]
 
@@ -60,14 +68,15 @@ def distance_to_reach(arm, locked, lock, target, starts=300, seed=0):
     # Probe offsets for central-difference gradients and Hessians, all in one batched call.
     eye, h, m = np.eye(len(free)), 1e-4, len(free)
     pairs = [(a, b) for a in range(m) for b in range(m)]
-    probes = np.concatenate([h * eye, -h * eye] + [np.stack([h * (eye[a] + s1 * eye[b]) for a, b in pairs])
-                                                   for s1 in (1, -1)])
-    probes = np.concatenate([probes, -probes[2 * m:]])  # +(ei+ej), +(ei-ej), -(ei+ej), -(ei-ej)
+    probes = np.concatenate(
+        [h * eye, -h * eye] + [np.stack([h * (eye[a] + s1 * eye[b]) for a, b in pairs]) for s1 in (1, -1)]
+    )
+    probes = np.concatenate([probes, -probes[2 * m :]])  # +(ei+ej), +(ei-ej), -(ei+ej), -(ei-ej)
     mu = np.full(x.shape[0], 1e-3)
     for _ in range(30):
         values = f(x[:, None, :] + probes[None])
-        grad = (values[:, :m] - values[:, m:2 * m]) / (2 * h)
-        pp, pm, mp, mm = (values[:, 2 * m + i * m * m: 2 * m + (i + 1) * m * m] for i in range(4))
+        grad = (values[:, :m] - values[:, m : 2 * m]) / (2 * h)
+        pp, pm, mp, mm = (values[:, 2 * m + i * m * m : 2 * m + (i + 1) * m * m] for i in range(4))
         hess = ((pp - pm - mm + mp) / (4 * h * h)).reshape(-1, m, m)
         step = np.linalg.solve(hess + mu[:, None, None] * eye, -grad[..., None])[..., 0]
         better = f(x + step) < f(x)
@@ -85,7 +94,7 @@ def published_boundary(samples=600):
 
 
 def published_region(rho, z):
-    return (rho <= 2) & ((rho - 1) ** 2 + z ** 2 <= 4)
+    return (rho <= 2) & ((rho - 1) ** 2 + z**2 <= 4)
 
 
 def distance_to_published_boundary(result):
@@ -128,8 +137,9 @@ def test_offsets_a_b_do_not_change_the_arm(a, b):
 
 def test_published_boundary_with_other_offsets():
     """Computed afresh with (a, b) = (0.5, 0.3) (another reach bound, so other cells): the same boundary."""
-    result = ftws.spatial_ftws(pk_arm(0.5, 0.3), resolution=RES, bins=BINS, critical=False, progress=False,
-                               dtype=np.float64)
+    result = ftws.spatial_ftws(
+        pk_arm(0.5, 0.3), resolution=RES, bins=BINS, critical=False, progress=False, dtype=np.float64
+    )
     assert result.rho_edges[-1] > 5.0  # really other cells
     check_published_boundary(result)
 
@@ -192,12 +202,15 @@ def test_published_boundary_lies_on_critical_curves(pk):
 
 
 # --------------------------------------------------------------- errors
-@pytest.mark.parametrize("kwargs, error, match", [
-    ({"failures": 2}, ValueError, "single-failure"),
-    ({"bins": (10,)}, ValueError, "bins"),
-    ({"resolution": 1}, ValueError, "resolution"),
-    ({"dilation": -1}, ValueError, "dilation"),
-])
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"failures": 2}, ValueError, "single-failure"),
+        ({"bins": (10,)}, ValueError, "bins"),
+        ({"resolution": 1}, ValueError, "resolution"),
+        ({"dilation": -1}, ValueError, "dilation"),
+    ],
+)
 def test_bad_input(kwargs, error, match):
     with pytest.raises(error, match=match):
         ftws.spatial_ftws(pk_arm(), **kwargs, progress=False)
@@ -206,8 +219,13 @@ def test_bad_input(kwargs, error, match):
 def test_planar_and_prismatic_base_are_refused():
     with pytest.raises(TypeError, match="locked_joint_ftws"):
         ftws.spatial_ftws(ftws.Planar([1, 1, 1, 1]))
-    arm = ftws.DH(d=[0, 0, 0, 0, 0], a=[1] * 5, alpha=[0] * 5, prismatic=(True, False, False, False, False),
-                  prismatic_range=(0.0, 1.0))
+    arm = ftws.DH(
+        d=[0, 0, 0, 0, 0],
+        a=[1] * 5,
+        alpha=[0] * 5,
+        prismatic=(True, False, False, False, False),
+        prismatic_range=(0.0, 1.0),
+    )
     with pytest.raises(ValueError, match="revolute first joint"):
         ftws.spatial_ftws(arm)
 

@@ -10,8 +10,8 @@ from test_plot import assert_real_png
 from test_refine import BINS, numpy_k, planar_fk
 
 import ftws
-from ftws import cli
-from ftws._regions import read_regions
+from ftws.cli import main as cli
+from ftws.maps.regions import read_regions
 
 DESIGNS = ["bg2014-3r-1", "bg2014-3r-4"]
 
@@ -19,8 +19,9 @@ DESIGNS = ["bg2014-3r-1", "bg2014-3r-4"]
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    code = cli.main(["paper", "--out", str(out), "--resolution-3r", "48", "--bins", str(BINS),
-                     "--designs", *DESIGNS, "--quiet"])
+    code = cli.main(
+        ["paper", "--out", str(out), "--resolution-3r", "48", "--bins", str(BINS), "--designs", *DESIGNS, "--quiet"]
+    )
     assert code == 0
     with open(out / "study.csv") as fh:
         rows = {row["design"]: row for row in csv.DictReader(fh)}
@@ -48,8 +49,7 @@ def test_table_rows_match_independent_values(study):
 
 def test_table_agrees_with_regions_recomputed_from_a_curve(study):
     _, rows = study
-    curve = ftws.max_k_curve("bg2014-3r-4", resolution=48, bins=BINS, refine=True, dtype=np.float64,
-                             progress=False)
+    curve = ftws.max_k_curve("bg2014-3r-4", resolution=48, bins=BINS, refine=True, dtype=np.float64, progress=False)
     regions = ftws.ft_regions(curve)
     assert float(rows["bg2014-3r-4"]["area_kopt"]) == pytest.approx(regions.area_fraction, abs=1e-12)
     assert int(rows["bg2014-3r-4"]["pieces_kopt"]) == regions.pieces
@@ -75,8 +75,25 @@ def test_paper_rejects_unknown_designs(capsys, tmp_path):
 # ------------------------------------------- regions in the file, ftws plot
 def test_curve_file_stores_its_regions_and_plot_draws_them(capsys, tmp_path):
     h5 = tmp_path / "c.h5"
-    assert cli.main(["curve", "bg2014-3r-4", "-r", "48", "-b", str(BINS), "--dtype", "float64", "-o", str(h5),
-                     "--no-plot", "-q"]) == 0
+    assert (
+        cli.main(
+            [
+                "curve",
+                "bg2014-3r-4",
+                "-r",
+                "48",
+                "-b",
+                str(BINS),
+                "--dtype",
+                "float64",
+                "-o",
+                str(h5),
+                "--no-plot",
+                "-q",
+            ]
+        )
+        == 0
+    )
     curve = ftws.load(h5)
     stored = read_regions(h5)
     for label, fraction in (("fraction_1", 1.0), ("fraction_0.9", 0.9)):
@@ -95,8 +112,9 @@ def test_curve_file_stores_its_regions_and_plot_draws_them(capsys, tmp_path):
 
 def test_plot_path_needs_a_threshold(capsys, tmp_path):
     robot = ftws.Planar([1.0, 0.7, 0.4])  # no K_opt: --path needs a threshold
-    h5 = ftws.save(ftws.max_k_curve(robot, resolution=12, bins=BINS, dtype=np.float64, progress=False),
-                   tmp_path / "c.h5")
+    h5 = ftws.save(
+        ftws.max_k_curve(robot, resolution=12, bins=BINS, dtype=np.float64, progress=False), tmp_path / "c.h5"
+    )
     code = cli.main(["plot", str(h5), "--path"])
     _, err = capsys.readouterr()
     assert code == 2 and "threshold" in err and err.count("\n") == 1

@@ -1,0 +1,166 @@
+"""``ftws curve ROBOT``: the max-K curve of a robot, cached in HDF5 and drawn beside it."""
+
+from __future__ import annotations
+
+import argparse
+import collections
+from pathlib import Path
+
+import numpy as np
+
+from ftws.cli.common import (
+    DEFAULT_RESULTS,
+    DEFAULT_ROBOT,
+    FIGURE_SUFFIXES,
+    Command,
+    UsageError,
+    design_distance,
+    file_stem,
+    out,
+    out_rows,
+    positive_int,
+    resolution,
+    robot,
+)
+from ftws.io import cache
+from ftws.kinematics.robots import check_failures
+from ftws.maps.curve import curve_summary, max_k_curve
+from ftws.maps.regions import ft_regions
+from ftws.plot.regions import plot_curve_regions
+
+
+# ---------------------------------------------------------------- curve
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        metavar="ROBOT",
+        nargs="?",
+        default=DEFAULT_ROBOT,
+        type=robot,
+        help=f"the arm (default {DEFAULT_ROBOT}); see ROBOT below",
+    )
+    p.add_argument(
+        "--failures",
+        "-k",
+        type=positive_int,
+        default=None,
+        metavar="K",
+        help="number of locked joints k, 1 <= k <= n - m (default: the design's, else 1)",
+    )
+    p.add_argument(
+        "--resolution",
+        "-r",
+        type=resolution,
+        default=None,
+        metavar="R",
+        help="grid points per gridded joint, or one per joint: 64,32,32 (default 256 for up "
+        "to three gridded joints, fewer beyond: about 2^24 points)",
+    )
+    p.add_argument(
+        "--bins", "-b", type=positive_int, default=400, metavar="B", help="distance bins on [0, reach] (default 400)"
+    )
+    p.add_argument(
+        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
+    )
+    p.add_argument(
+        "--refine",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="raise the grid's lower bound to the exact envelope by local optimization from the "
+        "best grid configurations (default: --refine; --no-refine keeps the grid's values)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE",
+        default=None,
+        help="the HDF5 result file (default results/<name>-k<K>.h5); the plot goes beside it as .png",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="recompute even when FILE already holds this result, and replace a FILE that holds another",
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
+    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
+
+
+def run(args) -> int:
+    entry = args.robot
+    failures = entry.failures if args.failures is None else args.failures
+    try:
+        check_failures(entry.robot, failures)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"curve: --failures: {exc}") from None
+    output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5"
+    if output.suffix.lower() in FIGURE_SUFFIXES:
+        raise UsageError(
+            f"curve: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is written beside it"
+        )
+    before = collections.Counter(cache.CACHE_EVENTS)
+    curve = max_k_curve(
+        entry,
+        failures=failures,
+        resolution=args.resolution,
+        bins=args.bins,
+        dtype=None if args.dtype is None else np.dtype(args.dtype),
+        refine=args.refine,
+        progress=not args.quiet,
+        cache=output,
+        overwrite=args.force,
+    )
+    hit = cache.CACHE_EVENTS["hit"] > before["hit"]
+    figure = None
+    if not args.no_plot:
+        figure = output.with_suffix(".png")
+        plot_curve_regions(curve, figure, design_distance=design_distance(curve))  # plot_curve without K_opt
+    if args.quiet:
+        out(*(str(p) for p in (output, figure) if p is not None))
+        return 0
+    grid = curve.grid
+    out(
+        f"{curve.name or entry.name}: {curve.failures} locked joint{'s' if curve.failures > 1 else ''}, grid "
+        + "x".join(map(str, grid.resolution))
+        + f" = {grid.size:,} configurations, {curve.bins} bins, "
+        f"{curve.dtype}{', refined' if curve.metadata.get('refined') else ''}"
+    )
+    if hit:
+        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
+    else:
+        out(
+            f"  computed in {curve.metadata.get('wall_time_s', float('nan')):.2f} s on "
+            f"{', '.join(curve.metadata.get('devices', []))}; wrote {output}"
+        )
+    out_rows(curve_summary(curve))
+    out_rows(_region_lines(curve))
+    if figure is not None:
+        out(f"  wrote {figure}")
+    return 0
+
+
+def _region_lines(curve) -> list:
+    """W(K_opt) in one line, when the curve knows K_opt."""
+    if curve.k_opt is None or not any(v == v for v in curve.max_k):
+        return []
+    regions = ft_regions(curve, design_distance=design_distance(curve))
+    annuli = ", ".join(f"{a:.4g}..{b:.4g}" for a, b in regions.annuli) or "none"
+    return [
+        (
+            "W(K_opt)",
+            f"{regions.pieces} annul{'us' if regions.pieces == 1 else 'i'} ({annuli}), "
+            f"{regions.area_fraction:.1%} of the reach disk by area, {regions.radial_fraction:.1%} "
+            f"radially" + ("" if curve.metadata.get("refined") else "; grid only: --refine for the exact envelope"),
+        )
+    ]
+
+
+COMMAND = Command(
+    "curve",
+    "compute the max-K-versus-distance curve of a robot (HDF5 + PNG, cached)",
+    add_arguments,
+    run,
+    "The max-K curve M_k(d) = max { K_k(q) : |p(q)| = d } on a regular joint grid, with the maximizing "
+    "configuration and the per-failure sigma_min per distance bin. The result is cached: the same inputs load "
+    "the file instead of recomputing.",
+    takes_robot=True,
+)

@@ -1,0 +1,85 @@
+"""The ``ftws`` command line (also ``python -m ftws``).
+
+Each subcommand is a module of this package with a ``COMMAND``
+(:class:`ftws.cli.common.Command`): a name, a help line, a function that adds
+its arguments to its parser and one that runs it and returns the exit
+status.  A new subcommand is a new module and one entry in ``COMMANDS``.
+
+Errors never show a traceback: bad arguments give one line
+``ftws: error: ...`` on stderr and exit status 2; failures while running
+(a file that is not an ftws result, a cache holding other inputs, ...) the
+same line and exit status 1.  ``FTWS_DEBUG=1`` re-raises them instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from ftws._version import __version__
+from ftws.cli import curve, info, paper, plot, robots, workspace
+from ftws.cli.common import ROBOT_HELP, Command, Parser, UsageError, one_line
+
+COMMANDS: list[Command] = [curve.COMMAND, workspace.COMMAND, paper.COMMAND, plot.COMMAND, info.COMMAND, robots.COMMAND]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    formatter = argparse.RawDescriptionHelpFormatter
+    parser = Parser(
+        prog="ftws",
+        formatter_class=formatter,
+        description="Global fault-tolerant workspace maps of robot manipulators.",
+        epilog=f"{ROBOT_HELP}\nRun `ftws COMMAND --help` for a command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"ftws {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for command in COMMANDS:
+        p = sub.add_parser(
+            command.name,
+            aliases=list(command.aliases),
+            help=command.help,
+            description=command.description or command.help,
+            epilog=ROBOT_HELP if command.takes_robot else None,
+            formatter_class=formatter,
+        )
+        command.add_arguments(p)
+        p.set_defaults(run=command.run)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    debug = bool(os.environ.get("FTWS_DEBUG"))
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            raise UsageError("choose a command: " + ", ".join(c.name for c in COMMANDS) + " (see `ftws --help`)")
+        return int(args.run(args) or 0)
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else 0
+    except UsageError as exc:
+        print(f"ftws: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ftws: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # `ftws info FILE | head`: the reader left; that is not an error of ours.  Point stdout at
+        # devnull so the interpreter's final flush does not complain either.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except Exception as exc:
+        if debug:
+            raise
+        expected = isinstance(exc, (ValueError, TypeError, OSError, RuntimeError))
+        message = (
+            str(exc) if expected else f"internal error ({type(exc).__name__}: {exc}); FTWS_DEBUG=1 shows the traceback"
+        )
+        print(f"ftws: error: {one_line(message)}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""``ftws paper``: the planar study of Ben-Gharbia et al. (2014), its table and figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ftws.cli.common import DEFAULT_RESULTS, Command, out, positive_int
+from ftws.study.planar import BINS, RESOLUTION_3R, RESOLUTION_4R, run_study
+
+
+# ---------------------------------------------------------------- paper
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=DEFAULT_RESULTS / "paper",
+        help="where the table and figures go (default results/paper)",
+    )
+    p.add_argument(
+        "--resolution-3r",
+        type=positive_int,
+        default=RESOLUTION_3R,
+        metavar="R",
+        help=f"grid points per joint for the 3R designs (default {RESOLUTION_3R})",
+    )
+    p.add_argument(
+        "--resolution-4r",
+        type=positive_int,
+        default=RESOLUTION_4R,
+        metavar="R",
+        help=f"grid points per joint for the 4R designs (default {RESOLUTION_4R})",
+    )
+    p.add_argument("--bins", "-b", type=positive_int, default=BINS, metavar="B", help=f"distance bins (default {BINS})")
+    p.add_argument(
+        "--designs",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="only these catalog designs (default: bg2014-3r-1..4 and bg2014-4r-1..14)",
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="print only the files written")
+
+
+def run(args) -> int:
+    study = run_study(
+        args.out,
+        resolution_3r=args.resolution_3r,
+        resolution_4r=args.resolution_4r,
+        bins=args.bins,
+        designs=args.designs,
+        progress=not args.quiet,
+        log=None if args.quiet else print,
+    )
+    out(*(str(p) if args.quiet else f"wrote {p}" for p in study.files))
+    return 0
+
+
+COMMAND = Command(
+    "paper",
+    "reproduce the planar study: every bg2014 design's curve, regions, path, one table",
+    add_arguments,
+    run,
+    "The 3R (one failure) and 4R (two failures) designs of Ben-Gharbia, Maciejewski & Roberts 2014: refined "
+    "max-K curves, the fault-tolerant regions at K_opt and 0.9 K_opt, the radial path from the design point; "
+    "writes study.md/.csv and the figures. A few minutes on a 2-core CPU at the default resolutions.",
+)

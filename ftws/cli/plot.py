@@ -1,0 +1,67 @@
+"""``ftws plot FILE``: the figure of a result file (max-K curves with their regions and path)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ftws.cli.common import Command, UsageError, design_distance, out
+from ftws.io.results import load
+from ftws.maps.curve import MaxKCurve
+from ftws.maps.paths import radial_path
+from ftws.maps.regions import ft_regions
+from ftws.plot.paths import plot_path
+from ftws.plot.regions import plot_curve_regions
+from ftws.plot.results import plot
+
+
+# ----------------------------------------------------------------- plot
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", metavar="FILE", help="an ftws HDF5 result file")
+    p.add_argument(
+        "-o", "--output", metavar="FIG", default=None, help="the figure (.png, .pdf or .svg; default FILE with .png)"
+    )
+    regions = p.add_mutually_exclusive_group()
+    regions.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        metavar="TAU",
+        help="max-K curves: draw the fault-tolerant region W(TAU) (default: W(K_opt) when the design's K_opt is known)",
+    )
+    regions.add_argument(
+        "--fraction", type=float, default=None, metavar="F", help="max-K curves: draw W(F K_opt), e.g. 0.9"
+    )
+    p.add_argument(
+        "--path",
+        action="store_true",
+        help="planar max-K curves: also draw the arm along the radial path from the design point "
+        "outward (FIG with -path before the suffix)",
+    )
+
+
+def run(args) -> int:
+    result = load(args.file)
+    output = Path(args.output) if args.output else Path(args.file).with_suffix(".png")
+    if not isinstance(result, MaxKCurve):
+        if args.threshold is not None or args.fraction is not None or args.path:
+            raise UsageError("plot: --threshold, --fraction and --path apply to max-K curve files")
+        plot(result, output)
+        out(f"wrote {output}")
+        return 0
+    design = design_distance(result)
+    regions = None
+    if args.threshold is not None or args.fraction is not None or result.k_opt is not None:
+        regions = ft_regions(result, args.threshold, fraction=args.fraction, design_distance=design)
+    if args.path and regions is None:
+        raise UsageError("plot: --path needs a threshold (--threshold TAU: this curve has no K_opt)")
+    plot_curve_regions(result, output, regions=regions, design_distance=design)
+    out(f"wrote {output}")
+    if args.path:
+        figure = output.with_name(output.stem + "-path" + output.suffix)
+        plot_path(result, radial_path(result, regions, design_distance=design), figure)
+        out(f"wrote {figure}")
+    return 0
+
+
+COMMAND = Command("plot", "draw the figure of a result file", add_arguments, run)

@@ -1,0 +1,168 @@
+"""``ftws workspace ROBOT --failures K``: the locked-joint fault-tolerant workspace (alias ``ftws ftws``).
+
+A planar arm gets its FTWS annuli (:func:`ftws.locked_joint_ftws`), a DH arm
+its (rho, z) cross-section (:func:`ftws.spatial_ftws`); both are cached in
+an HDF5 file and drawn beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+from pathlib import Path
+
+import numpy as np
+
+from ftws.cli.common import (
+    DEFAULT_RESULTS,
+    FIGURE_SUFFIXES,
+    Command,
+    UsageError,
+    file_stem,
+    out,
+    out_rows,
+    positive_int,
+    robot,
+)
+from ftws.io import cache
+from ftws.kinematics.robots import DH, check_failures
+from ftws.maps.locked import locked_joint_ftws, locked_summary
+from ftws.maps.spatial import spatial_ftws, spatial_summary
+from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        metavar="ROBOT",
+        type=robot,
+        help="the arm: a planar arm or a DH arm whose joint 1 turns about the base z axis; see ROBOT below",
+    )
+    p.add_argument(
+        "--failures",
+        "-k",
+        type=positive_int,
+        default=None,
+        metavar="K",
+        help="number of locked joints (default: the design's, else 1; spatial arms: 1 only)",
+    )
+    p.add_argument(
+        "--lock-resolution",
+        type=positive_int,
+        default=None,
+        metavar="G",
+        help="planar: grid values per lock angle (default 1440, 240, 48, 24 for k = 1, 2, 3, 4+)",
+    )
+    p.add_argument(
+        "--radii",
+        type=positive_int,
+        default=1024,
+        metavar="R",
+        help="planar: distances sampled on [0, reach], besides the critical values (default 1024)",
+    )
+    p.add_argument(
+        "--resolution",
+        "-r",
+        type=positive_int,
+        default=48,
+        metavar="G",
+        help="spatial: grid values per joint 2..n, also the lock angles (default 48)",
+    )
+    p.add_argument(
+        "--bins",
+        type=positive_int,
+        nargs=2,
+        default=(48, 96),
+        metavar=("B_RHO", "B_Z"),
+        help="spatial: (rho, z) cells on [0, R] x [-R, R] (default 48 96; keep B_RHO <= G)",
+    )
+    p.add_argument(
+        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE",
+        default=None,
+        help="the HDF5 result file (default results/<name>-ftws-k<K>.h5); the plot goes beside it",
+    )
+    p.add_argument("--force", action="store_true", help="recompute even when FILE already holds this result")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
+    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
+
+
+def run(args) -> int:
+    entry = args.robot
+    spatial = isinstance(entry.robot, DH)
+    failures = entry.failures if args.failures is None else args.failures
+    try:
+        check_failures(entry.robot if spatial else type(entry.robot)(entry.robot.lengths), failures)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"workspace: --failures: {exc}") from None
+    if spatial and failures != 1:
+        raise UsageError(f"workspace: --failures: spatial arms get the single-failure FTWS only, got {failures}")
+    output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-ftws-k{failures}.h5"
+    if output.suffix.lower() in FIGURE_SUFFIXES:
+        raise UsageError(
+            f"workspace: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is "
+            f"written beside it"
+        )
+    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    before = collections.Counter(cache.CACHE_EVENTS)
+    if spatial:
+        result = spatial_ftws(
+            entry,
+            failures,
+            resolution=args.resolution,
+            bins=tuple(args.bins),
+            dtype=dtype,
+            progress=not args.quiet,
+            cache=output,
+            overwrite=args.force,
+        )
+        summary, draw = spatial_summary, plot_spatial_ftws
+    else:
+        result = locked_joint_ftws(
+            entry,
+            failures,
+            lock_resolution=args.lock_resolution,
+            radii=args.radii,
+            dtype=dtype,
+            progress=not args.quiet,
+            cache=output,
+            overwrite=args.force,
+        )
+        summary, draw = locked_summary, plot_locked_ftws
+    figure = None if args.no_plot else output.with_suffix(".png")
+    if figure is not None:
+        draw(result, figure)
+    if args.quiet:
+        out(*(str(p) for p in (output, figure) if p is not None))
+        return 0
+    what = "(rho, z) cross-section" if spatial else "annuli"
+    out(
+        f"{result.name or entry.name}: locked-joint FTWS, {failures} failure{'s' if failures > 1 else ''}, "
+        f"{what}, {result.dtype}"
+    )
+    if cache.CACHE_EVENTS["hit"] > before["hit"]:
+        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
+    else:
+        out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s; wrote {output}")
+    out_rows(summary(result))
+    if figure is not None:
+        out(f"  wrote {figure}")
+    return 0
+
+
+COMMAND = Command(
+    "workspace",
+    "compute the locked-joint fault-tolerant workspace of a robot (HDF5 + PNG, cached)",
+    add_arguments,
+    run,
+    "The k-fault-tolerant workspace (Paredis & Khosla): the points every arm left after k joints lock, at any "
+    "angles, still reaches. Planar arms: its annuli, boundaries snapped onto the critical circles "
+    "|a1 +- ... +- an|; DH arms: the single-failure FTWS, reachable set and critical-value curves in the "
+    "(rho, z) cross-section.",
+    aliases=("ftws",),
+    takes_robot=True,
+)

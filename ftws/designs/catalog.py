@@ -1,0 +1,394 @@
+"""Named robots: published fault-tolerant designs and templates.
+
+``catalog[name]`` is a :class:`CatalogEntry`; :func:`resolve` also turns
+the CLI's ROBOT argument (a name, ``planar:1.0,0.8,0.5``, or a JSON/TOML
+robot file, see :func:`load_robot_file`) into one.
+
+The Ben-Gharbia et al. designs are not a stored table: they are
+enumerated from the optimal Jacobians of SPEC §4 at import (numpy only,
+a few milliseconds), so names, link lengths and design configurations
+cannot drift from :func:`ftws.enumerate_designs`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import sys
+
+import numpy as np
+
+from ftws.designs import gram as designs
+from ftws.kinematics.robots import DH, Planar, Robot, check_failures
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+@dataclasses.dataclass(frozen=True)
+class CatalogEntry:
+    """A robot with what is known about it.
+
+    ``failures`` is the number of locked joints the design is made for,
+    ``k_opt`` its optimal K_k (the threshold of its fault-tolerant region),
+    ``design_distance`` the distance |p| of its design point and
+    ``design_q`` a configuration where K_k = k_opt (all n joint angles,
+    radians), where known.
+    """
+
+    name: str
+    robot: Robot
+    failures: int = 1
+    k_opt: float | None = None
+    design_distance: float | None = None
+    reference: str = ""
+    description: str = ""
+    design_q: tuple | None = None
+
+
+_BG2014_REFERENCE = "Ben-Gharbia, Maciejewski & Roberts, IEEE T-RO 2014"
+# (name prefix, optimal Jacobian, failures, k_opt with sigma = 1, length symbols of SPEC §4, their legend)
+_BG2014 = (
+    (
+        "bg2014-3r",
+        designs.optimal_jacobian_3r,
+        1,
+        1 / math.sqrt(3),
+        {"L_s": math.sqrt(2 / 3), "L_l": math.sqrt(2)},
+        "L_s = sqrt(2/3), L_l = sqrt(2)",
+    ),
+    (
+        "bg2014-4r",
+        designs.optimal_jacobian_4r,
+        2,
+        math.sqrt((1 - 1 / math.sqrt(2)) / 2),
+        {
+            "L_a": math.sqrt(1 - 1 / math.sqrt(2)),
+            "L_b": 1 / math.sqrt(2),
+            "L_c": 1.0,
+            "L_d": math.sqrt(1 + 1 / math.sqrt(2)),
+        },
+        "L_a = sqrt(1 - 1/sqrt(2)), L_b = 1/sqrt(2), L_c = 1, L_d = sqrt(1 + 1/sqrt(2))",
+    ),
+)
+
+
+def _symbol(length: float, symbols: dict[str, float]) -> str:
+    name, value = min(symbols.items(), key=lambda kv: abs(kv[1] - length))
+    # Every link of these designs is one of the symbols (SPEC §4); a miss is a bug.
+    assert abs(value - length) < 1e-9, (length, symbols)
+    return name
+
+
+def _bg2014_entries(prefix, make_jacobian, failures, k_opt, symbols, legend):
+    jac = make_jacobian()
+    found = designs._ordered_designs(jac, designs._check_tol(jac, None), 1e-8)
+    n = jac.shape[1]
+    for d in found:
+        links = ", ".join(_symbol(a, symbols) for a in d.lengths)
+        yield CatalogEntry(
+            f"{prefix}-{d.number}",
+            d.robot(),
+            failures=failures,
+            k_opt=k_opt,
+            design_distance=d.design_distance,
+            design_q=tuple(float(x) for x in d.design_q),
+            reference=_BG2014_REFERENCE,
+            description=f"planar {n}R ({links}), {legend}; design {d.number} of {len(found)} by reach",
+        )
+
+
+def _entries() -> dict[str, CatalogEntry]:
+    out: dict[str, CatalogEntry] = {}
+
+    def add(entry: CatalogEntry):
+        out[entry.name] = entry
+
+    for family in _BG2014:
+        for entry in _bg2014_entries(*family):
+            add(entry)
+    # Equal-link templates (Paredis & Khosla): 2k + 2 links give an FTWS disk of radius 2l.
+    for n in range(3, 9):
+        add(CatalogEntry(f"equal-{n}r", Planar([1.0] * n), failures=1, description=f"planar {n}R, equal unit links"))
+    # The 5-DOF spatial arm of Paredis & Khosla (SPEC §3), with a = b = 0.  The offsets d = a, -a
+    # lie along the parallel axes z_1, z_2 (alpha_2 = 0), b, -b along z_3, z_4, so they cancel:
+    # the end effector's pose, hence its workspaces, does not depend on a and b.
+    add(
+        CatalogEntry(
+            "pk1996-5dof",
+            DH(d=[0, 0, 0, 0, 0], a=[1, 1, 1, 1, 1], alpha=[math.pi / 2, 0, math.pi / 2, 0, 0]),
+            failures=1,
+            reference="Paredis & Khosla, IJRR 1996",
+            description="5-DOF spatial arm, single-fault tolerant (DH rows d, a, alpha), a = b = 0",
+        )
+    )
+    return out
+
+
+catalog: dict[str, CatalogEntry] = _entries()
+
+
+# ------------------------------------------------------------ robot files
+ROBOT_FILE_SUFFIXES = (".json", ".toml")
+_TOP_KEYS = (
+    "name",
+    "failures",
+    "task",
+    "length_scale",
+    "k_opt",
+    "design_distance",
+    "design_q",
+    "reference",
+    "description",
+    "dh",
+    "planar",
+)
+_DH_KEYS = ("d", "a", "alpha", "alpha_deg", "offset", "offset_deg", "prismatic", "prismatic_range")
+_PLANAR_KEYS = ("lengths",)
+
+
+def _number(where: str, value, *, positive=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where} must be a number, got {value!r}")
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise ValueError(f"{where} must be a finite number{' > 0' if positive else ''}, got {value!r}")
+    return float(value)
+
+
+def _numbers(where: str, value, n: int | None = None) -> list[float]:
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be a list of numbers, got {value!r}")
+    out = [_number(f"{where}[{i}]", v) for i, v in enumerate(value)]
+    if n is not None and len(out) != n:
+        raise ValueError(f"{where} must have {n} entries (one per joint), got {len(out)}: {value!r}")
+    return out
+
+
+def _text(where: str, value) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{where} must be a string, got {value!r}")
+    return value
+
+
+def _table(where: str, value, allowed) -> dict:
+    if not isinstance(value, dict):
+        raise ValueError(f"{where or 'the top level'} must be a table (JSON object), got {value!r}")
+    unknown = [k for k in value if k not in allowed]
+    if unknown:
+        key = f"{where}.{unknown[0]}" if where else str(unknown[0])
+        raise ValueError(f"unknown key {key!r}; allowed: {', '.join(allowed)}")
+    # JSON null means "not given", as an absent key does in TOML.
+    return {k: v for k, v in value.items() if v is not None}
+
+
+def _angles(table: dict, key: str, n: int | None):
+    """``key`` in radians or ``key_deg`` in degrees (not both)."""
+    if key in table and key + "_deg" in table:
+        raise ValueError(f"give dh.{key} (radians) or dh.{key}_deg (degrees), not both")
+    if key + "_deg" in table:
+        return [math.radians(x) for x in _numbers(f"dh.{key}_deg", table[key + "_deg"], n)]
+    if key in table:
+        return _numbers(f"dh.{key}", table[key], n)
+    return None
+
+
+def _robot_from_table(doc: dict) -> Robot:
+    if ("dh" in doc) == ("planar" in doc):
+        raise ValueError(
+            "a robot file needs exactly one of the tables 'dh' or 'planar'" + (", got both" if "dh" in doc else "")
+        )
+    task = _text("task", doc.get("task", "position"))
+    scale = _number("length_scale", doc["length_scale"], positive=True) if "length_scale" in doc else None
+    if "planar" in doc:
+        table = _table("planar", doc["planar"], _PLANAR_KEYS)
+        if "lengths" not in table:
+            raise ValueError("planar.lengths (the link lengths a_1..a_n) is missing")
+        lengths = _numbers("planar.lengths", table["lengths"])
+        try:
+            return Planar(lengths, task=task, length_scale=1.0 if scale is None else scale)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"planar: {exc}") from None
+    table = _table("dh", doc["dh"], _DH_KEYS)
+    for key in ("d", "a"):
+        if key not in table:
+            raise ValueError(f"dh.{key} is missing")
+    d = _numbers("dh.d", table["d"])
+    n = len(d)
+    a = _numbers("dh.a", table["a"], n)
+    alpha = _angles(table, "alpha", n)
+    if alpha is None:
+        raise ValueError("dh.alpha (radians) or dh.alpha_deg (degrees) is missing")
+    offset = _angles(table, "offset", n)
+    prismatic = table.get("prismatic")
+    if prismatic is not None:
+        if not (isinstance(prismatic, list) and len(prismatic) == n and all(isinstance(p, bool) for p in prismatic)):
+            raise ValueError(f"dh.prismatic must be {n} booleans (one per joint), got {prismatic!r}")
+        prismatic = tuple(prismatic)
+    prismatic_range = table.get("prismatic_range")
+    if prismatic_range is not None:
+        prismatic_range = tuple(_numbers("dh.prismatic_range", prismatic_range, 2))
+    try:
+        return DH(
+            d=d,
+            a=a,
+            alpha=alpha,
+            offset=offset,
+            prismatic=prismatic,
+            task=task,
+            length_scale=scale,
+            prismatic_range=prismatic_range,
+        )
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"dh: {exc}") from None
+
+
+def _entry_from_table(doc, default_name: str) -> CatalogEntry:
+    doc = _table("", doc, _TOP_KEYS)
+    robot = _robot_from_table(doc)
+    failures = doc.get("failures", 1)
+    if isinstance(failures, bool) or not isinstance(failures, int):
+        raise ValueError(f"failures must be an integer, got {failures!r}")
+    check_failures(robot, failures)
+    design_q = doc.get("design_q")
+    if design_q is not None:
+        design_q = tuple(_numbers("design_q", design_q, robot.n_joints))
+    optional = {key: _number(key, doc[key]) for key in ("k_opt", "design_distance") if key in doc}
+    return CatalogEntry(
+        name=_text("name", doc.get("name", default_name)),
+        robot=robot,
+        failures=failures,
+        reference=_text("reference", doc.get("reference", "")),
+        description=_text("description", doc.get("description", "")),
+        design_q=design_q,
+        **optional,
+    )
+
+
+def load_robot_file(path) -> CatalogEntry:
+    """A :class:`CatalogEntry` from a JSON or TOML robot file.
+
+    Format (JSON shown; TOML has the same keys, with ``[dh]`` / ``[planar]``
+    tables and no nulls)::
+
+        {"name": "my-arm",                  # optional, default: the file name without suffix
+         "failures": 1,                     # optional, default 1
+         "task": "position",                # optional: "position" | "full" (DH), "position" | "pose" (planar)
+         "length_scale": 1.0,               # DH task "full": length per radian; planar "pose": orientation row
+         "dh": {"d": [...], "a": [...],
+                "alpha": [...] or "alpha_deg": [...],
+                "offset": [...] or "offset_deg": [...],         # optional
+                "prismatic": [false, ...],                      # optional
+                "prismatic_range": [lo, hi]},                   # needed with a prismatic joint
+         "k_opt": ..., "design_distance": ..., "design_q": [...],  # optional, what is known
+         "reference": "...", "description": "..."}
+
+    or ``"planar": {"lengths": [a_1, ..., a_n]}`` instead of ``"dh"``.
+    Any malformed file raises a ValueError naming the file and the bad key
+    or value.
+    """
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in ROBOT_FILE_SUFFIXES:
+        raise ValueError(f"robot file {path}: expected a .json or .toml file, got suffix {path.suffix!r}")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"robot file {path}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+        doc = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
+        kind = "JSON" if suffix == ".json" else "TOML"
+        raise ValueError(f"robot file {path}: not valid {kind}: {exc}") from None
+    try:
+        return _entry_from_table(doc, path.stem)
+    except (ValueError, TypeError) as exc:  # ours, and the robot constructors' own checks
+        raise ValueError(f"robot file {path}: {exc}") from None
+
+
+def robot_file_dict(entry: CatalogEntry) -> dict:
+    """The robot-file document of an entry (angles in radians); :func:`load_robot_file` inverts it."""
+    robot = entry.robot
+    doc: dict = {"name": entry.name, "failures": entry.failures, "task": robot.task}
+    if isinstance(robot, Planar):
+        if robot.task != "position":
+            doc["length_scale"] = robot.length_scale
+        doc["planar"] = {"lengths": np.asarray(robot.lengths).tolist()}
+    else:
+        if robot.length_scale is not None:
+            doc["length_scale"] = robot.length_scale
+        dh = {key: np.asarray(getattr(robot, key)).tolist() for key in ("d", "a", "alpha", "offset")}
+        dh["prismatic"] = list(robot.prismatic)
+        if robot.prismatic_range is not None:
+            dh["prismatic_range"] = list(robot.prismatic_range)
+        doc["dh"] = dh
+    for key in ("k_opt", "design_distance"):
+        if getattr(entry, key) is not None:
+            doc[key] = getattr(entry, key)
+    if entry.design_q is not None:
+        doc["design_q"] = list(entry.design_q)
+    for key in ("reference", "description"):
+        if getattr(entry, key):
+            doc[key] = getattr(entry, key)
+    return doc
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid TOML basic string
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def write_robot_file(entry, path) -> pathlib.Path:
+    """Write ``entry`` (a catalog entry, name or robot) as a JSON or TOML robot file, by suffix."""
+    entry = resolve(entry)
+    path = pathlib.Path(path)
+    doc = robot_file_dict(entry)
+    if path.suffix.lower() == ".json":
+        text = json.dumps(doc, indent=2) + "\n"
+    elif path.suffix.lower() == ".toml":
+        tables = {k: doc.pop(k) for k in ("dh", "planar") if k in doc}
+        lines = [f"{key} = {_toml_value(value)}" for key, value in doc.items()]
+        for name, table in tables.items():
+            lines += ["", f"[{name}]"] + [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+        text = "\n".join(lines) + "\n"
+    else:
+        raise ValueError(f"robot file {path}: expected a .json or .toml file, got suffix {path.suffix!r}")
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+# ------------------------------------------------------------------ resolve
+def resolve(spec) -> CatalogEntry:
+    """A catalog name, ``planar:a1,a2,...``, or a path to a JSON/TOML robot file (:func:`load_robot_file`)."""
+    if isinstance(spec, CatalogEntry):
+        return spec
+    if isinstance(spec, (Planar, DH)):
+        return CatalogEntry(name="custom", robot=spec)
+    if isinstance(spec, os.PathLike):
+        return load_robot_file(spec)
+    if not isinstance(spec, str):
+        raise TypeError(f"expected a robot name, 'planar:a1,a2,...' or a file, got {spec!r}")
+    if spec in catalog:
+        return catalog[spec]
+    if spec.startswith("planar:"):
+        text = spec[len("planar:") :]
+        try:
+            lengths = [float(x) for x in text.split(",") if x.strip()]
+        except ValueError:
+            raise ValueError(f"planar link lengths must be numbers separated by commas, got {text!r}") from None
+        return CatalogEntry(name="planar-" + "-".join(f"{x:g}" for x in lengths), robot=Planar(lengths))
+    if spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.isfile(spec):
+        return load_robot_file(spec)
+    raise ValueError(f"unknown robot {spec!r}: not a catalog name (see `ftws robots`), 'planar:...' or a file")

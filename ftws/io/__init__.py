@@ -1,0 +1,1 @@
+"""Result files: the HDF5 format, the table of result kinds, the cache, atomic writes and provenance."""

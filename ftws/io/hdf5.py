@@ -1,0 +1,228 @@
+"""The HDF5 format of result files, shared by every kind of result.
+
+Layout of every file (any kind of result)::
+
+    /                   attrs  ftws_format = "ftws-result", ftws_format_version,
+                               kind, request (JSON: the cache key)
+    /inputs             attrs  every input of the computation (kind-specific)
+    /provenance         attrs  what produced it: versions, devices, wall time ...
+    /<datasets>                the arrays of the result (kind-specific)
+
+Attributes are native HDF5 scalars (str, int, float, bool) where the value
+is one; anything nested (dicts, lists, None) is stored as a JSON string and
+its name listed in the object's ``json_attrs`` attribute, so
+:func:`read_attrs` restores exactly what :func:`write_attrs` was given.
+
+Each kind of result describes its own ``inputs`` and datasets with a
+:class:`ResultKind`, defined next to the result's class; the table of all
+kinds is :data:`ftws.io.results.KINDS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ftws.io.atomic import atomic_write
+
+FORMAT = "ftws-result"
+FORMAT_VERSION = 1
+
+
+# ------------------------------------------------------- kinds of result
+@dataclasses.dataclass(frozen=True)
+class ResultKind:
+    """How one kind of result goes to and comes from an HDF5 file.
+
+    ``to_h5(result, root)`` writes the ``inputs`` group and the datasets
+    into the open root group; ``from_h5(root, metadata)`` rebuilds the
+    result (``metadata`` is the provenance dict, with ``request`` put back).
+    ``summary(result)`` gives (label, text) lines for ``ftws info``.
+    ``request(result)`` is the cache key stored at the root.
+    """
+
+    kind: str
+    cls: type
+    to_h5: Callable[[Any, h5py.Group], None]
+    from_h5: Callable[[h5py.Group, dict], Any]
+    summary: Callable[[Any], list] | None = None
+    request: Callable[[Any], dict | None] = lambda result: getattr(result, "metadata", {}).get("request")
+    metadata: Callable[[Any], dict] = lambda result: dict(getattr(result, "metadata", {}))
+
+
+# ------------------------------------------------------------- attributes
+def _jsonable(value):
+    """json.dumps default: numpy scalars and arrays become Python values."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (tuple, set, frozenset)):
+        return list(value)
+    raise TypeError(f"cannot store {value!r} ({type(value).__name__}) in a result file attribute")
+
+
+def to_json(value) -> str:
+    return json.dumps(value, default=_jsonable, sort_keys=True)
+
+
+def write_attrs(obj: h5py.HLObject, values: dict) -> None:
+    """Set ``values`` as attributes of ``obj``; nested ones as JSON (see module doc)."""
+    encoded = []
+    for key, value in values.items():
+        if isinstance(value, (str, bool, np.bool_)):
+            obj.attrs[key] = value
+        elif isinstance(value, (int, np.integer)):
+            obj.attrs[key] = np.int64(value)
+        elif isinstance(value, (float, np.floating)):
+            obj.attrs[key] = np.float64(value)
+        else:
+            obj.attrs[key] = to_json(value)
+            encoded.append(key)
+    obj.attrs["json_attrs"] = to_json(sorted(encoded))
+
+
+def read_attrs(obj: h5py.HLObject) -> dict:
+    """The dict :func:`write_attrs` stored on ``obj``."""
+    encoded = set(json.loads(obj.attrs["json_attrs"])) if "json_attrs" in obj.attrs else set()
+    out = {}
+    for key, value in obj.attrs.items():
+        if key == "json_attrs":
+            continue
+        if key in encoded:
+            value = json.loads(value)
+        elif isinstance(value, bytes):
+            value = value.decode()
+        elif isinstance(value, np.generic):
+            value = value.item()
+        out[key] = value
+    return out
+
+
+def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.Dataset:
+    """A dataset with a one-line ``description`` attribute (what it means in SPEC terms)."""
+    ds = group.create_dataset(name, data=np.asarray(data))
+    ds.attrs["description"] = description
+    return ds
+
+
+def dataset_reader(group: h5py.Group) -> Callable[[str], np.ndarray]:
+    """``read(name)``: the dataset ``name`` of ``group``, read whole into a numpy array."""
+    return lambda name: np.asarray(group[name][()])
+
+
+# ------------------------------------------------------------ save / load
+@dataclasses.dataclass(frozen=True)
+class Header:
+    """What a result file says about itself, without reading its arrays."""
+
+    path: Path
+    kind: str
+    format_version: int
+    request: dict | None
+    inputs: dict
+    metadata: dict
+    datasets: dict  # name -> (shape, dtype)
+
+
+def write_result(result, path, entry: ResultKind) -> Path:
+    """Write ``result`` as a result of kind ``entry`` to the HDF5 file ``path`` (atomically).
+
+    The file is written under a temporary name in the same folder and moved
+    over ``path`` only when complete, so an existing file is never left
+    half-written, whatever happens during the write.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    metadata = entry.metadata(result)
+    request = entry.request(result)
+    metadata.pop("request", None)  # stored once, at the root
+    with atomic_write(path, suffix=".tmp") as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["ftws_format"] = FORMAT
+            f.attrs["ftws_format_version"] = np.int64(FORMAT_VERSION)
+            f.attrs["kind"] = entry.kind
+            f.attrs["request"] = to_json(request)
+            write_attrs(f.create_group("provenance"), metadata)
+            entry.to_h5(result, f)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+    return path
+
+
+def _open(path) -> h5py.File:
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such file")
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory, not an ftws result file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise ValueError(f"{path} is not an ftws result file: not readable as HDF5 ({exc})") from None
+    try:
+        marker = f.attrs.get("ftws_format")
+        if marker != FORMAT:
+            raise ValueError(f"{path} is an HDF5 file but not an ftws result (no ftws_format={FORMAT!r} attribute)")
+        version = int(f.attrs.get("ftws_format_version", -1))
+        if not 1 <= version <= FORMAT_VERSION:
+            raise ValueError(
+                f"{path} has ftws result format version {version}; this ftws reads versions "
+                f"1..{FORMAT_VERSION} (upgrade ftws)"
+            )
+    except BaseException:
+        f.close()
+        raise
+    return f
+
+
+def _corrupt(path, exc) -> ValueError:
+    return ValueError(f"{path} is a corrupt or incomplete ftws result file ({type(exc).__name__}: {exc})")
+
+
+def read_header(path) -> Header:
+    """The kind, request, inputs, provenance and dataset shapes of a result file."""
+    path = Path(path)
+    with _open(path) as f:
+        try:
+            request = json.loads(f.attrs["request"])
+            metadata = read_attrs(f["provenance"])
+            inputs = read_attrs(f["inputs"]) if "inputs" in f else {}
+            datasets = {}
+
+            def note(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    datasets[name] = (obj.shape, str(obj.dtype))
+
+            f.visititems(note)
+            return Header(
+                path, str(f.attrs["kind"]), int(f.attrs["ftws_format_version"]), request, inputs, metadata, datasets
+            )
+        except (KeyError, OSError, TypeError, json.JSONDecodeError) as exc:
+            raise _corrupt(path, exc) from None
+
+
+def read_result(path, kinds: dict[str, ResultKind]):
+    """The result stored in ``path``, read by its entry in ``kinds`` (a ValueError naming the path if it is
+    not an ftws result or of a kind not in ``kinds``)."""
+    path = Path(path)
+    with _open(path) as f:
+        kind = f.attrs.get("kind")
+        if kind not in kinds:
+            known = ", ".join(sorted(kinds))
+            raise ValueError(f"{path} holds a result of kind {kind!r}, which this ftws cannot read (known: {known})")
+        try:
+            metadata = read_attrs(f["provenance"])
+            request = json.loads(f.attrs["request"])
+            if request is not None:
+                metadata["request"] = request
+            return kinds[kind].from_h5(f, metadata)
+        except (KeyError, OSError, TypeError, ValueError, json.JSONDecodeError) as exc:
+            raise _corrupt(path, exc) from None

@@ -1,0 +1,25 @@
+"""What produced a result: versions, devices, dtype, wall time (stored in every result file)."""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import numpy as np
+
+from ftws._version import __version__
+
+
+def provenance(dtype, wall_time: float) -> dict:
+    """Versions, devices, processes, dtype, wall time and date: the ``provenance`` group of a result file."""
+    return {
+        "ftws_version": __version__,
+        "jax_version": jax.__version__,
+        "numpy_version": np.__version__,
+        "devices": [str(d) for d in jax.devices()],
+        "backend": jax.default_backend(),
+        "processes": jax.process_count(),
+        "dtype": str(np.dtype(dtype)),
+        "wall_time_s": wall_time,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }

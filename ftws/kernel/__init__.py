@@ -1,0 +1,1 @@
+"""The numerical core: fault-tolerance measures, precision rules, joint grids, and the streaming engine."""

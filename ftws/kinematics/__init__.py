@@ -1,0 +1,1 @@
+"""Robot models (planar and Denavit-Hartenberg chains), forward kinematics and task Jacobians."""

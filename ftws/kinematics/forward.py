@@ -1,0 +1,173 @@
+"""Forward kinematics and manipulator Jacobians (SPEC §1).
+
+Every kernel is written for one configuration ``q`` of shape ``(n,)`` and
+batched over any leading axes with ``jax.vmap`` by :func:`batched`.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from ftws.kinematics.robots import DH, Planar
+
+
+def batched(single):
+    """Lift ``single(robot, q:(n,), *args)`` to ``q:(..., n)`` by flattening and vmapping."""
+
+    @functools.wraps(single)
+    def wrapper(robot, q, *args):
+        lead = q.shape[:-1]
+        flat = q.reshape((-1, q.shape[-1]))
+        out = jax.vmap(lambda qi: single(robot, qi, *args))(flat)
+        return jax.tree_util.tree_map(lambda x: x.reshape(lead + x.shape[1:]), out)
+
+    return wrapper
+
+
+# --------------------------------------------------------------- column form
+# The kernels below work on per-joint lists of arrays of any broadcastable
+# shapes: scalars for one configuration, or, for a block of a regular grid,
+# each joint's values along its own axis.  Every product then stays as small
+# as the joints it depends on, so a grid block pays for trigonometry once per
+# grid line, not per point (angle addition builds the rest), and XLA
+# vectorizes the per-point arithmetic across configurations.
+
+
+def _rotate(c, s, ct, st):
+    """cos and sin of phi + theta from those of phi and theta (angle addition)."""
+    return c * ct - s * st, s * ct + c * st
+
+
+def planar_columns(robot: Planar, q):
+    """Jacobian columns and end-effector position of a planar arm, q a list of n joint angles.
+
+    Returns ``(columns, (x, y))``; column i is a tuple of the m entries of J[:, i].
+    """
+    n = robot.n_joints
+    assert len(q) == n, (len(q), n)
+    a = jnp.asarray(robot.lengths, jnp.result_type(*q))
+    c, s = jnp.cos(q[0]), jnp.sin(q[0])
+    links = []
+    for i in range(n):
+        if i:
+            c, s = _rotate(c, s, jnp.cos(q[i]), jnp.sin(q[i]))
+        links.append((a[i] * c, a[i] * s))
+    # p - p_i is the sum of the links from joint i outward.
+    tails = [links[-1]]
+    for lx, ly in links[-2::-1]:
+        tails.append((lx + tails[-1][0], ly + tails[-1][1]))
+    tails = tails[::-1]
+    columns = [(-ty, tx) for tx, ty in tails]  # R90 (p - p_i)
+    if robot.task == "pose":
+        columns = [col + (robot.length_scale,) for col in columns]
+    return columns, tails[0]
+
+
+def _cross(u, v):
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+def dh_frames_columns(robot: DH, q):
+    """Origins o_0..o_n and joint axes z_0..z_{n-1} (tuples of 3 arrays) for a list of n joint values.
+
+    Frame i = frame i-1 moved by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i),
+    written on the frame's axes so that each step is a few products.
+    """
+    n = robot.n_joints
+    assert len(q) == n, (len(q), n)
+    dtype = jnp.result_type(*q)
+    d_, a_, alpha, offset = (jnp.asarray(v, dtype) for v in (robot.d, robot.a, robot.alpha, robot.offset))
+    one, zero = 1.0, 0.0
+    x, y, z, o = (one, zero, zero), (zero, one, zero), (zero, zero, one), (zero, zero, zero)
+    origins, axes = [o], []
+    for i in range(n):
+        theta = offset[i] if robot.prismatic[i] else q[i] + offset[i]
+        d = d_[i] + q[i] if robot.prismatic[i] else d_[i]
+        ct, st = jnp.cos(theta), jnp.sin(theta)
+        ca, sa = jnp.cos(alpha[i]), jnp.sin(alpha[i])
+        axes.append(z)
+        x_new = tuple(ct * xr + st * yr for xr, yr in zip(x, y))
+        u = tuple(ct * yr - st * xr for xr, yr in zip(x, y))  # y turned by theta
+        o = tuple(orr + d * zr + a_[i] * xn for orr, zr, xn in zip(o, z, x_new))
+        y, z = tuple(ca * ur + sa * zr for ur, zr in zip(u, z)), tuple(ca * zr - sa * ur for ur, zr in zip(u, z))
+        x = x_new
+        origins.append(o)
+    return origins, axes
+
+
+def dh_columns(robot: DH, q):
+    """Jacobian columns and end-effector position of a DH arm, q a list of n joint values."""
+    origins, axes = dh_frames_columns(robot, q)
+    p = origins[-1]
+    columns = []
+    for i, (zi, oi) in enumerate(zip(axes, origins[:-1])):
+        if robot.prismatic[i]:
+            linear, angular = zi, (0.0, 0.0, 0.0)
+        else:
+            linear, angular = _cross(zi, tuple(pr - orr for pr, orr in zip(p, oi))), zi
+        if robot.task == "full":
+            linear = linear + tuple(robot.length_scale * w for w in angular)
+        columns.append(linear)
+    return columns, p
+
+
+def jacobian_columns(robot, q):
+    """``(columns, position)`` for a list of joint values (see :func:`planar_columns`)."""
+    if isinstance(robot, Planar):
+        return planar_columns(robot, q)
+    if isinstance(robot, DH):
+        return dh_columns(robot, q)
+    raise TypeError(f"expected ftws.Planar or ftws.DH, got {type(robot).__name__}")
+
+
+def stack_columns(columns, dtype):
+    """(m, n, *batch) from column form, broadcasting the entries to one shape."""
+    entries = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in columns for e in col])
+    m = len(columns[0])
+    # Stacked straight into (m, n, ...): stacking (n m, ...) and transposing made XLA recompute
+    # the kinematics for every entry (3.5x slower for a 7-DOF arm).
+    return jnp.stack([jnp.stack(entries[c * m : (c + 1) * m]) for c in range(len(columns))], axis=1)
+
+
+def _split(q):
+    return [q[i] for i in range(q.shape[0])]
+
+
+# ------------------------------------------------------------------ public
+def joint_positions_single(robot, q):
+    """Joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 or 3."""
+    if isinstance(robot, Planar):
+        # Joint i sits at p - (p - p_i); the columns hold R90 (p - p_i).
+        columns, (px, py) = planar_columns(robot, _split(q))
+        points = [(px - col[1], py + col[0]) for col in columns] + [(px, py)]
+        return jnp.stack([jnp.stack(jnp.broadcast_arrays(*pt)) for pt in points]).astype(q.dtype)
+    origins, _ = dh_frames_columns(robot, _split(q))
+    return jnp.stack([jnp.stack([jnp.asarray(c, q.dtype) for c in jnp.broadcast_arrays(*o)]) for o in origins])
+
+
+def position_single(robot, q):
+    """End-effector position, (2,) planar or (3,) spatial."""
+    _, p = jacobian_columns(robot, _split(q))
+    return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
+
+
+def jacobian_single(robot, q):
+    """The task Jacobian, (m, n)."""
+    columns, _ = jacobian_columns(robot, _split(q))
+    jac = stack_columns(columns, q.dtype)
+    assert jac.shape == (robot.task_dim, robot.n_joints), jac.shape
+    return jac
+
+
+def distance_single(robot, q):
+    """|p|, the distance of the end effector from the base origin."""
+    return jnp.linalg.norm(position_single(robot, q))
+
+
+position = batched(position_single)
+jacobian = batched(jacobian_single)
+joint_positions = batched(joint_positions_single)
+distance = batched(distance_single)

@@ -1,0 +1,263 @@
+"""Robot models: planar nR arms and standard Denavit-Hartenberg arms.
+
+Both are JAX pytrees (``jax.tree_util.register_dataclass``): the kinematic
+parameters are array leaves, so a jitted kernel is traced once per robot
+*structure* (joint count, task, joint types) and reused for any parameter
+values.  Validation runs only on concrete values, never on tracers, because
+JAX rebuilds these objects with tracer leaves inside transformations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import numpy as np
+
+_PLANAR_TASKS = ("position", "pose")
+_DH_TASKS = ("position", "full")
+
+
+def _is_concrete(x) -> bool:
+    """Real parameter values, not what JAX puts in the leaves when it rebuilds a pytree.
+
+    Those are tracers, ``object()`` sentinels, and, when a jitted function
+    is lowered (``jax.jit(f).lower(robot, ...)``), placeholders that carry
+    an abstract value (``ArgInfo``, ``ShapeDtypeStruct``).
+    """
+    if isinstance(x, jax.core.Tracer):
+        return False
+    if isinstance(x, jax.Array):
+        return True
+    return not (
+        type(x) is object
+        or x is None
+        or isinstance(x, jax.ShapeDtypeStruct)
+        or hasattr(x, "_aval")
+        or hasattr(x, "aval")
+    )
+
+
+def _as_vector(name: str, value, n: int | None = None) -> np.ndarray:
+    """A finite float64 vector, or a ValueError naming ``name`` and ``value``."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a sequence of numbers, got {value!r}") from None
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}: {value!r}")
+    if n is not None and arr.shape[0] != n:
+        raise ValueError(f"{name} must have {n} entries (one per joint), got {arr.shape[0]}: {value!r}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise ValueError(f"{name} must be finite, got {arr[bad][0]} at index {int(np.argmax(bad))}")
+    return arr
+
+
+def _check_length_scale(task: str, length_scale) -> None:
+    if not (isinstance(length_scale, (int, float, np.floating, np.integer)) and not isinstance(length_scale, bool)):
+        raise TypeError(f"length_scale must be a number, got {length_scale!r}")
+    if not (math.isfinite(length_scale) and length_scale > 0):
+        raise ValueError(f"length_scale must be finite and > 0, got {length_scale!r}")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Planar:
+    """A planar nR arm with link lengths ``a_1..a_n`` (SPEC §1).
+
+    ``task="position"`` uses the 2 x n positional Jacobian; ``task="pose"``
+    adds the orientation row (``length_scale`` times a row of ones, m = 3).
+    """
+
+    lengths: np.ndarray  # (n,)
+    task: str = dataclasses.field(default="position", metadata=dict(static=True))
+    length_scale: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+
+    def __post_init__(self):
+        if not _is_concrete(self.lengths):
+            return
+        if self.task not in _PLANAR_TASKS:
+            raise ValueError(f"unknown task {self.task!r} for a planar arm; expected one of {_PLANAR_TASKS}")
+        lengths = _as_vector("lengths", self.lengths)
+        if lengths.shape[0] < 1:
+            raise ValueError("lengths must name at least one link, got []")
+        if (lengths < 0).any():
+            raise ValueError(f"link lengths must be >= 0, got {lengths[lengths < 0][0]} in {lengths.tolist()}")
+        if lengths.sum() <= 0:
+            raise ValueError(f"link lengths must not all be zero, got {lengths.tolist()}")
+        _check_length_scale(self.task, self.length_scale)
+        object.__setattr__(self, "lengths", lengths)
+        object.__setattr__(self, "length_scale", float(self.length_scale))
+
+    @property
+    def n_joints(self) -> int:
+        return int(np.shape(self.lengths)[0])
+
+    @property
+    def task_dim(self) -> int:
+        return 2 if self.task == "position" else 3
+
+    @property
+    def free_first_joint(self) -> bool:
+        """K and |p| are invariant under theta_1 (a rotation of the whole arm)."""
+        return True
+
+    def reach(self) -> float:
+        return float(np.sum(self.lengths))
+
+    def describe(self) -> dict:
+        """Plain parameters, for result files and cache keys."""
+        return {
+            "type": "Planar",
+            "lengths": np.asarray(self.lengths).tolist(),
+            "task": self.task,
+            "length_scale": self.length_scale,
+        }
+
+    def __repr__(self) -> str:
+        lengths = ", ".join(f"{x:.6g}" for x in np.asarray(self.lengths))
+        extra = "" if self.task == "position" else f", task={self.task!r}, length_scale={self.length_scale:g}"
+        return f"Planar([{lengths}]{extra})"
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class DH:
+    """A serial arm in standard Denavit-Hartenberg convention (SPEC §1).
+
+    Link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), where
+    theta_i = q_i + offset_i for a revolute joint and d_i = d_i + q_i for a
+    prismatic one.  ``task="position"`` gives the 3 x n positional Jacobian;
+    ``task="full"`` the 6 x n geometric Jacobian whose angular rows are
+    multiplied by ``length_scale`` (length per radian), so that both halves
+    share one unit and singular values mean something.
+    """
+
+    d: np.ndarray  # (n,)
+    a: np.ndarray  # (n,)
+    alpha: np.ndarray  # (n,) radians
+    offset: np.ndarray | None = None  # (n,)
+    prismatic: tuple = dataclasses.field(default=None, metadata=dict(static=True))
+    task: str = dataclasses.field(default="position", metadata=dict(static=True))
+    length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
+    # Ranges of prismatic joints for grids: static, they are grid structure.
+    prismatic_range: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
+
+    def __post_init__(self):
+        if not _is_concrete(self.d):
+            return
+        if self.task not in _DH_TASKS:
+            raise ValueError(f"unknown task {self.task!r} for a DH arm; expected one of {_DH_TASKS}")
+        d = _as_vector("d", self.d)
+        n = d.shape[0]
+        if n < 1:
+            raise ValueError("a DH table needs at least one row, got d=[]")
+        a = _as_vector("a", self.a, n)
+        alpha = _as_vector("alpha", self.alpha, n)
+        offset = np.zeros(n) if self.offset is None else _as_vector("offset", self.offset, n)
+        if self.prismatic is None:
+            prismatic = (False,) * n
+        else:
+            prismatic = tuple(self.prismatic)
+            if len(prismatic) != n or not all(isinstance(p, (bool, np.bool_)) for p in prismatic):
+                raise ValueError(f"prismatic must be {n} booleans (one per joint), got {self.prismatic!r}")
+            prismatic = tuple(bool(p) for p in prismatic)
+        if self.task == "full":
+            if self.length_scale is None:
+                raise ValueError("task='full' mixes metres and radians: pass length_scale= (length per radian)")
+            _check_length_scale(self.task, self.length_scale)
+        elif self.length_scale is not None:
+            _check_length_scale(self.task, self.length_scale)
+        if self.prismatic_range is not None:
+            lo, hi = (float(v) for v in self.prismatic_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"prismatic_range must be (lo, hi) with lo < hi, got {self.prismatic_range!r}")
+            object.__setattr__(self, "prismatic_range", (lo, hi))
+        elif any(prismatic):
+            raise ValueError("a DH arm with prismatic joints needs prismatic_range=(lo, hi) for its grids")
+        for name, value in (("d", d), ("a", a), ("alpha", alpha), ("offset", offset)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "prismatic", prismatic)
+        if self.length_scale is not None:
+            object.__setattr__(self, "length_scale", float(self.length_scale))
+
+    @property
+    def n_joints(self) -> int:
+        return int(np.shape(self.d)[0])
+
+    @property
+    def task_dim(self) -> int:
+        return 3 if self.task == "position" else 6
+
+    @property
+    def free_first_joint(self) -> bool:
+        """Joint 1 turns about the base z axis, so |p| and K do not depend on it."""
+        return not self.prismatic[0]
+
+    def reach(self) -> float:
+        """An upper bound of |p| over all configurations (exact for many arms)."""
+        d = np.abs(np.asarray(self.d, dtype=float))
+        a = np.abs(np.asarray(self.a, dtype=float))
+        total = 0.0
+        for i, is_prismatic in enumerate(self.prismatic):
+            if is_prismatic:
+                lo, hi = self.prismatic_range
+                total += a[i] + max(abs(d[i] + lo), abs(d[i] + hi))
+            else:
+                total += math.hypot(a[i], d[i])
+        return float(total)
+
+    def describe(self) -> dict:
+        return {
+            "type": "DH",
+            "d": np.asarray(self.d).tolist(),
+            "a": np.asarray(self.a).tolist(),
+            "alpha": np.asarray(self.alpha).tolist(),
+            "offset": np.asarray(self.offset).tolist(),
+            "prismatic": list(self.prismatic),
+            "task": self.task,
+            "length_scale": self.length_scale,
+            "prismatic_range": None if self.prismatic_range is None else list(self.prismatic_range),
+        }
+
+    def __repr__(self) -> str:
+        return f"DH(n={self.n_joints}, task={self.task!r})"
+
+
+Robot = Planar | DH
+
+
+def robot_from_description(desc: dict) -> Robot:
+    """Inverse of ``robot.describe()``; used when loading result files."""
+    desc = dict(desc)
+    kind = desc.pop("type", None)
+    if kind == "Planar":
+        return Planar(desc["lengths"], task=desc.get("task", "position"), length_scale=desc.get("length_scale", 1.0))
+    if kind == "DH":
+        pr = desc.get("prismatic_range")
+        return DH(
+            d=desc["d"],
+            a=desc["a"],
+            alpha=desc["alpha"],
+            offset=desc.get("offset"),
+            prismatic=tuple(desc.get("prismatic") or ()) or None,
+            task=desc.get("task", "position"),
+            length_scale=desc.get("length_scale"),
+            prismatic_range=None if pr is None else tuple(pr),
+        )
+    raise ValueError(f"unknown robot type {kind!r} in description")
+
+
+def check_failures(robot: Robot, failures) -> int:
+    """Validate the number of locked joints k: 1 <= k <= n - m (SPEC §2)."""
+    if isinstance(failures, bool) or not isinstance(failures, (int, np.integer)):
+        raise TypeError(f"failures must be an integer, got {failures!r}")
+    n, m = robot.n_joints, robot.task_dim
+    if not 1 <= failures <= n - m:
+        raise ValueError(
+            f"failures must be between 1 and n - m = {n - m} for this {n}-joint arm with a "
+            f"{m}-dimensional task, got {failures}"
+        )
+    return int(failures)

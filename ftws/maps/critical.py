@@ -1,0 +1,294 @@
+"""Critical values (Burdick): end-effector positions reachable in a singular configuration.
+
+For a planar positional nR arm the singular configurations are those with
+every link on one line, so the critical values are the circles of radius
+|a_1 +- a_2 +- ... +- a_n| (:func:`critical_radii`, closed form).  For any
+arm, :func:`singular_image` finds them numerically: a streamed joint grid
+keeps, per cell of the workspace cross-section (distance bins for a planar
+arm, (rho, z) cells for a spatial one), the configuration with the smallest
+sigma_min(J); the cells where that is small are then pulled onto the
+singular set by Gauss-Newton on the maximal minors of J, which all vanish
+exactly where J loses rank.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.designs.catalog import CatalogEntry
+from ftws.io.provenance import provenance
+from ftws.kernel import measures
+from ftws.kernel.grid import JointGrid, joint_grid
+from ftws.kernel.progress import progress_bar
+from ftws.kinematics import forward as kinematics
+from ftws.kinematics.robots import DH, Planar
+from ftws.maps.curve_grid import fold_chunk
+
+DEFAULT_CHUNK = 1 << 14
+
+
+def _robot_of(arm):
+    if isinstance(arm, CatalogEntry):
+        return arm.robot, arm.name
+    if isinstance(arm, (Planar, DH)):
+        return arm, None
+    raise TypeError(f"expected ftws.Planar, ftws.DH or a catalog entry, got {type(arm).__name__}: {arm!r}")
+
+
+# ------------------------------------------------------------ closed form
+def signed_sums(lengths) -> np.ndarray:
+    """a_1 + s_2 a_2 + ... + s_n a_n over all 2**(n-1) signs s_i = +-1 (first sign fixed)."""
+    lengths = np.asarray(lengths, dtype=np.float64)
+    n = lengths.shape[0]
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=n - 1)), dtype=np.float64).reshape(2 ** (n - 1), n - 1)
+    return lengths[0] + signs @ lengths[1:]
+
+
+def critical_radii(arm, *, tol: float = 1e-12) -> np.ndarray:
+    """The critical circles of a planar positional arm: sorted distinct |a_1 +- ... +- a_n|.
+
+    Values closer than ``tol`` times the reach are merged.
+    """
+    robot, _ = _robot_of(arm)
+    if not isinstance(robot, Planar):
+        raise TypeError(
+            "critical_radii is the closed form for planar arms; for a DH arm use "
+            "ftws.singular_image (numerical critical values in the (rho, z) cross-section)"
+        )
+    values = np.sort(np.abs(signed_sums(robot.lengths)))
+    keep = np.concatenate([[True], np.diff(values) > tol * robot.reach()])
+    return values[keep]
+
+
+# --------------------------------------------------------------- numerics
+def maximal_minors_single(jac):
+    """All m x m minors of an m x n Jacobian, (C(n, m),): all zero iff rank J < m."""
+    m, n = jac.shape
+    cols = np.asarray(list(itertools.combinations(range(n), m)), dtype=np.int32)  # (C, m)
+    if m == 2:
+        ci, cj = jac[:, cols[:, 0]], jac[:, cols[:, 1]]
+        return ci[0] * cj[1] - ci[1] * cj[0]
+    if m == 3:
+        a, b, c = (jac[:, cols[:, i]].T for i in range(3))
+        return jnp.sum(a * jnp.cross(b, c), axis=-1)
+    return jnp.linalg.det(jnp.moveaxis(jac[:, cols], 1, 0))
+
+
+def sigma_min_single(robot, q):
+    """sigma_m of the intact Jacobian (the k = 0 case of the reduced-sigma kernel)."""
+    return measures.reduced_sigma_min_single(kinematics.jacobian_single(robot, q), 0)[0]
+
+
+def section_coordinates_single(robot, q):
+    """Where the end effector sits in the map's cross-section: (|p|,) planar, (rho, z) spatial."""
+    p = kinematics.position_single(robot, q)
+    if isinstance(robot, Planar):
+        return jnp.linalg.norm(p)[None]
+    return jnp.stack([jnp.hypot(p[0], p[1]), p[2]])
+
+
+def section_bounds(robot) -> tuple[tuple[float, float], ...]:
+    """The cross-section's extent: distance on [0, reach]; (rho, z) on [0, R] x [-R, R] (R the reach bound)."""
+    reach = robot.reach()
+    if isinstance(robot, Planar):
+        return ((0.0, reach),)
+    return ((0.0, reach), (-reach, reach))
+
+
+def cell_index(coords, bounds, bins):
+    """Flat cell index of cross-section coordinates (last axis fastest), clipped to the section."""
+    index = jnp.zeros((), jnp.int32)
+    for x, (lo, hi), b in zip(coords, bounds, bins):
+        i = jnp.clip(jnp.floor((x - lo) * (b / (hi - lo))).astype(jnp.int32), 0, b - 1)
+        index = index * b + i
+    return index
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "bounds", "bins", "chunk_size"), donate_argnums=(3, 4))
+def _singular_step(robot, base_digits, n_valid, best, best_q, *, grid, bounds, bins, chunk_size):
+    measures.TRACES["singular_step"] += 1
+    q = grid.points(base_digits, chunk_size, best_q.dtype)
+    sigma = jax.vmap(lambda qi: sigma_min_single(robot, qi))(q)
+    cells = jax.vmap(lambda qi: cell_index(section_coordinates_single(robot, qi), bounds, bins))(q)
+    valid = jnp.arange(chunk_size) < n_valid
+    # fold_chunk keeps per-cell maxima: the smallest sigma is the largest -sigma.
+    return fold_chunk(best, best_q, -sigma, q, cells, valid, math.prod(bins))
+
+
+def _minor_residual(robot, q, scale):
+    return maximal_minors_single(kinematics.jacobian_single(robot, q)) / scale
+
+
+@functools.partial(jax.jit, static_argnames=("iterations",))
+def _project_onto_singular_set(robot, q, scale, iterations):
+    """Gauss-Newton on the minors: the nearby configurations where all of them vanish.
+
+    Returns the refined q (B, n), J there (B, m, n) and the cross-section
+    coordinates.  The minors' derivatives are central differences (their
+    error only slows the convergence to the exact zero of the exact minors,
+    and it compiles much faster than differentiating the kinematics).
+    """
+    measures.TRACES["singular_refine"] += 1
+    n = q.shape[-1]
+    h = jnp.asarray(1e-6 if q.dtype == jnp.float64 else 1e-3, q.dtype)
+    probes = jnp.concatenate(
+        [jnp.zeros((1, n), q.dtype), h * jnp.eye(n, dtype=q.dtype), -h * jnp.eye(n, dtype=q.dtype)]
+    )
+
+    def newton(qi):
+        def step(_, qi):
+            r = jax.vmap(lambda dq: _minor_residual(robot, qi + dq, scale))(probes)  # (2n + 1, C)
+            jr = ((r[1 : n + 1] - r[n + 1 :]) / (2 * h)).T  # (C, n)
+            # Levenberg-Marquardt with a tiny damping: nearly the minimum-norm step, since the
+            # singular set of a spatial arm is a manifold, along which (and along a free first
+            # joint) the minors do not change, so the normal matrix is singular there.
+            normal = jr.T @ jr
+            damping = 1e-12 * jnp.trace(normal) + jnp.finfo(qi.dtype).tiny
+            delta = jnp.linalg.solve(normal + damping * jnp.eye(n, dtype=qi.dtype), -jr.T @ r[0])
+            return qi + delta
+
+        qi = jax.lax.fori_loop(0, iterations, step, qi)
+        return qi, kinematics.jacobian_single(robot, qi), section_coordinates_single(robot, qi)
+
+    return jax.vmap(newton)(q)
+
+
+def _bucket(size: int) -> int:
+    return max(64, 1 << (size - 1).bit_length())
+
+
+@dataclasses.dataclass
+class SingularImage:
+    """Points of the critical-value set found numerically (SPEC §3, critical values).
+
+    ``points`` are cross-section coordinates of end-effector positions in
+    singular configurations: ``(P, 1)`` distances |p| for a planar arm,
+    ``(P, 2)`` (rho, z) for a spatial one; ``q`` the configurations (P, n)
+    and ``sigma_min`` the smallest singular value of J there after the
+    refinement (all below ``tolerance``).  ``grid_sigma`` is the per-cell
+    smallest sigma_min on the grid over the ``bins`` cells of the
+    cross-section with extents ``bounds`` (``+inf`` for cells no grid point
+    reached).
+    """
+
+    robot: object
+    points: np.ndarray
+    q: np.ndarray
+    sigma_min: np.ndarray
+    grid_sigma: np.ndarray
+    bins: tuple
+    bounds: tuple
+    grid: JointGrid
+    tolerance: float
+    dtype: str
+    metadata: dict = dataclasses.field(default_factory=dict)
+    name: str | None = None
+
+    @property
+    def radii(self) -> np.ndarray:
+        """Distinct critical radii found (planar arms), sorted, merged within ``tolerance``."""
+        if self.points.shape[1] != 1:
+            raise ValueError("radii are defined for planar arms; a spatial arm's image is points (rho, z)")
+        values = np.sort(self.points[:, 0])
+        if values.size == 0:
+            return values
+        keep = np.concatenate([[True], np.diff(values) > max(self.tolerance, 1e-9 * self.bounds[0][1])])
+        return values[keep]
+
+
+def singular_image(
+    arm,
+    resolution=None,
+    bins=None,
+    *,
+    threshold: float | None = None,
+    iterations: int = 30,
+    tolerance: float | None = None,
+    dtype=None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = True,
+) -> SingularImage:
+    """The numerical image of the singular configurations, in the arm's cross-section.
+
+    A joint grid (``resolution`` per gridded joint; the first joint is
+    dropped when it is free) is streamed in chunks; per cross-section cell
+    the configuration of smallest sigma_min(J) is kept.  Cells whose
+    smallest sigma_min is below ``threshold`` (default: the change of
+    sigma_min across half a grid cell, ~ reach * step * sqrt(joints)) are
+    refined by ``iterations`` Gauss-Newton steps onto the set where every
+    maximal minor of J vanishes; the refined points with
+    sigma_min <= ``tolerance`` are returned.
+    """
+    robot, name = _robot_of(arm)
+    dtype = measures._dtype_for(dtype)
+    planar = isinstance(robot, Planar)
+    if robot.task_dim >= robot.n_joints:
+        raise ValueError(f"a {robot.n_joints}-joint arm with a {robot.task_dim}-dimensional task is not redundant")
+    if resolution is None:
+        resolution = 64 if planar else 40
+    grid = joint_grid(robot, resolution)
+    if bins is None:
+        bins = 512 if planar else (96, 192)
+    bins = (int(bins),) if isinstance(bins, (int, np.integer)) else tuple(int(b) for b in bins)
+    bounds = section_bounds(robot)
+    if len(bins) != len(bounds) or min(bins) < 1:
+        raise ValueError(f"bins must be {len(bounds)} positive integer(s) for this arm, got {bins!r}")
+    reach = robot.reach()
+    if threshold is None:
+        threshold = 0.5 * reach * max(grid.step) * math.sqrt(len(grid.joints))
+    if tolerance is None:
+        tolerance = reach * (1e-9 if dtype == np.float64 else 1e-4)
+    chunk_size = int(min(chunk_size, grid.size))
+    start = time.perf_counter()
+    with measures.precision(dtype):
+        best = jnp.full((math.prod(bins),), -jnp.inf, dtype)
+        best_q = jnp.zeros((math.prod(bins), robot.n_joints), dtype)
+
+        with progress_bar(math.ceil(grid.size / chunk_size), progress, "singular image") as bar:
+            for base, n_valid in grid.chunks(chunk_size):
+                best, best_q = _singular_step(
+                    robot, base, n_valid, best, best_q, grid=grid, bounds=bounds, bins=bins, chunk_size=chunk_size
+                )
+                bar.update()
+        grid_sigma = -np.asarray(best, dtype=np.float64)
+        seeds = np.asarray(best_q)[grid_sigma <= threshold]
+        if seeds.shape[0]:
+            # Padded to a power of two so that calls share compiled shapes.
+            padded = np.concatenate([seeds, np.repeat(seeds[:1], _bucket(seeds.shape[0]) - seeds.shape[0], 0)])
+            q, jac, coords = _project_onto_singular_set(
+                robot, jnp.asarray(padded, dtype), jnp.asarray(reach**robot.task_dim, dtype), int(iterations)
+            )
+            q, coords = (np.asarray(x, np.float64)[: seeds.shape[0]] for x in (q, coords))
+            jac = np.asarray(jac, np.float64)[: seeds.shape[0]]
+            finite = np.all(np.isfinite(jac), axis=(1, 2))
+            sigma = np.full(seeds.shape[0], np.inf)
+            sigma[finite] = np.linalg.svd(jac[finite], compute_uv=False)[:, -1]
+        else:
+            q, sigma, coords = np.zeros((0, robot.n_joints)), np.zeros(0), np.zeros((0, len(bins)))
+    on_set = np.isfinite(sigma) & (sigma <= tolerance)
+    meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(
+        chunk_size=chunk_size, threshold=float(threshold), iterations=int(iterations), seeds=int(seeds.shape[0])
+    )
+    return SingularImage(
+        robot=robot,
+        points=coords[on_set],
+        q=q[on_set],
+        sigma_min=sigma[on_set],
+        grid_sigma=grid_sigma.reshape(bins),
+        bins=bins,
+        bounds=bounds,
+        grid=grid,
+        tolerance=float(tolerance),
+        dtype=str(np.dtype(dtype)),
+        metadata=meta,
+        name=name,
+    )

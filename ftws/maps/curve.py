@@ -1,0 +1,300 @@
+"""max-K versus distance (SPEC §3): M_k(d) = max { K_k(q) : |p(q)| = d }.
+
+The grid streams through a compiled step in fixed-size chunks; each step
+bins its points by distance and folds the per-bin best (K, q) into a
+running carry, so memory does not grow with the grid.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import time
+
+import h5py
+import numpy as np
+
+from ftws.designs.catalog import CatalogEntry, resolve
+from ftws.io import hdf5
+from ftws.io.cache import cached
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.provenance import provenance
+from ftws.kernel import measures
+from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
+from ftws.kernel.measures import failure_label
+from ftws.kinematics.robots import check_failures, robot_from_description
+from ftws.maps.curve_grid import evaluate_at, scan_grid
+from ftws.maps.refine import refine_curve
+from ftws.maps.regions import write_regions
+
+DEFAULT_CHUNK = 1 << 15
+
+
+@dataclasses.dataclass
+class MaxKCurve:
+    """A max-K curve over ``bins`` distance bins of equal width on [0, reach].
+
+    Per bin: ``max_k`` (NaN where no grid point falls in the bin), the
+    configuration ``argmax_q`` (all n angles) attaining it, its exact
+    distance ``argmax_distance``, and ``sigmas``, the per-failure-set
+    sigma_min at ``argmax_q`` (columns in ``failure_sets`` order).
+    ``max_k`` is K evaluated at ``argmax_q``, not a separate estimate.
+    """
+
+    robot: object
+    failures: int
+    bin_edges: np.ndarray  # (B + 1,)
+    max_k: np.ndarray  # (B,)
+    argmax_q: np.ndarray  # (B, n)
+    argmax_distance: np.ndarray  # (B,)
+    sigmas: np.ndarray  # (B, C)
+    grid: JointGrid
+    dtype: str
+    metadata: dict = dataclasses.field(default_factory=dict)
+    k_opt: float | None = None  # the design's optimal K, when known
+    name: str | None = None  # catalog name, when it has one
+
+    @property
+    def bins(self) -> int:
+        return self.max_k.shape[0]
+
+    @property
+    def distance(self) -> np.ndarray:
+        """Bin centres."""
+        return 0.5 * (self.bin_edges[:-1] + self.bin_edges[1:])
+
+    @property
+    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
+        return measures.failure_sets(self.robot.n_joints, self.failures)
+
+    @property
+    def critical_failure(self) -> np.ndarray:
+        """Index into ``failure_sets`` of the set attaining K per bin (-1 where empty)."""
+        valid = np.isfinite(self.max_k)
+        out = np.full(self.bins, -1)
+        out[valid] = np.argmin(self.sigmas[valid], axis=1)
+        return out
+
+
+def max_k_curve(
+    robot,
+    failures: int | None = None,
+    resolution=None,
+    bins: int = 400,
+    *,
+    ranges=None,
+    refine: bool = False,
+    dtype=None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = True,
+    k_opt: float | None = None,
+    name: str | None = None,
+    cache=None,
+    overwrite: bool = False,
+) -> MaxKCurve:
+    """The max-K-versus-distance curve of ``robot`` on a regular joint grid.
+
+    ``resolution`` points per gridded joint (an int, or one per joint; by
+    default :func:`default_resolution`, 256 for up to three gridded joints and
+    fewer beyond, so that the grid stays near 2**24 points), the first joint
+    dropped when K and |p| do not depend on it; ``ranges`` joint limits (see
+    :func:`ftws.joint_grid`).  The grid alone gives a lower bound of the true
+    envelope M_k(d); ``refine=True`` raises it by local
+    optimization from the best grid configurations.
+
+    ``robot`` may be a catalog entry (``ftws.catalog[name]``), or anything
+    :func:`ftws.resolve` accepts (a catalog name, ``"planar:1,0.8,0.5"``, a
+    robot file); for an entry
+    ``failures``, ``k_opt`` and ``name`` default to the entry's.
+    ``failures`` defaults to 1 otherwise.
+
+    ``cache``: an HDF5 path.  When it holds the result of this same request
+    it is loaded instead of computed (``overwrite=True`` recomputes); else
+    the result is computed and written there.
+    """
+    if isinstance(robot, (str, os.PathLike)):
+        robot = resolve(robot)
+    if isinstance(robot, CatalogEntry):
+        entry, robot = robot, robot.robot
+        failures = entry.failures if failures is None else failures
+        if failures == entry.failures and k_opt is None:
+            k_opt = entry.k_opt
+        name = entry.name if name is None else name
+    failures = check_failures(robot, 1 if failures is None else failures)
+    if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:
+        raise ValueError(f"bins must be an integer >= 1, got {bins!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    dtype = measures._dtype_for(dtype)
+    if resolution is None:
+        resolution = default_resolution(robot)
+    grid = joint_grid(robot, resolution, ranges)
+    request = curve_request(robot, failures, grid, int(bins), dtype, bool(refine))
+
+    def compute() -> MaxKCurve:
+        curve = _grid_curve(robot, failures, grid, int(bins), dtype, chunk_size, progress, k_opt, name)
+        curve.metadata["request"] = request
+        if refine:
+            curve = refine_curve(curve)
+        return curve
+
+    if cache is None:
+        return compute()
+    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+
+
+def default_resolution(robot, target_points: int = 1 << 24, cap: int = 256) -> int:
+    """Points per gridded joint for a grid of about ``target_points`` (at most ``cap``)."""
+    gridded = robot.n_joints - (1 if robot.free_first_joint else 0)
+    return max(2, min(cap, int(round(target_points ** (1 / max(gridded, 1))))))
+
+
+def curve_request(robot, failures, grid, bins, dtype, refine) -> dict:
+    """Everything that determines a curve's values: the cache key of its file."""
+    return {
+        "kind": "max_k_curve",
+        "robot": robot.describe(),
+        "failures": failures,
+        "grid": grid.describe(),
+        "bins": bins,
+        "dtype": str(np.dtype(dtype)),
+        "refine": refine,
+    }
+
+
+def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt, name) -> MaxKCurve:
+    chunk_size = int(min(chunk_size, grid.size))
+    reach = robot.reach()
+    start = time.perf_counter()
+    with measures.precision(dtype):
+        best_k, best_q = scan_grid(
+            robot, grid, failures, bins, reach, dtype=dtype, chunk_size=chunk_size, progress=progress
+        )
+    empty = ~np.isfinite(best_k)
+    argmax_q = np.where(empty[:, None], np.nan, best_q.astype(np.float64))
+    sigmas, k, dist = evaluate_at(robot, argmax_q.astype(dtype), failures, dtype)
+    meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(chunk_size=chunk_size, refined=False)
+    return MaxKCurve(
+        robot=robot,
+        failures=failures,
+        bin_edges=np.linspace(0.0, reach, bins + 1),
+        max_k=k,
+        argmax_q=argmax_q,
+        argmax_distance=dist,
+        sigmas=sigmas,
+        grid=grid,
+        dtype=str(np.dtype(dtype)),
+        metadata=meta,
+        k_opt=k_opt,
+        name=name,
+    )
+
+
+def _curve_to_h5(curve: MaxKCurve, root: h5py.Group) -> None:
+    robot = curve.robot
+    write_attrs(
+        root.create_group("inputs"),
+        {
+            "robot": robot.describe(),
+            "robot_type": type(robot).__name__,
+            "n_joints": robot.n_joints,
+            "task_dim": robot.task_dim,
+            "failures": curve.failures,
+            "grid": curve.grid.describe(),
+            "grid_size": curve.grid.size,
+            "bins": curve.bins,
+            "dtype": curve.dtype,
+            "name": curve.name,
+            "k_opt": curve.k_opt,
+        },
+    )
+    write_dataset(root, "bin_edges", curve.bin_edges, "edges of the distance bins on [0, reach], (B + 1,)")
+    write_dataset(root, "distance", curve.distance, "bin centres d, (B,)")
+    write_dataset(
+        root,
+        "max_k",
+        curve.max_k,
+        "M_k(d): the largest K_k = min_F sigma_min(^F J) over the grid points in the bin; NaN "
+        "where the bin holds no grid point, (B,)",
+    )
+    write_dataset(
+        root, "argmax_q", curve.argmax_q, "the configuration (all n joint angles, rad) attaining max_k, (B, n)"
+    )
+    write_dataset(root, "argmax_distance", curve.argmax_distance, "|p| at argmax_q, inside its bin, (B,)")
+    write_dataset(
+        root,
+        "sigmas",
+        curve.sigmas,
+        "^F sigma_m at argmax_q for every failure set F (columns in failure_sets order), (B, C)",
+    )
+    write_dataset(
+        root,
+        "failure_sets",
+        np.asarray(curve.failure_sets, dtype=np.int64).reshape(-1, curve.failures),
+        "the C(n, k) failure sets, 0-based joint indices, in itertools.combinations order, (C, k)",
+    )
+    write_dataset(
+        root,
+        "critical_failure",
+        curve.critical_failure,
+        "index into failure_sets of the set attaining K at argmax_q; -1 for empty bins, (B,)",
+    )
+
+    write_regions(curve, root)  # W(K_opt), W(0.9 K_opt) under /ft_regions, when K_opt is known
+
+
+def _curve_from_h5(root: h5py.Group, metadata: dict) -> MaxKCurve:
+    inputs = read_attrs(root["inputs"])
+
+    array = dataset_reader(root)
+
+    return MaxKCurve(
+        robot=robot_from_description(inputs["robot"]),
+        failures=int(inputs["failures"]),
+        bin_edges=array("bin_edges"),
+        max_k=array("max_k"),
+        argmax_q=array("argmax_q"),
+        argmax_distance=array("argmax_distance"),
+        sigmas=array("sigmas"),
+        grid=grid_from_description(inputs["grid"]),
+        dtype=str(inputs["dtype"]),
+        metadata=metadata,
+        k_opt=inputs["k_opt"],
+        name=inputs["name"],
+    )
+
+
+def curve_summary(curve: MaxKCurve) -> list[tuple[str, str]]:
+    """The numbers a user reads first: max K, where it peaks, which failure is critical."""
+    valid = np.isfinite(curve.max_k)
+    lines = [("bins", f"{curve.bins} on [0, {curve.bin_edges[-1]:.6g}], {int(valid.sum())} hold grid points")]
+    if not valid.any():
+        return lines + [("max K", "none: no bin holds a grid point")]
+    best = int(np.nanargmax(curve.max_k))
+    lines.append(
+        (
+            "max K",
+            f"{curve.max_k[best]:.6g} at |p| = {curve.argmax_distance[best]:.6g} "
+            f"(bin {curve.bin_edges[best]:.4g}..{curve.bin_edges[best + 1]:.4g}), "
+            f"critical {failure_label(curve.failure_sets[curve.critical_failure[best]])}",
+        )
+    )
+    lines.append(("at q (deg)", np.array2string(np.degrees(curve.argmax_q[best]), precision=2, separator=", ")))
+    if curve.k_opt is not None:
+        lines.append(("K_opt", f"{curve.k_opt:.6g} (max K / K_opt = {curve.max_k[best] / curve.k_opt:.6f})"))
+    counts = collections.Counter(curve.critical_failure[valid].tolist())
+    lines.append(
+        (
+            "critical sets",
+            ", ".join(
+                f"{failure_label(curve.failure_sets[i])}: {c} bin{'s' if c > 1 else ''}"
+                for i, c in sorted(counts.items())
+            ),
+        )
+    )
+    return lines
+
+
+RESULT_KIND = hdf5.ResultKind("max_k_curve", MaxKCurve, _curve_to_h5, _curve_from_h5, summary=curve_summary)

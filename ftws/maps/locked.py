@@ -1,0 +1,733 @@
+"""The locked-joint fault-tolerant workspace (FTWS) of a planar arm (Paredis & Khosla; SPEC §3).
+
+A failed joint locks at an unknown angle.  A point is in the k-fault-tolerant
+workspace when every arm left after any k joints lock, at every combination
+of lock angles, still reaches it.
+
+With the joints of a failure set F locked at angles lambda, the links between
+two consecutive free joints move as one rigid segment, of length
+L_s = |sum_i a_i exp(i psi_i)| (psi the cumulative locked angles inside the
+segment).  If joint 1 is free the reduced arm reaches the annulus
+rho_min <= |p| <= rho_max with rho_max = sum L_s and
+rho_min = max(0, 2 max L_s - rho_max).  If joint 1 is locked too, the
+segment L_0 before the first free joint is fixed to the base: the rest of the
+arm reaches an annulus around a point at distance L_0 from the base, and,
+since joint 1's own lock angle is any angle, a point at distance r is reached
+for every lock iff the whole range [|r - L_0|, r + L_0] of its distances from
+that centre lies in [rho_min, rho_max].  Both cases are one signed margin,
+m(r) = min(rho_max - L_0 - r, |r - L_0| - rho_min) (L_0 = 0 when joint 1 is
+free): r is reachable for every turn of the base iff m(r) >= 0.  m is
+1-Lipschitz in r, so the minimum over failure sets and a lock-angle grid,
+sampled at radii, locates the FTWS boundaries by linear interpolation.
+
+The FTWS is a union of annuli.  Its boundary radii are extremes, over the
+lock angles, of sums of segment lengths.  A segment's length is extremal
+with its links on one line (lock angles 0 or pi, on every even grid), so
+for k = 1 every boundary is a critical value |a_1 +- ... +- a_n| of the
+intact arm (Burdick; Paredis & Khosla).  For k >= 2 a run of three or more
+links between locked joints can also *close* (length 0, the links forming a
+polygon, which needs max a_i <= the sum of the others): then a boundary is a
+signed sum of the other links only, a *closure value*, generally not a
+critical value of the intact arm (e.g. links (0.292, 0.783, 0.942, 0.974,
+0.212, 0.891), k = 2, outer radius 0.292 + 0.212 + 0.891 = 1.395).  The
+radii sampled include both kinds of value, and each boundary found on the
+grid is snapped to the nearest one within the grid's error, and its kind
+reported (a boundary with no such value nearby is left as the grid gave it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+import time
+
+import h5py
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.designs.catalog import CatalogEntry
+from ftws.io import hdf5
+from ftws.io.cache import cached
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.provenance import provenance
+from ftws.kernel import measures
+from ftws.kernel.grid import JointGrid
+from ftws.kernel.measures import failure_label
+from ftws.kernel.progress import progress_bar
+from ftws.kinematics.robots import DH, Planar, check_failures, robot_from_description
+from ftws.maps.critical import critical_radii, signed_sums
+
+# Elements of the (chunk, failure sets, radii) margin block evaluated at once.
+_BLOCK = 1 << 21
+
+
+@dataclasses.dataclass
+class LockedJointFTWS:
+    """The k-fault-tolerant workspace of a planar arm: a union of annuli.
+
+    ``annuli`` (P, 2): each piece (r_in, r_out), r_in <= r_out, boundaries
+    snapped onto critical or closure values; r_in = r_out is a single circle
+    (no area); r_in = 0 is a disk (0 is then its centre, not a boundary).
+    ``raw_annuli`` the same pieces as the grid gave them, before snapping;
+    ``boundary_kind`` (P, 2) what each boundary was snapped to: "critical"
+    (a critical value of the intact arm), "closure" (see the module doc),
+    "centre" (a disk's r_in = 0) or "grid" (nothing within ``snap_tol``, a
+    dict of the window per kind: left as the grid gave it).
+    ``critical_radii`` the closed-form critical values, ``closure_values``
+    the closure values that are not critical values.
+
+    ``radii`` (R,) the radii sampled and ``margin`` (C, R) per failure set F
+    (``failure_sets`` order) the smallest signed margin over the lock-angle
+    grid: >= 0 where every lock of F leaves the radius reachable.
+    ``binding_locks`` (C, R, k) the lock angles (rad, in F's joint order)
+    attaining it.  The FTWS is where min over F of ``margin`` >= 0.
+    """
+
+    robot: Planar
+    failures: int
+    annuli: np.ndarray
+    raw_annuli: np.ndarray
+    boundary_kind: np.ndarray
+    critical_radii: np.ndarray
+    closure_values: np.ndarray
+    radii: np.ndarray
+    margin: np.ndarray
+    binding_locks: np.ndarray
+    lock_resolution: int
+    snap_tol: dict
+    dtype: str
+    metadata: dict = dataclasses.field(default_factory=dict)
+    name: str | None = None
+
+    @property
+    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
+        return measures.failure_sets(self.robot.n_joints, self.failures)
+
+    @property
+    def reach(self) -> float:
+        return self.robot.reach()
+
+    @property
+    def workspace(self) -> tuple[float, float]:
+        """The intact arm's annulus (r_min, r_max)."""
+        a = np.asarray(self.robot.lengths, dtype=np.float64)
+        return max(0.0, 2 * a.max() - a.sum()), float(a.sum())
+
+    @property
+    def pieces(self) -> int:
+        return int(self.annuli.shape[0])
+
+    @property
+    def area(self) -> float:
+        """pi sum (r_out^2 - r_in^2)."""
+        return float(np.pi * np.sum(self.annuli[:, 1] ** 2 - self.annuli[:, 0] ** 2))
+
+    @property
+    def area_fraction(self) -> float:
+        """FTWS area over the area of the full reach disk."""
+        return self.area / (np.pi * self.reach**2)
+
+    @property
+    def has_area(self) -> bool:
+        return bool(np.any(self.annuli[:, 1] > self.annuli[:, 0]))
+
+    @property
+    def boundary_radii(self) -> np.ndarray:
+        """Distinct boundary radii of the FTWS (a disk's centre r = 0 excluded)."""
+        values = self.annuli.ravel()
+        centre = np.zeros_like(self.annuli, dtype=bool)
+        centre[:, 0] = self.annuli[:, 0] == 0
+        return np.unique(values[~centre.ravel()])
+
+    @property
+    def snapped(self) -> np.ndarray:
+        """(P, 2) whether each boundary sits on an exact value (critical, closure or a disk's centre)."""
+        return self.boundary_kind != "grid"
+
+    @property
+    def snap_distance(self) -> float:
+        """Largest move of a boundary onto its critical value (0 when there is none)."""
+        moved = np.abs(self.annuli - self.raw_annuli)[self.snapped]
+        return float(moved.max()) if moved.size else 0.0
+
+    @property
+    def binding_failure(self) -> np.ndarray:
+        """Per sampled radius, the index into ``failure_sets`` of the set with the smallest margin."""
+        return np.argmin(self.margin, axis=0)
+
+    def contains(self, r) -> np.ndarray:
+        """Whether distances ``r`` lie in the FTWS (by its snapped annuli)."""
+        r = np.asarray(r, dtype=np.float64)
+        lo, hi = self.annuli[:, 0], self.annuli[:, 1]
+        return np.any((r[..., None] >= lo) & (r[..., None] <= hi), axis=-1)
+
+    def describe(self) -> str:
+        if not self.pieces:
+            return "empty"
+        parts = []
+        for lo, hi in self.annuli:
+            if lo == hi:
+                parts.append(f"circle r = {lo:.6g}")
+            elif lo == 0:
+                parts.append(f"disk r <= {hi:.6g}")
+            else:
+                parts.append(f"annulus {lo:.6g} <= r <= {hi:.6g}")
+        return ", ".join(parts)
+
+
+# ------------------------------------------------------------ structure
+@functools.cache
+def segment_structure(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Failed joints (C, k) and segment membership (C, n + 1, n) per failure set.
+
+    Row 0 of a membership matrix is the segment fixed to the base (the links
+    before the first free joint; empty when joint 1 is free), row 1 + j the
+    links moved by free joint j up to the next free joint (empty when j is
+    locked).  Empty rows are zero-length segments, which change neither
+    sum L_s nor max L_s, so all failure sets share one shape.
+    """
+    sets = measures.failure_sets(n, k)
+    failed = np.asarray(sets, dtype=np.int32).reshape(len(sets), k)
+    member = np.zeros((len(sets), n + 1, n))
+    for c, fs in enumerate(sets):
+        row = 0
+        for link in range(n):
+            if link not in fs:
+                row = 1 + link
+            member[c, row, link] = 1.0
+    return failed, member
+
+
+def segment_lengths_single(lengths, locks, failed, member):
+    """Segment lengths (C, n + 1) of every failure set with its joints locked at ``locks`` (k,)."""
+    n_sets, n = member.shape[0], member.shape[2]
+    relative = jnp.zeros((n_sets, n), locks.dtype).at[jnp.arange(n_sets)[:, None], failed].set(locks[None, :])
+    psi = jnp.cumsum(relative, axis=1)
+    links = lengths[None, :, None] * jnp.stack([jnp.cos(psi), jnp.sin(psi)], axis=-1)  # (C, n, 2)
+    segments = jnp.einsum("csl,cld->csd", jnp.asarray(member, locks.dtype), links)
+    out = jnp.linalg.norm(segments, axis=-1)
+    assert out.shape == (n_sets, n + 1), out.shape
+    return out
+
+
+def reach_terms_single(lengths, locks, radii, failed, member, based):
+    """What bounds the reduced arms' reach at one lock (module doc).
+
+    (rho_max - L_0 (C,), rho_min (C,), |r - L_0| - rho_min (C1, R)): the
+    last only for the C1 failure sets ``based`` that lock joint 1; for the
+    others L_0 = 0 and the reachable set is the annulus [rho_min, rho_max].
+    """
+    seg = segment_lengths_single(lengths, locks, failed, member)
+    base, moving = seg[:, 0], seg[:, 1:]
+    rho_max = jnp.sum(moving, axis=1)
+    rho_min = jnp.maximum(0.0, 2 * jnp.max(moving, axis=1) - rho_max)
+    hole = jnp.abs(radii[None, :] - base[based, None]) - rho_min[based, None]
+    return rho_max - base, rho_min, hole
+
+
+def _fold_min(best, best_locks, values, locks, valid):
+    """Running minimum over lock grid chunks, with the locks attaining it.
+
+    Strict <: ties keep the earlier chunk, so the result does not depend on
+    the chunk size.
+    """
+    values = jnp.where(valid.reshape((-1,) + (1,) * (values.ndim - 1)), values, jnp.inf)
+    chunk_best = jnp.min(values, axis=0)
+    chunk_locks = locks[jnp.argmin(values, axis=0)]
+    better = chunk_best < best
+    return jnp.where(better, chunk_best, best), jnp.where(better[..., None], chunk_locks, best_locks)
+
+
+def based_sets(n: int, k: int) -> np.ndarray:
+    """Indices into ``failure_sets(n, k)`` of the sets that lock joint 1."""
+    return np.asarray([c for c, fs in enumerate(measures.failure_sets(n, k)) if 0 in fs], dtype=np.int32)
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "chunk_size"), donate_argnums=(4,))
+def _lock_step(lengths, radii, base_digits, n_valid, state, *, grid, chunk_size):
+    """Fold one chunk of the lock grid into the running extremes (see :func:`reach_terms_single`)."""
+    measures.TRACES["lock_step"] += 1
+    n, k = lengths.shape[0], len(grid.joints)
+    failed, member = segment_structure(n, k)
+    based = based_sets(n, k)
+    locks = grid.points(base_digits, chunk_size, radii.dtype)  # (chunk, k)
+    outer, inner, hole = jax.vmap(lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based))(locks)
+    assert hole.shape == (chunk_size, based.size, radii.shape[0]), hole.shape
+    valid = jnp.arange(chunk_size) < n_valid
+    out = {}
+    out["outer"], out["outer_locks"] = _fold_min(state["outer"], state["outer_locks"], outer, locks, valid)
+    # The annulus' inner radius is the largest rho_min: a minimum of -rho_min.
+    out["inner"], out["inner_locks"] = _fold_min(state["inner"], state["inner_locks"], -inner, locks, valid)
+    out["hole"], out["hole_locks"] = _fold_min(state["hole"], state["hole_locks"], hole, locks, valid)
+    return out
+
+
+def _initial_state(n_sets, n_based, n_radii, k, dtype):
+    inf = functools.partial(jnp.full, fill_value=jnp.inf, dtype=dtype)
+    zeros = functools.partial(jnp.zeros, dtype=dtype)
+    return {
+        "outer": inf((n_sets,)),
+        "outer_locks": zeros((n_sets, k)),
+        "inner": inf((n_sets,)),
+        "inner_locks": zeros((n_sets, k)),
+        "hole": inf((n_based, n_radii)),
+        "hole_locks": zeros((n_based, n_radii, k)),
+    }
+
+
+def margins_from_state(state, radii, n, k):
+    """The signed margin (C, R) of each failure set at each radius, and the locks (C, R, k) attaining it."""
+    state = {key: np.asarray(value, dtype=np.float64) for key, value in state.items()}
+    n_sets, based = math.comb(n, k), based_sets(n, k)
+    r = radii[None, :]
+    outer = state["outer"][:, None] - r
+    inner = r + state["inner"][:, None]  # r - max rho_min
+    inner_locks = np.broadcast_to(state["inner_locks"][:, None, :], (n_sets, radii.size, k)).copy()
+    inner[based] = state["hole"]
+    inner_locks[based] = state["hole_locks"]
+    use_outer = outer <= inner
+    margin = np.where(use_outer, outer, inner)
+    locks = np.where(use_outer[..., None], state["outer_locks"][:, None, :], inner_locks)
+    return margin, locks
+
+
+def set_margin_single(lengths, locks, r, failed, member):
+    """The signed margin of one radius for one failure set (failed (k,), member (n + 1, n)) at one lock.
+
+    min(rho_max - L_0 - r, |r - L_0| - rho_min), with L_0 = 0 when joint 1 is free (module doc).
+    """
+    seg = segment_lengths_single(lengths, locks, failed[None], member[None])[0]
+    base, moving = seg[0], seg[1:]
+    rho_max = jnp.sum(moving)
+    rho_min = jnp.maximum(0.0, 2 * jnp.max(moving) - rho_max)
+    return jnp.minimum(rho_max - base - r, jnp.abs(r - base) - rho_min)
+
+
+@functools.partial(jax.jit, static_argnames=("k", "rounds"))
+def _refine_margins(lengths, radius, centres, spacing, *, k, rounds):
+    """Lower each failure set's margin at ``radius`` (B,) by a local search from ``centres`` (B, C, k).
+
+    Pattern search: 5^k locks within +-s of the best so far, s halving each
+    round.  The grid alone misses a closing run's exact angles by up to half
+    a step, and its length is a cone there (error linear in the miss); this
+    takes the miss down by 2^rounds.  Returns (B, C).
+    """
+    measures.TRACES["lock_refine"] += 1
+    failed, member = segment_structure(lengths.shape[0], k)
+    offsets = jnp.asarray(np.array(list(itertools.product(np.linspace(-1.0, 1.0, 5), repeat=k))), lengths.dtype)
+
+    def one(r, centre, failed_c, member_c):
+        margin = functools.partial(set_margin_single, lengths, r=r, failed=failed_c, member=member_c)
+
+        def step(_, carry):
+            centre, s, best = carry
+            locks = centre[None, :] + s * offsets
+            values = jax.vmap(margin)(locks)
+            j = jnp.argmin(values)
+            # The centre is among the locks (offset 0), so the margin never goes up.
+            return locks[j], s / 2, values[j]
+
+        _, _, best = jax.lax.fori_loop(0, rounds, step, (centre, spacing, margin(centre)))
+        return best
+
+    per_set = jax.vmap(one, in_axes=(None, 0, 0, 0))
+    return jax.vmap(per_set, in_axes=(0, 0, None, None))(radius, centres, jnp.asarray(failed), jnp.asarray(member))
+
+
+def _lock_grid(k: int, resolution: int) -> JointGrid:
+    return JointGrid(
+        n_joints=k,
+        joints=tuple(range(k)),
+        resolution=(resolution,) * k,
+        lower=(-math.pi,) * k,
+        upper=(math.pi,) * k,
+        periodic=(True,) * k,
+        fixed=(0.0,) * k,
+    )
+
+
+def default_lock_resolution(k: int) -> int:
+    """Per lock angle; multiples of 12, so 0, +-60, +-90, +-120 and 180 degrees are on the grid."""
+    return {1: 1440, 2: 240, 3: 48}.get(k, 24)
+
+
+def closure_values(lengths, k: int, *, tol: float = 1e-12) -> np.ndarray:
+    """Closure values: |sum +- a_i| over the links left when runs of >= 3 links close (module doc).
+
+    A run of links between consecutive free joints (or before the first)
+    closes when all its inner joints are locked and max a_i <= the sum of
+    the others.  Only values that are not already critical values are
+    returned, sorted; empty for k = 1.
+    """
+    lengths = np.asarray(lengths, dtype=np.float64)
+    n = lengths.shape[0]
+    _, member = segment_structure(n, k)
+    found = set()
+    for rows in member:
+        runs = [np.flatnonzero(row) for row in rows if row.sum() >= 3]
+        runs = [r for r in runs if lengths[r].max() <= lengths[r].sum() - lengths[r].max()]
+        for size in range(1, len(runs) + 1):
+            for closed in itertools.combinations(runs, size):
+                left = np.setdiff1d(np.arange(n), np.concatenate(closed))
+                if left.size:
+                    found.update(np.abs(signed_sums(lengths[left])).tolist())
+                else:
+                    found.add(0.0)
+    critical = critical_radii(Planar(lengths), tol=tol)
+    scale = tol * lengths.sum()
+    out = np.sort(np.asarray([v for v in found if np.min(np.abs(critical - v)) > scale], dtype=np.float64))
+    keep = np.concatenate([[True], np.diff(out) > scale]) if out.size else np.zeros(0, bool)
+    return out[keep]
+
+
+# ------------------------------------------------------------ the pieces
+def _pieces(radii, g, eps):
+    """From the margin g sampled at sorted radii: raw annuli (P, 2) and the sample
+    indices (P, 2) of each piece's first and last radius."""
+    inside = g >= -eps
+    step = np.diff(inside.astype(np.int8))
+    starts = np.flatnonzero(step == 1) + 1
+    ends = np.flatnonzero(step == -1)
+    if inside[0]:
+        starts = np.concatenate([[0], starts])
+    if inside[-1]:
+        ends = np.concatenate([ends, [radii.size - 1]])
+    assert starts.shape == ends.shape, (starts, ends)
+
+    def crossing(i, j):  # the zero of g on [radii[i], radii[j]], g piecewise linear in r
+        t = np.clip(g[i] / np.where(g[i] != g[j], g[i] - g[j], 1.0), 0.0, 1.0)
+        return radii[i] + t * (radii[j] - radii[i])
+
+    inner = np.where(starts == 0, radii[0], crossing(np.maximum(starts - 1, 0), starts))
+    outer = np.where(ends == radii.size - 1, radii[-1], crossing(ends, np.minimum(ends + 1, radii.size - 1)))
+    edges = np.stack([starts, ends], axis=-1).reshape(-1, 2)
+    return np.stack([inner, outer], axis=-1).reshape(-1, 2), edges
+
+
+def snap_boundaries(raw, at_centre, candidates, kinds, tolerance, step):
+    """Move each boundary onto the nearest candidate value in its window; merge pieces that then touch.
+
+    The grid's FTWS contains the exact one (a minimum over fewer locks is
+    larger), so an exact inner boundary lies at or above the raw one and an
+    outer at or below it, by at most ``tolerance[kind]``; ``step`` allows
+    for the linear interpolation the other way.  Returns (annuli, raw,
+    boundary kinds), kinds "critical", "closure", "centre" (a disk's
+    r_in = 0) or "grid" (no candidate in the window: left as found).
+    """
+    tol = np.asarray([tolerance[kind] for kind in kinds])
+    annuli = raw.copy()
+    kind = np.full(raw.shape, "grid", dtype=object)
+    for (i, side), value in np.ndenumerate(raw):
+        if side == 0 and at_centre[i]:
+            annuli[i, 0], kind[i, 0] = 0.0, "centre"
+            continue
+        lo, hi = (value - step, value + tol) if side == 0 else (value - tol, value + step)
+        inside = (candidates >= lo) & (candidates <= hi)
+        if inside.any():
+            best = np.flatnonzero(inside)[np.argmin(np.abs(candidates[inside] - value))]
+            annuli[i, side], kind[i, side] = candidates[best], kinds[best]
+    order = np.argsort(annuli[:, 0], kind="stable")
+    annuli, raw, kind = annuli[order], raw[order], kind[order]
+    keep = []
+    for i in range(annuli.shape[0]):  # a handful of pieces: post-processing, not a hot path
+        if keep and annuli[i, 0] <= annuli[keep[-1], 1]:
+            last = keep[-1]
+            if annuli[i, 1] > annuli[last, 1]:
+                annuli[last, 1], kind[last, 1], raw[last, 1] = annuli[i, 1], kind[i, 1], raw[i, 1]
+            continue
+        keep.append(i)
+    return annuli[keep].reshape(-1, 2), raw[keep].reshape(-1, 2), kind[keep].reshape(-1, 2).astype(str)
+
+
+# ------------------------------------------------------------------ public
+def locked_joint_ftws(
+    arm,
+    failures: int | None = None,
+    *,
+    lock_resolution: int | None = None,
+    radii: int = 1024,
+    snap_tol: float | None = None,
+    dtype=None,
+    chunk_size: int | None = None,
+    progress: bool = True,
+    name: str | None = None,
+    cache=None,
+    overwrite: bool = False,
+) -> LockedJointFTWS:
+    """The locked-joint k-fault-tolerant workspace of a planar arm (SPEC §3).
+
+    For each of the C(n, k) failure sets, the k lock angles run over a
+    regular grid of ``lock_resolution`` values each on [-pi, pi) (default
+    :func:`default_lock_resolution`), streamed in chunks; for each lock the
+    reduced arm's reachable set in closed form gives a signed margin at
+    ``radii`` uniform distances on [0, reach] plus every critical and
+    closure value.  The minimum over all locks and failure sets gives the
+    FTWS (a superset of the exact one by the grid's error), whose boundaries
+    are snapped to those values (``boundary_kind`` says which).  The snap
+    window is ``snap_tol`` or by default the radial step plus the lock
+    grid's error: reach * k * h^2 / 8 for critical values (collinear links,
+    a smooth extremum), reach * sqrt(k) * h / 2 for closure values (a cone),
+    h = 2 pi / lock_resolution.
+
+    ``arm`` is a :class:`ftws.Planar` or a catalog entry (``failures`` then
+    defaults to the entry's; otherwise to 1).  ``cache``: an HDF5 path, as
+    for :func:`ftws.max_k_curve`.
+    """
+    if isinstance(arm, CatalogEntry):
+        failures = arm.failures if failures is None else failures
+        name = arm.name if name is None else name
+        arm = arm.robot
+    if isinstance(arm, DH):
+        raise TypeError(
+            "locked_joint_ftws is for planar arms; for a DH arm use ftws.spatial_ftws (the (rho, z) cross-section)"
+        )
+    if not isinstance(arm, Planar):
+        raise TypeError(f"expected ftws.Planar or a catalog entry, got {type(arm).__name__}: {arm!r}")
+    robot = Planar(arm.lengths)  # the FTWS is a set of positions, whatever the arm's task
+    failures = check_failures(robot, 1 if failures is None else failures)
+    if lock_resolution is None:
+        lock_resolution = default_lock_resolution(failures)
+    for label, value, least in (("lock_resolution", lock_resolution, 2), ("radii", radii, 2)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise ValueError(f"{label} must be an integer >= {least}, got {value!r}")
+    if snap_tol is not None and not (isinstance(snap_tol, (int, float)) and math.isfinite(snap_tol) and snap_tol >= 0):
+        raise ValueError(f"snap_tol must be a finite number >= 0, got {snap_tol!r}")
+    if chunk_size is not None and (
+        isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1
+    ):
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    dtype = measures._dtype_for(dtype)
+    request = {
+        "kind": "locked_joint_ftws",
+        "robot": robot.describe(),
+        "failures": failures,
+        "lock_resolution": int(lock_resolution),
+        "radii": int(radii),
+        "snap_tol": None if snap_tol is None else float(snap_tol),
+        "dtype": str(np.dtype(dtype)),
+    }
+
+    def compute():
+        result = _compute(
+            robot, failures, int(lock_resolution), int(radii), snap_tol, dtype, chunk_size, progress, name
+        )
+        result.metadata["request"] = request
+        return result
+
+    if cache is None:
+        return compute()
+    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+
+
+REFINE_ROUNDS = 16
+
+
+def _refine_pieces(raw, edges, radii, binding, lengths, k, h, dtype):
+    """Each boundary from the refined margin at the piece's last radius inside it.
+
+    Near an outer boundary the binding margin falls with slope 1 in r (it is
+    rho_max - L_0 - r, or |r - L_0| - rho_min with r < L_0), near an inner one
+    it rises with slope 1, so the boundary is r_s + m (outer) or r_s - m
+    (inner) for the margin m at the edge sample r_s.  The ends r = 0 and
+    r = reach stay.
+    """
+    movable = np.stack([edges[:, 0] > 0, edges[:, 1] < radii.size - 1], axis=-1)
+    if not movable.any():
+        return raw
+    index = edges[movable]
+    with measures.precision(dtype):
+        refined = _refine_margins(
+            jnp.asarray(lengths, dtype),
+            jnp.asarray(radii[index], dtype),
+            jnp.asarray(binding[:, index, :].transpose(1, 0, 2), dtype),
+            jnp.asarray(h, dtype),
+            k=k,
+            rounds=REFINE_ROUNDS,
+        )
+    m = np.asarray(refined, dtype=np.float64).min(axis=1)
+    side = np.nonzero(movable)[1]
+    out = raw.copy()
+    out[movable] = np.where(side == 1, radii[index] + m, radii[index] - m)
+    return out
+
+
+def _compute(robot, k, resolution, n_radii, snap_tol, dtype, chunk_size, progress, name):
+    n = robot.n_joints
+    lengths = np.asarray(robot.lengths, dtype=np.float64)
+    reach = float(lengths.sum())
+    critical = critical_radii(robot)
+    closure = closure_values(lengths, k)
+    # Padded to a fixed length per n so that arms of one n share a compiled shape.
+    slots = 2 ** (n - 1) * (1 + (k > 1))
+    pad = np.full(max(slots - critical.size - closure.size, 0), reach)
+    radii = np.sort(np.concatenate([np.linspace(0.0, reach, n_radii), critical, closure, pad]))
+    grid = _lock_grid(k, resolution)
+    n_sets = math.comb(n, k)
+    n_based = math.comb(n - 1, k - 1)
+    if chunk_size is None:
+        chunk_size = max(1, _BLOCK // (n_based * radii.size))
+    chunk_size = int(min(chunk_size, grid.size))
+    start = time.perf_counter()
+    with measures.precision(dtype):
+        state = _initial_state(n_sets, n_based, radii.size, k, dtype)
+        lengths_j, radii_j = jnp.asarray(lengths, dtype), jnp.asarray(radii, dtype)
+        with progress_bar(math.ceil(grid.size / chunk_size), progress, f"FTWS k={k}") as bar:
+            for base, n_valid in grid.chunks(chunk_size):
+                state = _lock_step(lengths_j, radii_j, base, n_valid, state, grid=grid, chunk_size=chunk_size)
+                bar.update()
+        margin, binding = margins_from_state(state, radii, n, k)
+    radii, first = np.unique(radii, return_index=True)
+    margin, binding = margin[:, first], binding[:, first]
+    g = margin.min(axis=0)
+    eps = 64 * np.finfo(dtype).eps * reach
+    raw, edges = _pieces(radii, g, eps)
+    step, h = reach / (n_radii - 1), 2 * math.pi / resolution
+    at_centre = edges[:, 0] == 0
+    raw = _refine_pieces(raw, edges, radii, binding, lengths, k, h, dtype)
+    if snap_tol is None:
+        # Critical values come from collinear links, lock angles 0 or pi, which are on the grid:
+        # only the radial interpolation errs.  A closing run's length is a cone in its lock angles,
+        # off the grid, and the grid overestimates it by up to the links' speed times half a step.
+        tolerance = {"critical": step + reach * k * h * h / 8, "closure": step + reach * math.sqrt(k) * h / 2}
+    else:
+        tolerance = {"critical": float(snap_tol), "closure": float(snap_tol)}
+    candidates = np.concatenate([critical, closure])
+    kinds = ["critical"] * critical.size + ["closure"] * closure.size
+    annuli, raw, boundary_kind = snap_boundaries(raw, at_centre, candidates, kinds, tolerance, step)
+    meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(chunk_size=chunk_size, lock_grid=grid.describe(), lock_grid_size=grid.size, refine_rounds=REFINE_ROUNDS)
+    return LockedJointFTWS(
+        robot=robot,
+        failures=k,
+        annuli=annuli,
+        raw_annuli=raw,
+        boundary_kind=boundary_kind,
+        critical_radii=critical,
+        closure_values=closure,
+        radii=radii,
+        margin=margin,
+        binding_locks=binding,
+        lock_resolution=resolution,
+        snap_tol=tolerance,
+        dtype=str(np.dtype(dtype)),
+        metadata=meta,
+        name=name,
+    )
+
+
+# --------------------------------------------------------- planar FTWS
+def _locked_to_h5(result: LockedJointFTWS, root: h5py.Group) -> None:
+    robot = result.robot
+    write_attrs(
+        root.create_group("inputs"),
+        {
+            "robot": robot.describe(),
+            "robot_type": type(robot).__name__,
+            "n_joints": robot.n_joints,
+            "failures": result.failures,
+            "lock_resolution": result.lock_resolution,
+            "snap_tol": result.snap_tol,
+            "dtype": result.dtype,
+            "name": result.name,
+        },
+    )
+    write_dataset(
+        root,
+        "annuli",
+        result.annuli,
+        "the FTWS: pieces (r_in, r_out) of |p|, boundaries snapped onto critical or closure values; "
+        "r_in = r_out a single circle, r_in = 0 a disk, (P, 2)",
+    )
+    write_dataset(root, "raw_annuli", result.raw_annuli, "the same pieces as the lock grid gave them, (P, 2)")
+    write_dataset(
+        root,
+        "boundary_kind",
+        np.asarray(result.boundary_kind, dtype="S8"),
+        "what each boundary sits on: critical (|a_1 +- ... +- a_n|), closure (a run of links "
+        "closing), centre (a disk's r = 0) or grid (nothing near: left as found), (P, 2)",
+    )
+    write_dataset(
+        root,
+        "critical_radii",
+        result.critical_radii,
+        "critical values of the intact arm, the circles |a_1 +- ... +- a_n|, sorted",
+    )
+    write_dataset(
+        root,
+        "closure_values",
+        result.closure_values,
+        "closure values that are not critical values (possible boundaries for k >= 2), sorted",
+    )
+    write_dataset(root, "radii", result.radii, "the distances |p| sampled, (R,)")
+    write_dataset(
+        root,
+        "margin",
+        result.margin,
+        "per failure set, the smallest signed reach margin over the lock grid: >= 0 where every "
+        "lock leaves the distance reachable, (C, R)",
+    )
+    write_dataset(
+        root,
+        "binding_locks",
+        result.binding_locks,
+        "the lock angles (rad, in the set's joint order) attaining the margin, (C, R, k)",
+    )
+    write_dataset(
+        root,
+        "failure_sets",
+        np.asarray(result.failure_sets, dtype=np.int64).reshape(-1, result.failures),
+        "the C(n, k) failure sets, 0-based joint indices, (C, k)",
+    )
+
+
+def _locked_from_h5(root: h5py.Group, metadata: dict) -> LockedJointFTWS:
+    inputs = read_attrs(root["inputs"])
+
+    array = dataset_reader(root)
+
+    return LockedJointFTWS(
+        robot=robot_from_description(inputs["robot"]),
+        failures=int(inputs["failures"]),
+        annuli=array("annuli").reshape(-1, 2),
+        raw_annuli=array("raw_annuli").reshape(-1, 2),
+        boundary_kind=array("boundary_kind").astype(str).reshape(-1, 2),
+        critical_radii=array("critical_radii"),
+        closure_values=array("closure_values"),
+        radii=array("radii"),
+        margin=array("margin"),
+        binding_locks=array("binding_locks"),
+        lock_resolution=int(inputs["lock_resolution"]),
+        snap_tol=dict(inputs["snap_tol"]),
+        dtype=str(inputs["dtype"]),
+        metadata=metadata,
+        name=inputs["name"],
+    )
+
+
+def locked_summary(result: LockedJointFTWS) -> list[tuple[str, str]]:
+    lines = [("FTWS", f"{result.describe()} ({result.pieces} piece{'s' if result.pieces != 1 else ''})")]
+    if result.pieces:
+        kinds = ", ".join(
+            f"{value:.6g} {kind}"
+            for value, kind in zip(result.annuli.ravel(), result.boundary_kind.ravel())
+            if kind != "centre"
+        )
+        lines.append(("boundaries", kinds or "none (a disk out to the reach)"))
+        lines.append(("area", f"{result.area:.6g} = {100 * result.area_fraction:.4g}% of the reach disk"))
+    lo, hi = result.workspace
+    lines.append(("workspace", f"{lo:.6g} <= r <= {hi:.6g} (intact arm)"))
+    lines.append(("critical radii", np.array2string(result.critical_radii, precision=6, separator=", ")))
+    if result.closure_values.size:
+        lines.append(("closure values", np.array2string(result.closure_values, precision=6, separator=", ")))
+    binding = sorted(set(result.binding_failure[result.margin.min(axis=0) < 0].tolist()))
+    if binding:
+        lines.append(("limiting sets", ", ".join(failure_label(result.failure_sets[c]) for c in binding)))
+    return lines
+
+
+RESULT_KIND = hdf5.ResultKind(
+    "locked_joint_ftws", LockedJointFTWS, _locked_to_h5, _locked_from_h5, summary=locked_summary
+)

@@ -1,0 +1,530 @@
+"""Spatial arms in the (rho, z) cross-section: reachable set, critical curves, single-failure FTWS.
+
+For a DH arm whose first joint turns about the base z axis, the reachable
+set is a solid of revolution, drawn by its cross-section in the half-plane
+(rho = sqrt(x^2 + y^2), z) (SPEC §3).  One streamed pass over a regular grid
+of joints 2..n (joint 1 held at 0) gives all of:
+
+* the intact arm's cross-section: the (rho, z) cells the grid reaches;
+* for each joint j >= 2 and each grid value lambda of it, the cells reached
+  with q_j = lambda: the cross-section of the arm with joint j locked there
+  (joint 1 still turns, so it is a solid of revolution too);
+* the 3-D set W_0 reached with joint 1 locked at 0, in (rho, phi, z) cells.
+  Locked at lambda it is W_0 turned by lambda about z, so a point (rho, z)
+  is reachable for every lock of joint 1 iff its whole circle lies in W_0.
+
+The single-failure FTWS is the intersection, over the joints and their grid
+lock values, of those sets.  A grid reaches a cell only if one of its points
+lands in it, so every set is first dilated by ``dilation`` cells (in the
+3-D set, by the same length along each circle; next to the axis, where grid
+points thin out like rho, by one more cell): the FTWS found contains the
+exact one's cells and its boundary is within about dilation + 1 cells of the
+exact boundary.  The critical-value curves come from
+:func:`ftws.singular_image`.  The grid is split across every device and
+process as for :func:`ftws.max_k_curve` (:mod:`ftws.kernel.sharding`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import h5py
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.designs.catalog import CatalogEntry
+from ftws.io import hdf5
+from ftws.io.cache import cached
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.provenance import provenance
+from ftws.kernel import measures, sharding
+from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
+from ftws.kernel.progress import progress_bar
+from ftws.kinematics import forward as kinematics
+from ftws.kinematics.robots import DH, check_failures, robot_from_description
+from ftws.maps.critical import cell_index, singular_image
+
+DEFAULT_CHUNK = 1 << 15
+
+
+@dataclasses.dataclass
+class SpatialFTWS:
+    """Cross-sections (rho, z) of a spatial arm's workspaces on a ``bins`` = (B_rho, B_z) cell grid.
+
+    Cells cover rho in [0, R], z in [-R, R] (``rho_edges``, ``z_edges``; R
+    an upper bound of the reach).  ``reachable`` (B_rho, B_z): the intact
+    arm reaches the cell (its grid points' cells, dilated like the others);
+    ``tolerant`` (n, B_rho, B_z): it still does with joint j (row j - 1)
+    locked at any grid angle; ``ftws``: with any one joint locked at any angle (the single-failure FTWS, = all of
+    ``tolerant``).  ``critical`` (P, 2): (rho, z) points of the critical-value
+    curves (end-effector positions of singular configurations).
+    """
+
+    robot: DH
+    failures: int
+    rho_edges: np.ndarray
+    z_edges: np.ndarray
+    reachable: np.ndarray
+    tolerant: np.ndarray
+    ftws: np.ndarray
+    critical: np.ndarray
+    grid: JointGrid
+    phi_bins: int
+    dilation: int
+    dtype: str
+    metadata: dict = dataclasses.field(default_factory=dict)
+    name: str | None = None
+
+    @property
+    def bins(self) -> tuple[int, int]:
+        return self.ftws.shape
+
+    @property
+    def cell(self) -> tuple[float, float]:
+        """Cell size (d rho, d z)."""
+        return float(self.rho_edges[1] - self.rho_edges[0]), float(self.z_edges[1] - self.z_edges[0])
+
+    @property
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell centres rho (B_rho,), z (B_z,)."""
+        return 0.5 * (self.rho_edges[1:] + self.rho_edges[:-1]), 0.5 * (self.z_edges[1:] + self.z_edges[:-1])
+
+    def volume(self, which: str = "ftws") -> float:
+        """Volume of the solid of revolution of a cross-section: sum of 2 pi rho d rho d z over its cells."""
+        cells = getattr(self, which)
+        rho, _ = self.centres
+        d_rho, d_z = self.cell
+        return float(np.sum(cells * (2 * np.pi * rho * d_rho * d_z)[:, None]))
+
+    @property
+    def volume_fraction(self) -> float:
+        """FTWS volume over the intact arm's reachable volume."""
+        return self.volume("ftws") / self.volume("reachable")
+
+
+# ------------------------------------------------------------ the kernel
+def section_bounds3(reach: float):
+    return ((0.0, reach), (-math.pi, math.pi), (-reach, reach))
+
+
+def grid_digits(grid: JointGrid, q):
+    """The grid digit of each gridded joint of a grid point q (n,): (len(grid.joints),)."""
+    out = []
+    for i, joint in enumerate(grid.joints):
+        d = jnp.round((q[joint] - grid.lower[i]) / grid.step[i]).astype(jnp.int32)
+        out.append(jnp.clip(d, 0, grid.resolution[i] - 1))
+    return jnp.stack(out)
+
+
+# Cells are marked along the chord from a grid point to its neighbour, not at the point
+# alone: where the section is reached by few configurations (next to the axis, where a
+# cell is a thin ring), the chords, a family of curves, leave fewer cells unmarked than
+# the points at the same grid (about half as many lost cells on pk1996-5dof).
+CHORD_SAMPLES = 3
+
+
+def _chord(robot, q, p, grid, digits, axis):
+    """Points p + t (p' - p), t = 0, 1/S, ..., p' the tip one grid step further along gridded ``axis``."""
+    if axis < 0:
+        return p[None, :]
+    joint = grid.joints[axis]
+    last = digits[axis] >= grid.resolution[axis] - 1
+    step = jnp.where(grid.periodic[axis] | ~last, grid.step[axis], 0.0).astype(q.dtype)
+    other = kinematics.position_single(robot, q.at[joint].add(step))
+    t = jnp.arange(CHORD_SAMPLES, dtype=q.dtype)[:, None] / CHORD_SAMPLES
+    return p[None, :] + t * (other - p)[None, :]
+
+
+def cells_single(robot, q, grid, reach, bins, phi_bins):
+    """Cells along the chords of one grid point: ((rho, z) cells along the last gridded joint,
+    (rho, phi, z) cells along it, (rho, z) cells along the one before), each (S,), and the digits."""
+    digits = grid_digits(grid, q)
+    p = kinematics.position_single(robot, q)
+    last = len(grid.joints) - 1
+
+    def cells(points):
+        rho, z = jnp.hypot(points[:, 0], points[:, 1]), points[:, 2]
+        phi = jnp.arctan2(points[:, 1], points[:, 0])
+        cell2 = jax.vmap(lambda a, b: cell_index((a, b), ((0.0, reach), (-reach, reach)), bins))(rho, z)
+        cell3 = jax.vmap(lambda a, b, c: cell_index((a, b, c), section_bounds3(reach), (bins[0], phi_bins, bins[1])))(
+            rho, phi, z
+        )
+        return cell2, cell3
+
+    along_last = _chord(robot, q, p, grid, digits, last)
+    along_previous = _chord(robot, q, p, grid, digits, last - 1)
+    if along_previous.shape[0] != along_last.shape[0]:
+        along_previous = jnp.broadcast_to(along_previous, along_last.shape)
+    cell2, cell3 = cells(along_last)
+    cell2_previous, _ = cells(along_previous)
+    return cell2, cell3, cell2_previous, digits
+
+
+def _occupancy_chunks(
+    replicated, first_chunk, end_chunk, base_digits, occupied, *, grid, bins, phi_bins, chunk_size, last_valid, chunks
+):
+    """Mark the cells hit by chunks first_chunk .. first_chunk + chunks - 1 (those below end_chunk).
+
+    ``base_digits`` are the grid digits of chunk first_chunk's first point;
+    chunk j's points follow it by j * chunk_size + 0 .. chunk_size - 1.
+    The last chunk of the grid holds ``last_valid`` points.  A body for
+    :func:`ftws.kernel.sharding.scan_chunks`: each device marks its own chunks,
+    and the devices' cell sets are OR-ed afterwards.
+    """
+    measures.TRACES["occupancy_step"] += 1
+    robot, reach, n_chunks = replicated
+    n_cells = bins[0] * bins[1]
+    n_grid = len(grid.joints)
+    offsets = jnp.arange(chunk_size, dtype=jnp.int32)
+
+    def one_chunk(j, occupied):
+        chunk = first_chunk + j
+        q = grid.points(base_digits, chunk_size, reach.dtype, offset=j * chunk_size)
+        cell2, cell3, cell2_previous, lock_digits = jax.vmap(
+            lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins)
+        )(q)  # (chunk, S) x 3, (chunk, J)
+        valid = (chunk < end_chunk) & ((chunk < n_chunks - 1) | (offsets < last_valid))
+        valid = valid[:, None]
+        # Invalid points (past the grid's or this worker's end) go to a spare cell, dropped afterwards.
+        cell2 = jnp.where(valid, cell2, n_cells)
+        cell2_previous = jnp.where(valid, cell2_previous, n_cells)
+        cell3 = jnp.where(valid, cell3, n_cells * phi_bins)
+        # A slice with joint j locked must not move joint j: the last joint's slice takes the
+        # chords along the joint before it.
+        is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
+        slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
+        joint_index = jnp.broadcast_to(jnp.arange(n_grid)[None, :, None], slice_cells.shape)
+        lock_digit = jnp.broadcast_to(lock_digits[:, :, None], slice_cells.shape)
+        return {
+            "reachable": occupied["reachable"].at[cell2.ravel()].set(True),
+            "base": occupied["base"].at[cell3.ravel()].set(True),
+            "locked": occupied["locked"].at[joint_index, lock_digit, slice_cells].set(True),
+        }
+
+    return jax.lax.fori_loop(0, chunks, one_chunk, occupied)
+
+
+# ---------------------------------------------------------- dilation
+def dilate2(cells: np.ndarray, width: int) -> np.ndarray:
+    """Binary dilation of (..., B_rho, B_z) by a (2 width + 1)^2 square (edges not wrapped)."""
+    out = cells.copy()
+    for _ in range(width):
+        grown = out.copy()
+        grown[..., 1:, :] |= out[..., :-1, :]
+        grown[..., :-1, :] |= out[..., 1:, :]
+        grown[..., :, 1:] |= grown[..., :, :-1].copy()
+        grown[..., :, :-1] |= grown[..., :, 1:].copy()
+        out = grown
+    return out
+
+
+def dilate_rings(cells: np.ndarray, width: int, rho_centres: np.ndarray, d_rho: float) -> np.ndarray:
+    """Dilation of (B_rho, B_phi, B_z) cells: ``width`` cells in rho and z, the same length along phi.
+
+    A phi cell of ring i is rho_i * d_phi long, so ``width`` cells of d_rho
+    are ceil(width d_rho / (rho_i d_phi)) phi cells (phi is periodic).
+    """
+    b_phi = cells.shape[1]
+    d_phi = 2 * np.pi / b_phi
+    out = dilate2(np.moveaxis(cells, 1, 0), width)  # (B_phi, B_rho, B_z): rho and z first
+    out = np.moveaxis(out, 0, 1)
+    grown = out.copy()
+    for i, rho in enumerate(rho_centres):  # one pass per ring: post-processing, not a hot path
+        span = b_phi if rho <= 0 else min(b_phi, math.ceil(width * d_rho / (rho * d_phi)))
+        ring = out[i]
+        for shift in range(1, span + 1):
+            grown[i] |= np.roll(ring, shift, axis=0) | np.roll(ring, -shift, axis=0)
+    return grown
+
+
+# ------------------------------------------------------------------ public
+def spatial_ftws(
+    arm,
+    failures: int | None = None,
+    *,
+    resolution: int = 48,
+    bins=(48, 96),
+    phi_bins: int = 64,
+    dilation: int = 1,
+    critical: bool = True,
+    critical_resolution: int | None = None,
+    dtype=None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = True,
+    name: str | None = None,
+    cache=None,
+    overwrite: bool = False,
+) -> SpatialFTWS:
+    """Reachable set, critical curves and single-failure FTWS of a DH arm in the (rho, z) cross-section.
+
+    ``resolution`` grid values per joint 2..n (these are also the lock
+    angles), ``bins`` = (B_rho, B_z) cells on [0, R] x [-R, R], ``phi_bins``
+    cells per turn for the set reached with joint 1 locked, ``dilation`` in
+    cells (module doc).  ``critical`` adds the critical-value curves from
+    :func:`ftws.singular_image` on a grid of ``critical_resolution``
+    (default: ``resolution``).  ``cache``: an HDF5 path, as for
+    :func:`ftws.max_k_curve`.
+
+    Keep B_rho at most about ``resolution``: with cells finer than the grid
+    resolves, a region the arm reaches through only a thin set of
+    configurations (for pk1996-5dof with joint 2 locked: near the axis at
+    |z| ~ 1.4) is missed in some lock slices, and its cells drop out of the
+    FTWS.
+    """
+    if isinstance(arm, CatalogEntry):
+        failures = arm.failures if failures is None else failures
+        name = arm.name if name is None else name
+        arm = arm.robot
+    if not isinstance(arm, DH):
+        raise TypeError(
+            f"spatial_ftws is for DH arms (for a planar arm use ftws.locked_joint_ftws), "
+            f"got {type(arm).__name__}: {arm!r}"
+        )
+    robot = DH(
+        d=arm.d,
+        a=arm.a,
+        alpha=arm.alpha,
+        offset=arm.offset,
+        prismatic=arm.prismatic,
+        prismatic_range=arm.prismatic_range,
+    )  # positions only, whatever the arm's task
+    if not robot.free_first_joint:
+        raise ValueError(
+            "spatial_ftws needs a revolute first joint (turning about the base z axis); this arm's joint 1 is prismatic"
+        )
+    failures = check_failures(robot, 1 if failures is None else failures)
+    if failures != 1:
+        raise ValueError(f"spatial_ftws computes the single-failure FTWS only (failures=1), got {failures}")
+    try:
+        bins = tuple(int(b) for b in bins)
+    except TypeError:
+        raise TypeError(f"bins must be (B_rho, B_z), got {bins!r}") from None
+    if len(bins) != 2 or min(bins) < 2:
+        raise ValueError(f"bins must be two integers >= 2 (B_rho, B_z), got {bins!r}")
+    for label, value, least in (
+        ("resolution", resolution, 2),
+        ("phi_bins", phi_bins, 4),
+        ("dilation", dilation, 0),
+        ("chunk_size", chunk_size, 1),
+    ):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise ValueError(f"{label} must be an integer >= {least}, got {value!r}")
+    dtype = measures._dtype_for(dtype)
+    grid = joint_grid(robot, int(resolution))
+    request = {
+        "kind": "spatial_ftws",
+        "robot": robot.describe(),
+        "failures": failures,
+        "grid": grid.describe(),
+        "bins": list(bins),
+        "phi_bins": int(phi_bins),
+        "dilation": int(dilation),
+        "critical": bool(critical),
+        "critical_resolution": critical_resolution,
+        "dtype": str(np.dtype(dtype)),
+    }
+
+    def compute():
+        result = _compute(
+            robot,
+            grid,
+            bins,
+            int(phi_bins),
+            int(dilation),
+            critical,
+            critical_resolution,
+            dtype,
+            int(chunk_size),
+            progress,
+            name,
+        )
+        result.metadata["request"] = request
+        return result
+
+    if cache is None:
+        return compute()
+    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+
+
+def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
+    """Stream the grid: (reachable (B_rho, B_z), base (B_rho, B_phi, B_z), locked (J, G, B_rho, B_z)) cells hit.
+
+    Split across every device and process (:mod:`ftws.kernel.sharding`); a cell
+    set is the union of the workers' sets, so it does not depend on how.
+    """
+    chunk_size = int(min(chunk_size, grid.size))
+    n_chunks = math.ceil(grid.size / chunk_size)
+    n_cells = bins[0] * bins[1]
+    occupied = {
+        "reachable": np.zeros(n_cells + 1, bool),
+        "base": np.zeros(n_cells * phi_bins + 1, bool),
+        "locked": np.zeros((len(grid.joints), max(grid.resolution), n_cells + 1), bool),
+    }
+    statics = dict(
+        grid=grid,
+        bins=bins,
+        phi_bins=phi_bins,
+        chunk_size=chunk_size,
+        last_valid=grid.size - (n_chunks - 1) * chunk_size,
+    )
+    with measures.precision(dtype), progress_bar(n_chunks, progress, "cross-section") as bar:
+        replicated = (robot, np.asarray(robot.reach(), dtype), np.int32(n_chunks))
+        per_worker = sharding.scan_chunks(
+            _occupancy_chunks,
+            statics,
+            replicated,
+            occupied,
+            n_chunks,
+            chunk_size,
+            lambda first: (grid.digits(first * chunk_size),),
+            progress=bar,
+        )
+    occupied = {key: value.any(axis=0) for key, value in per_worker.items()}
+    reachable = occupied["reachable"][:-1].reshape(bins)
+    base = occupied["base"][:-1].reshape(bins[0], phi_bins, bins[1])
+    locked = occupied["locked"][:, :, :-1].reshape(len(grid.joints), -1, *bins)
+    return reachable, base, locked, chunk_size
+
+
+def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolution, dtype, chunk_size, progress, name):
+    start = time.perf_counter()
+    reach = robot.reach()
+    rho_edges, z_edges = np.linspace(0.0, reach, bins[0] + 1), np.linspace(-reach, reach, bins[1] + 1)
+    reachable, base, locked, chunk_size = occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress)
+    rho_centres = 0.5 * (rho_edges[1:] + rho_edges[:-1])
+    tolerant = np.zeros((robot.n_joints,) + bins, bool)
+    # Joint 1 locked at any angle: the whole circle of (rho, z) must lie in W_0.
+    tolerant[0] = dilate_rings(base, dilation, rho_centres, rho_edges[1]).all(axis=1)
+    for i, joint in enumerate(grid.joints):
+        slices = dilate2(locked[i, : grid.resolution[i]], dilation)
+        if dilation:
+            # Grid points thin out like rho towards the axis (a cell there is a thin cylinder),
+            # so the first column also takes what the dilation brought to the second.
+            slices[:, 0, :] |= slices[:, 1, :]
+        tolerant[joint] = slices.all(axis=0)
+    ftws = tolerant.all(axis=0)
+    points = np.zeros((0, 2))
+    image = None
+    if critical:
+        image = singular_image(
+            robot, resolution=critical_resolution or grid.resolution[0], bins=bins, dtype=dtype, progress=progress
+        )
+        points = image.points
+    meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(chunk_size=chunk_size, grid_size=grid.size, devices_used=len(jax.devices()), **sharding.describe())
+    if image is not None:
+        meta["critical_grid"] = image.grid.describe()
+    return SpatialFTWS(
+        robot=robot,
+        failures=1,
+        rho_edges=rho_edges,
+        z_edges=z_edges,
+        reachable=dilate2(reachable, dilation),
+        tolerant=tolerant,
+        ftws=ftws,
+        critical=points,
+        grid=grid,
+        phi_bins=phi_bins,
+        dilation=dilation,
+        dtype=str(np.dtype(dtype)),
+        metadata=meta,
+        name=name,
+    )
+
+
+# -------------------------------------------------------- spatial FTWS
+def _spatial_to_h5(result: SpatialFTWS, root: h5py.Group) -> None:
+    robot = result.robot
+    write_attrs(
+        root.create_group("inputs"),
+        {
+            "robot": robot.describe(),
+            "robot_type": type(robot).__name__,
+            "n_joints": robot.n_joints,
+            "failures": result.failures,
+            "grid": result.grid.describe(),
+            "grid_size": result.grid.size,
+            "bins": list(result.bins),
+            "phi_bins": result.phi_bins,
+            "dilation": result.dilation,
+            "dtype": result.dtype,
+            "name": result.name,
+        },
+    )
+    write_dataset(root, "rho_edges", result.rho_edges, "cell edges in rho = sqrt(x^2 + y^2), (B_rho + 1,)")
+    write_dataset(root, "z_edges", result.z_edges, "cell edges in z, (B_z + 1,)")
+    write_dataset(root, "reachable", result.reachable, "the intact arm reaches the (rho, z) cell, (B_rho, B_z)")
+    write_dataset(
+        root,
+        "tolerant",
+        result.tolerant,
+        "the arm still reaches the cell with joint j (row j - 1) locked at any grid angle, (n, B_rho, B_z)",
+    )
+    write_dataset(root, "ftws", result.ftws, "the single-failure FTWS: every row of tolerant, (B_rho, B_z)")
+    write_dataset(
+        root,
+        "critical",
+        result.critical,
+        "(rho, z) points of the critical-value curves (tips of singular configurations), (P, 2)",
+    )
+
+
+def _spatial_from_h5(root: h5py.Group, metadata: dict) -> SpatialFTWS:
+    inputs = read_attrs(root["inputs"])
+
+    array = dataset_reader(root)
+
+    return SpatialFTWS(
+        robot=robot_from_description(inputs["robot"]),
+        failures=int(inputs["failures"]),
+        rho_edges=array("rho_edges"),
+        z_edges=array("z_edges"),
+        reachable=array("reachable"),
+        tolerant=array("tolerant"),
+        ftws=array("ftws"),
+        critical=array("critical").reshape(-1, 2),
+        grid=grid_from_description(inputs["grid"]),
+        phi_bins=int(inputs["phi_bins"]),
+        dilation=int(inputs["dilation"]),
+        dtype=str(inputs["dtype"]),
+        metadata=metadata,
+        name=inputs["name"],
+    )
+
+
+def spatial_summary(result: SpatialFTWS) -> list[tuple[str, str]]:
+    d_rho, d_z = result.cell
+    lines = [
+        ("cells", f"{result.bins[0]} x {result.bins[1]} of {d_rho:.4g} x {d_z:.4g} in (rho, z)"),
+        ("reachable", f"{int(result.reachable.sum())} cells, volume {result.volume('reachable'):.5g}"),
+        (
+            "FTWS",
+            f"{int(result.ftws.sum())} cells, volume {result.volume('ftws'):.5g} = "
+            f"{100 * result.volume_fraction:.4g}% of the reachable volume",
+        ),
+    ]
+    if result.ftws.any():
+        rho, z = result.centres
+        inside = np.nonzero(result.ftws)
+        lines.append(
+            (
+                "FTWS extent",
+                f"rho <= {rho[inside[0]].max() + d_rho / 2:.4g}, "
+                f"{z[inside[1]].min() - d_z / 2:.4g} <= z <= {z[inside[1]].max() + d_z / 2:.4g}",
+            )
+        )
+    lines.append(
+        (
+            "per joint",
+            ", ".join(f"{j + 1}: {int(t.sum())}" for j, t in enumerate(result.tolerant))
+            + " cells kept with that joint locked",
+        )
+    )
+    lines.append(("critical", f"{result.critical.shape[0]} points on the critical-value curves"))
+    return lines
+
+
+RESULT_KIND = hdf5.ResultKind("spatial_ftws", SpatialFTWS, _spatial_to_h5, _spatial_from_h5, summary=spatial_summary)

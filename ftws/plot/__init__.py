@@ -1,0 +1,1 @@
+"""Figures of every result, in one house style, saved atomically (PNG, PDF or SVG)."""

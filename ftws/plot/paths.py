@@ -1,0 +1,68 @@
+"""The figure of a radial path: the arm's postures along it, and K along the way."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
+from matplotlib.patches import Arc
+
+from ftws.kernel import measures
+from ftws.kinematics import forward as kinematics
+from ftws.maps.paths import RadialPath
+from ftws.plot.style import STYLE, new_figure, save_figure
+
+
+# ----------------------------------------------------------------- figure
+def plot_path(curve, path: RadialPath, file=None, ax=None, *, count: int = 6, title=None):
+    """The arm drawn at ``count`` configurations along the radial path (max-K, on the ray).
+
+    Links are polylines from the base through the joints to the end
+    effector, coloured from the design point (dark) outward (light); the
+    annulus edges are arcs, jumps are marked on the ray.
+    """
+    robot = curve.robot
+    with matplotlib.rc_context(STYLE):
+        fig, ax = new_figure(ax, figsize=(5.0, 3.6))
+        pick = np.unique(np.linspace(0, path.bins.size - 1, min(count, path.bins.size)).round().astype(int))
+        with measures.precision(np.float64):
+            joints = np.asarray(kinematics.joint_positions(robot, jnp.asarray(path.q[pick], jnp.float64)))
+        colours = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, pick.size))
+        for xy, i, colour in zip(joints, pick, colours):
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                "-o",
+                color=colour,
+                ms=3,
+                lw=1.6,
+                label=f"d = {path.distance[i]:.3g}, K = {path.max_k[i]:.3g}",
+            )
+        reach = float(curve.bin_edges[-1])
+        if path.annulus is not None:
+            for radius in path.annulus:
+                ax.add_patch(
+                    Arc((0, 0), 2 * radius, 2 * radius, theta1=-60, theta2=60, color="tab:green", lw=1.0, ls="--")
+                )
+        for r in path.jump_distances:
+            ax.plot(r, 0, marker="x", color="tab:red", ms=7, mew=1.5, ls="none")
+        if path.jumps.size:
+            ax.plot([], [], marker="x", color="tab:red", ls="none", label="algorithmic singularity")
+        ax.axhline(0, color="0.6", lw=0.6, zorder=0)
+        ax.plot(0, 0, marker="s", color="k", ms=5)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.6 * reach, 1.05 * reach)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        who = curve.name or repr(robot)
+        ax.set_title(
+            title
+            or f"{who}: max-K configurations along the radial path\n"
+            f"{path.joint_motion_deg:.0f} deg of joint motion, "
+            f"{path.algorithmic_singularities} "
+            f"jump{'s' if path.algorithmic_singularities != 1 else ''}"
+        )
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=6.5)
+    if file is not None:
+        save_figure(fig, file)
+    return fig

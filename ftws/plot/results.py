@@ -1,0 +1,33 @@
+"""The default figure of any result: the table of plotting functions by result type.
+
+Every plotting function has the same shape,
+``plot_<thing>(result, path=None, ax=None, **options) -> Figure``: it draws
+into ``ax`` (or a new figure), saves to ``path`` when given (PNG, or PDF /
+SVG by the suffix), and returns the figure.  :func:`plot` picks the one
+for a result's type from :data:`PLOTTERS`; ``ftws plot FILE`` calls it.
+"""
+
+from __future__ import annotations
+
+from matplotlib.figure import Figure
+
+from ftws.maps.curve import MaxKCurve
+from ftws.maps.locked import LockedJointFTWS
+from ftws.maps.spatial import SpatialFTWS
+from ftws.plot.curve import plot_curve
+from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+
+PLOTTERS: dict[type, object] = {
+    MaxKCurve: plot_curve,
+    LockedJointFTWS: plot_locked_ftws,
+    SpatialFTWS: plot_spatial_ftws,
+}
+
+
+def plot(result, path=None, **options) -> Figure:
+    """The default figure of any result (see ``PLOTTERS``)."""
+    for cls, function in PLOTTERS.items():
+        if isinstance(result, cls):
+            return function(result, path, **options)
+    known = ", ".join(sorted(c.__name__ for c in PLOTTERS))
+    raise TypeError(f"no plot for a {type(result).__name__} (plots exist for {known})")

@@ -1,0 +1,1 @@
+"""Reproductions of published studies: the planar fault-tolerance study of Ben-Gharbia et al. (2014)."""

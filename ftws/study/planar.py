@@ -1,0 +1,311 @@
+"""The planar study of Ben-Gharbia, Maciejewski & Roberts (2014), reproduced (SPEC §4, §5).
+
+Every design from the optimal 3R (one failure) and 4R (two failures)
+Jacobians: refined max-K curves, the fault-tolerant region at K_opt (and
+at 90% of it), the radial path from the design point outward, and one
+table.  ``ftws paper`` (or :func:`run_study`) writes under ``OUT``:
+
+    study.md, study.csv        the table, one row per design
+    max_k_3r.png               the four 3R curves in one figure
+    max_k_4r.png               the fourteen 4R curves, one panel each
+    sigmas_<design>.png        per-failure sigma curves of one design
+    regions_3r.png             W(K_opt) of the 3R designs as annuli
+    path_<design>.png          the arm along its radial path
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import jax
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from ftws._version import __version__
+from ftws.designs.catalog import catalog
+from ftws.kernel.measures import fault_tolerance
+from ftws.maps.curve import max_k_curve
+from ftws.maps.paths import radial_path
+from ftws.maps.refine import max_k_at
+from ftws.maps.regions import ft_regions
+from ftws.plot.curve import plot_curve
+from ftws.plot.paths import plot_path
+from ftws.plot.regions import plot_regions, shade_regions
+from ftws.plot.style import STYLE, save_figure
+
+DESIGNS_3R = tuple(f"bg2014-3r-{i}" for i in range(1, 5))
+DESIGNS_4R = tuple(f"bg2014-4r-{i}" for i in range(1, 15))
+# Chosen for a 2-core CPU: the scans take seconds, the refinement the rest.
+RESOLUTION_3R = 256
+RESOLUTION_4R = 64
+BINS = 200
+SIGMA_DESIGN = "bg2014-3r-4"
+PATH_DESIGN = "bg2014-3r-4"
+DPI = 120
+
+COLUMNS = (
+    ("design", "design"),
+    ("links", "links"),
+    ("k", "k"),
+    ("reach", "reach"),
+    ("k_opt", "K_opt"),
+    ("k_design_q", "K at design q"),
+    ("m_design", "max K at design distance"),
+    ("max_k", "max K"),
+    ("d_max_k", "first at distance"),
+    ("area_kopt", "FT area @K_opt"),
+    ("pieces_kopt", "pieces"),
+    ("design_annulus", "design annulus"),
+    ("area_90", "FT area @0.9 K_opt"),
+    ("pieces_90", "pieces @0.9"),
+    ("motion_deg", "joint motion (deg)"),
+    ("reconfig_deg", "of it reconfiguration"),
+    ("singularities", "algorithmic singularities"),
+    ("kept_fraction", "continuous keeps"),
+)
+
+
+@dataclasses.dataclass
+class Study:
+    rows: list
+    curves: dict
+    regions: dict
+    paths: dict
+    settings: dict
+    files: list
+
+
+def _links(entry) -> str:
+    text = entry.description
+    return (
+        text[text.index("(") + 1 : text.index(")")]
+        if "(" in text
+        else ", ".join(f"{a:.4g}" for a in entry.robot.lengths)
+    )
+
+
+def _row(name, entry, curve, regions, regions_90, path, m_design, k_design_q) -> dict:
+    # Many designs sit on a plateau at max K, equal to rounding: report where it is first reached.
+    peak = np.nanmax(curve.max_k)
+    best = int(np.argmax(curve.max_k >= peak * (1 - 1e-9)))
+    annulus = regions.design_annulus
+    return {
+        "design": name,
+        "links": _links(entry),
+        "k": entry.failures,
+        "reach": float(curve.bin_edges[-1]),
+        "k_opt": entry.k_opt,
+        "k_design_q": k_design_q,
+        "m_design": m_design,
+        "max_k": float(curve.max_k[best]),
+        "d_max_k": float(curve.argmax_distance[best]),
+        "area_kopt": regions.area_fraction,
+        "pieces_kopt": regions.pieces,
+        "design_annulus": "-" if annulus is None else f"{annulus[0]:.4f}..{annulus[1]:.4f}",
+        "area_90": regions_90.area_fraction,
+        "pieces_90": regions_90.pieces,
+        "motion_deg": path.joint_motion_deg,
+        "reconfig_deg": path.reconfiguration_deg,
+        "singularities": path.algorithmic_singularities,
+        "kept_fraction": path.follow_kept_fraction,
+    }
+
+
+def _format(key, value) -> str:
+    if isinstance(value, str):
+        return value
+    if key in ("area_kopt", "area_90", "kept_fraction"):
+        return f"{100 * value:.1f}%"
+    if key in ("motion_deg", "reconfig_deg"):
+        return f"{value:.1f}"
+    if isinstance(value, (int, np.integer)):
+        return str(value)
+    return f"{value:.6f}"
+
+
+def write_table(rows, out: Path, settings: dict) -> tuple[Path, Path]:
+    """study.csv (full precision) and study.md (formatted, with how it was made)."""
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = out / "study.csv", out / "study.md"
+    with open(csv_path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=[key for key, _ in COLUMNS])
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: row[key] for key, _ in COLUMNS})
+    lines = [
+        "# The planar study (Ben-Gharbia, Maciejewski & Roberts 2014), reproduced by ftws",
+        "",
+        f"Refined max-K curves: 3R grid {settings['resolution_3r']}^2, 4R grid {settings['resolution_4r']}^3, "
+        f"{settings['bins']} distance bins, float64; regions and paths per SPEC §3 and §5. "
+        f"ftws {settings['ftws_version']}, JAX {settings['jax_version']} on {settings['devices']}; "
+        f"{settings['wall_time_s']:.0f} s.",
+        "",
+        "- *K at design q*: K_k at the design configuration (equals K_opt); *max K at design distance*: M_k at "
+        "the design distance exactly; *max K*: the curve's peak; *first at distance*: the smallest distance "
+        "reaching it (to 1e-9; many designs sit on a plateau at max K).",
+        "- *FT area*: area of W(tau) = {p : M_k(|p|) >= tau} over the reach disk, radii to one bin "
+        f"(reach / {settings['bins']}); *pieces*: its annuli; *design annulus*: the one holding the design point.",
+        "- *joint motion*: sum over joints of the integral of |d theta| (joint 1 included, the end effector on a "
+        "ray) to stay at max K from the design point to the outer edge of its annulus, reconfigurations at "
+        "algorithmic singularities (jumps of the maximizing configuration) included; *continuous keeps*: the "
+        "share of that crossing over which following the locally optimal configuration without jumps keeps "
+        "K >= K_opt.",
+        "",
+        "| " + " | ".join(title for _, title in COLUMNS) + " |",
+        "|" + "|".join("---" for _ in COLUMNS) + "|",
+    ]
+    for row in rows:
+        lines.append("| " + " | ".join(_format(key, row[key]) for key, _ in COLUMNS) + " |")
+    md_path.write_text("\n".join(lines) + "\n")
+    return csv_path, md_path
+
+
+# ----------------------------------------------------------------- figures
+def _curves_figure(curves, regions, names, path, *, panels: bool, title: str):
+    with matplotlib.rc_context(STYLE):
+        if panels:
+            cols = 5
+            rows = math.ceil(len(names) / cols)
+            fig = Figure(figsize=(11.0, 2.0 * rows + 0.4), layout="constrained")
+            axes = fig.subplots(rows, cols, sharey=True).ravel()
+            for ax in axes[len(names) :]:
+                ax.set_axis_off()
+        else:
+            fig = Figure(figsize=(7.0, 3.8), layout="constrained")
+            ax = fig.add_subplot()
+            axes = [ax] * len(names)
+        colours = matplotlib.colormaps["tab10"]
+        for i, (name, ax) in enumerate(zip(names, axes)):
+            curve = curves[name]
+            colour = "k" if panels else colours(i)
+            ax.plot(
+                curve.argmax_distance,
+                curve.max_k,
+                color=colour,
+                lw=1.3,
+                label=f"{name} (reach {curve.bin_edges[-1]:.3g})",
+            )
+            if panels:
+                shade_regions(ax, regions[name])
+                ax.axhline(curve.k_opt, color="0.35", ls="--", lw=0.8)
+                ax.set_title(f"{name.replace('bg2014-', '')}: {regions[name].area_fraction:.0%} at K_opt", fontsize=7.5)
+                ax.set_xlim(0, float(curve.bin_edges[-1]))
+        first = curves[names[0]]
+        if not panels:
+            ax.axhline(first.k_opt, color="0.35", ls="--", lw=1.0, label=f"K_opt = {first.k_opt:.4g}")
+
+            d0 = catalog[names[0]].design_distance
+            ax.axvline(d0, color="0.35", ls=":", lw=1.0, label=f"design |p| = {d0:.4g}")
+            ax.legend(loc="upper right", frameon=False)
+            ax.set_xlim(0, max(float(curves[n].bin_edges[-1]) for n in names))
+            ax.set_xlabel(r"distance from the base $d = |p|$")
+            ax.set_ylabel(rf"$M_{{{first.failures}}}(d)$")
+        else:
+            fig.supxlabel(r"distance from the base $d = |p|$", fontsize=8)
+            fig.supylabel(rf"$M_{{{first.failures}}}(d)$ (dashed: $K_{{opt}}$; shaded: $W(K_{{opt}})$)", fontsize=8)
+        for ax in set(axes):
+            ax.set_ylim(bottom=0)
+        fig.suptitle(title, fontsize=9)
+    _save(fig, path)
+
+
+def _regions_figure(regions, names, path):
+    with matplotlib.rc_context(STYLE):
+        fig = Figure(figsize=(10.0, 2.9), layout="constrained")
+        for ax, name in zip(fig.subplots(1, len(names)), names):
+            plot_regions(regions[name], ax=ax, title=f"{name}: {regions[name].area_fraction:.1%}")
+    _save(fig, path)
+
+
+def _save(fig, path):
+    save_figure(fig, path, dpi=DPI)  # ~120 dpi keeps results/ small
+
+
+# ------------------------------------------------------------------- study
+def run_study(
+    out="results/paper",
+    *,
+    resolution_3r: int = RESOLUTION_3R,
+    resolution_4r: int = RESOLUTION_4R,
+    bins: int = BINS,
+    designs=None,
+    progress: bool = True,
+    log=print,
+) -> Study:
+    """Compute every design's curve, regions and path; write the table and figures under ``out``."""
+    start = time.perf_counter()
+    out = Path(out)
+    names = list(DESIGNS_3R + DESIGNS_4R if designs is None else designs)
+    unknown = [n for n in names if n not in catalog or catalog[n].k_opt is None]
+    if unknown:
+        raise ValueError(f"not catalog designs with a known K_opt: {', '.join(unknown)}")
+    curves, regions, paths, rows = {}, {}, {}, []
+    for name in names:
+        entry = catalog[name]
+        resolution = resolution_3r if entry.robot.n_joints == 3 else resolution_4r
+        t = time.perf_counter()
+        curve = max_k_curve(entry, resolution=resolution, bins=bins, refine=True, dtype=np.float64, progress=progress)
+        region = ft_regions(curve)
+        path = radial_path(curve, region)
+        m_design = float(max_k_at(curve, [entry.design_distance])[0][0])
+        k_design_q = float(
+            fault_tolerance(entry.robot, np.asarray(entry.design_q)[None], entry.failures, dtype=np.float64)[0]
+        )
+        rows.append(_row(name, entry, curve, region, ft_regions(curve, fraction=0.9), path, m_design, k_design_q))
+        curves[name], regions[name], paths[name] = curve, region, path
+        if log:
+            log(
+                f"{name}: max K {rows[-1]['max_k']:.6f}, W(K_opt) {region.area_fraction:.1%} in "
+                f"{region.pieces} piece(s), {path.algorithmic_singularities} jump(s), "
+                f"{time.perf_counter() - t:.1f} s"
+            )
+    settings = {
+        "resolution_3r": resolution_3r,
+        "resolution_4r": resolution_4r,
+        "bins": bins,
+        "ftws_version": __version__,
+        "jax_version": jax.__version__,
+        "devices": ", ".join(str(d) for d in jax.devices()),
+        "wall_time_s": time.perf_counter() - start,
+    }
+    files = list(write_table(rows, out, settings))
+    in_3r = [n for n in DESIGNS_3R if n in curves]
+    in_4r = [n for n in DESIGNS_4R if n in curves]
+    if in_3r:
+        files.append(out / "max_k_3r.png")
+        _curves_figure(
+            curves,
+            regions,
+            in_3r,
+            files[-1],
+            panels=False,
+            title="3R designs, one locked joint: max K against distance",
+        )
+        files.append(out / "regions_3r.png")
+        _regions_figure(regions, in_3r, files[-1])
+    if in_4r:
+        files.append(out / "max_k_4r.png")
+        _curves_figure(
+            curves,
+            regions,
+            in_4r,
+            files[-1],
+            panels=True,
+            title="4R designs, two locked joints: max K against distance",
+        )
+    for name, kind in ((SIGMA_DESIGN, "sigmas"), (PATH_DESIGN, "path")):
+        if name not in curves:
+            name = names[0]
+        files.append(out / f"{kind}_{name}.png")
+        design = catalog[name].design_distance
+        if kind == "sigmas":
+            fig = plot_curve(curves[name], design_distance=design)
+        else:
+            fig = plot_path(curves[name], paths[name])
+        _save(fig, files[-1])
+    return Study(rows, curves, regions, paths, settings, files)
