@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws.io import cache
 
 # Small grids shared by the tests: one compiled shape per (n, k).
 LOCKS = {1: 240, 2: 48}
@@ -314,7 +313,7 @@ def test_save_load_round_trip_and_cache(tmp_path):
         dtype=np.float64,
         cache=path,
     )
-    hits = cache.CACHE_EVENTS["hit"]
+    assert first.metadata["cache"] == "miss"
     again = ftws.locked_joint_ftws(
         ftws.Planar([1, 1, 1, 1]),
         1,
@@ -324,7 +323,7 @@ def test_save_load_round_trip_and_cache(tmp_path):
         dtype=np.float64,
         cache=path,
     )
-    assert cache.CACHE_EVENTS["hit"] == hits + 1
+    assert again.metadata["cache"] == "hit"
     loaded = ftws.load(path)
     for result in (again, loaded):
         assert isinstance(result, ftws.LockedJointFTWS)

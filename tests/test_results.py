@@ -96,6 +96,8 @@ def assert_same_curve(a: MaxKCurve, b: MaxKCurve):
         if isinstance(x, np.ndarray):
             assert x.dtype == y.dtype and x.shape == y.shape, field.name
             np.testing.assert_array_equal(x, y, err_msg=field.name)  # NaN where NaN
+        elif field.name == "metadata":  # "cache" says how each copy was obtained
+            assert {k: v for k, v in x.items() if k != "cache"} == {k: v for k, v in y.items() if k != "cache"}
         elif field.name != "robot":
             assert x == y, field.name
             assert type(x) is type(y), field.name
@@ -379,12 +381,13 @@ class TestCache:
     def test_same_request_is_served_from_the_file(self, cached_file, compute_calls):
         path, curve = cached_file
         stamp = path.stat().st_mtime_ns
-        hits = cache.CACHE_EVENTS["hit"]
+        assert curve.metadata["cache"] == "miss"
         # chunk size and progress do not change the values, so they are not part of the key
         again = ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, chunk_size=100, progress=True, **BASE)
         assert len(compute_calls) == 1
-        assert cache.CACHE_EVENTS["hit"] == hits + 1
+        assert again.metadata["cache"] == "hit"
         assert path.stat().st_mtime_ns == stamp
+        assert "cache" not in ftws.load(path).metadata  # how a copy was obtained is never stored
         assert_same_curve(again, curve)
 
     @pytest.mark.parametrize(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import collections
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,6 @@ from ftws.cli.common import (
     resolution,
     robot,
 )
-from ftws.io import cache
 from ftws.kinematics.robots import check_failures
 from ftws.maps.curve import curve_summary, max_k_curve
 from ftws.maps.regions import ft_regions
@@ -97,7 +95,6 @@ def run(args) -> int:
         raise UsageError(
             f"curve: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is written beside it"
         )
-    before = collections.Counter(cache.CACHE_EVENTS)
     curve = max_k_curve(
         entry,
         failures=failures,
@@ -109,7 +106,7 @@ def run(args) -> int:
         cache=output,
         overwrite=args.force,
     )
-    hit = cache.CACHE_EVENTS["hit"] > before["hit"]
+    hit = curve.metadata.get("cache") == "hit"
     figure = None
     if not args.no_plot:
         figure = output.with_suffix(".png")

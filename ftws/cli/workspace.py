@@ -8,7 +8,6 @@ an HDF5 file and drawn beside it.
 from __future__ import annotations
 
 import argparse
-import collections
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,6 @@ from ftws.cli.common import (
     positive_int,
     robot,
 )
-from ftws.io import cache
 from ftws.kinematics.robots import DH, check_failures
 from ftws.maps.locked import locked_joint_ftws, locked_summary
 from ftws.maps.spatial import spatial_ftws, spatial_summary
@@ -108,7 +106,6 @@ def run(args) -> int:
             f"written beside it"
         )
     dtype = None if args.dtype is None else np.dtype(args.dtype)
-    before = collections.Counter(cache.CACHE_EVENTS)
     if spatial:
         result = spatial_ftws(
             entry,
@@ -144,7 +141,7 @@ def run(args) -> int:
         f"{result.name or entry.name}: locked-joint FTWS, {failures} failure{'s' if failures > 1 else ''}, "
         f"{what}, {result.dtype}"
     )
-    if cache.CACHE_EVENTS["hit"] > before["hit"]:
+    if result.metadata.get("cache") == "hit":
         out(f"  loaded from cache {output} (same inputs; --force recomputes)")
     else:
         out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s; wrote {output}")

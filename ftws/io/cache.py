@@ -42,7 +42,10 @@ def _differences(stored, wanted, prefix="") -> list[str]:
 def cached(path, request: dict, compute: Callable[[], Any], kind: hdf5.ResultKind, overwrite: bool = False):
     """The result of ``request``: loaded from ``path`` if it holds it, else computed and saved there.
 
-    ``kind`` says how a result of this request is stored.
+    ``kind`` says how a result of this request is stored.  The result says
+    what happened in ``result.metadata["cache"]``: ``"hit"`` (loaded from
+    the file), ``"miss"`` (computed; there was no file) or ``"overwrite"``
+    (computed and written over the file); this entry is never stored.
 
     A file at ``path`` that holds a different request, or that is not an
     ftws result, is an error (naming the path and what differs) unless
@@ -58,8 +61,12 @@ def cached(path, request: dict, compute: Callable[[], Any], kind: hdf5.ResultKin
                 "overwrite=True (CLI: --force) to replace it, or choose another file"
             )
         CACHE_EVENTS["hit"] += 1
-        return hdf5.read_result(path, {kind.kind: kind})
-    CACHE_EVENTS["overwrite" if path.exists() else "miss"] += 1
+        result = hdf5.read_result(path, {kind.kind: kind})
+        result.metadata["cache"] = "hit"
+        return result
+    status = "overwrite" if path.exists() else "miss"
+    CACHE_EVENTS[status] += 1
     result = compute()
     hdf5.write_result(result, path, kind)
+    result.metadata["cache"] = status
     return result

@@ -144,6 +144,7 @@ def write_result(result, path, entry: ResultKind) -> Path:
     metadata = entry.metadata(result)
     request = entry.request(result)
     metadata.pop("request", None)  # stored once, at the root
+    metadata.pop("cache", None)  # how this copy was obtained, not what produced it
     with atomic_write(path, suffix=".tmp") as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs["ftws_format"] = FORMAT
