@@ -2,6 +2,7 @@
 
 import dataclasses
 import re
+from pathlib import Path
 
 import matplotlib.image
 import numpy as np
@@ -10,8 +11,7 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 import ftws
-from ftws.plot.results import plot
-from ftws.plot.style import save_figure
+from ftws.plot.results import plot  # not re-exported by ftws: `ftws plot FILE` is its public face
 
 ENTRY = ftws.catalog["bg2014-3r-1"]
 
@@ -98,15 +98,16 @@ def test_draws_into_a_given_axes(curve):
 
 def test_failed_save_keeps_the_existing_figure(curve, tmp_path, monkeypatch):
     path = tmp_path / "c.png"
-    fig = ftws.plot_curve(curve, path)
+    ftws.plot_curve(curve, path)
     before = path.read_bytes()
 
-    def broken(*args, **kwargs):
+    def broken(self, fname, *args, **kwargs):
+        Path(fname).write_bytes(b"half a figure")  # a write that fails part way
         raise OSError("disk full")
 
-    monkeypatch.setattr(fig, "savefig", broken)
+    monkeypatch.setattr(Figure, "savefig", broken)
     with pytest.raises(OSError, match="disk full"):
-        save_figure(fig, path)
+        ftws.plot_curve(curve, path)
     assert path.read_bytes() == before and sorted(tmp_path.iterdir()) == [path]
 
 
