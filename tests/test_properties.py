@@ -7,12 +7,15 @@ K_k = min over |F| = k of ^F sigma_m and ^F rho = sqrt(det(^F J ^F J^T) / det(J 
 * flipping the sign of a column, rotating the task frame (J -> R J) and
   renumbering the joints (with the failure sets renumbered alike) change no
   singular value, so none of the measures;
-* K is a length: an arm scaled by s has K scaled by s, and rho is a ratio
-  of two such products, so it does not change;
+* K is a length: an arm scaled by s has K scaled by s, while rho, a ratio
+  of two determinants of the same degree in s, does not change (nor under
+  any invertible change of task coordinates);
 * turning joint 1 of a planar arm, or joint 1 of a DH arm (about the base z
   axis), rotates the whole arm, so K and |p| do not depend on theta_1;
 * dropping columns can only lower the smallest singular value (Cauchy
-  interlacing), so K_{k+1} <= K_k <= sigma_m(J).
+  interlacing), so K_{k+1} <= K_k <= sigma_m(J), and rho_F sigma_m(J)
+  bounds ^F sigma_m from below;
+* the squared rho over all failure sets sum to C(n - m, k) (Binet-Cauchy).
 
 JAX compiles once per shape, so the shapes come from a small fixed set and
 hypothesis draws the values (through a seed for the matrices, directly for
@@ -112,7 +115,7 @@ def test_rotating_the_task_frame_keeps_every_measure(m, n, k, seed):
 @given(seed=SEEDS, log_cond=st.floats(0, 2))
 def test_any_invertible_change_of_task_coordinates_keeps_rho(m, n, k, seed, log_cond):
     """det(A M A^T) = det(A)^2 det(M): the ratio of determinants forgets A (singular values do not)."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed + 1)
     jac = random_jacobians(seed, m, n)
     stretch = 10.0 ** rng.uniform(-log_cond / 2, log_cond / 2, m)
     transform = random_orthogonal(rng, m) @ np.diag(stretch) @ random_orthogonal(rng, m)
@@ -195,14 +198,20 @@ def random_planar(rng, n=4):
     return ftws.Planar(rng.uniform(0.1, 2.0, n))
 
 
-def random_dh(rng, n=5):
+def random_dh(rng, n=5, task="position"):
     """Revolute joints, so that the arm scales with (a, d) and joint 1 turns about the base z axis."""
     return ftws.DH(
         d=rng.uniform(-1, 1, n),
         a=rng.uniform(0, 1.5, n),
         alpha=rng.uniform(-np.pi, np.pi, n),
         offset=rng.uniform(-np.pi, np.pi, n),
+        task=task,
+        length_scale=0.7 if task == "full" else None,
     )
+
+
+def random_dh_full(rng):
+    return random_dh(rng, 7, "full")
 
 
 def scaled(robot, s):
@@ -259,6 +268,21 @@ def test_turning_joint_1_turns_the_whole_arm(name, make, seed, turn):
         assert_same(ftws.reduced_sigmas(robot, turned, k), ftws.reduced_sigmas(robot, q, k), scale)
         rho = ftws.relative_manipulability(robot, q, k)
         assert_same(ftws.relative_manipulability(robot, turned, k), rho, 1.0, rtol=1e-9)
+
+
+@PROPERTY
+@given(seed=SEEDS, turn=st.floats(-10, 10))
+def test_k_of_a_full_pose_arm_does_not_depend_on_joint_1(seed, turn):
+    """Turning the whole arm turns both halves of the pose (the J -> R J of a full pose)."""
+    rng = np.random.default_rng(seed)
+    robot = random_dh_full(rng)
+    q = rng.uniform(-np.pi, np.pi, (BATCH, robot.n_joints))
+    turned = q.copy()
+    turned[:, 0] += turn
+    scale = robot.reach() + robot.length_scale
+    distance = lambda q: np.linalg.norm(position(robot, q), axis=-1)
+    assert_same(distance(turned), distance(q), scale)
+    assert_same(ftws.fault_tolerance(robot, turned, 1), ftws.fault_tolerance(robot, q, 1), scale)
 
 
 @pytest.mark.parametrize("name,make", ARMS)
