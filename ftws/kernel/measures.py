@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kinematics import forward as kinematics
-from ftws.kinematics.robots import check_failures
+from ftws.kinematics.robots import check_failures, has_prismatic, unit_scale
 
 # Counts how often each jitted core is traced (tests assert that new values
 # of the robot parameters or of q do not retrace).
@@ -463,14 +463,81 @@ def _check_jac_failures(jac, failures):
     return int(failures)
 
 
+def _largest_power(m: int, measure: str) -> int:
+    """The highest power of a length the measure's kernel forms (its squares of minors).
+
+    The m = 2, 3 closed forms sum squared m x m minors (length^(2m)); the
+    relative manipulability does for any m; the SVD of m >= 4 only squares.
+    """
+    if measure == "rho" or (measure in ("sigmas", "k") and m <= 3):
+        return 2 * m
+    return 2
+
+
+def _safe_exponent(dtype, m: int, measure: str) -> int:
+    """|log2 reach| up to which the kernel of ``measure`` runs on the arm as given, in ``dtype``.
+
+    Half the exponent range is left for the values' own spread (small
+    sigmas near singularities are squared too), so that
+    ``reach ** _largest_power`` takes at most the other half.
+    """
+    return (np.finfo(dtype).maxexp // 2) // _largest_power(m, measure)
+
+
+def _finite_rows(x, event_dims: int):
+    """(mask of the configurations whose entries are all finite, x with the others set to 0)."""
+    finite = np.all(np.isfinite(x), axis=tuple(range(-event_dims, 0)))
+    if finite.all():
+        return finite, x
+    return finite, np.where(finite.reshape(finite.shape + (1,) * event_dims), x, 0)
+
+
+def _with_nan_rows(out, finite):
+    """NaN in the rows of non-finite input: a wrong q or J is never read as a singularity."""
+    if finite.all():
+        return out
+    out = np.array(out, dtype=np.result_type(out, np.float32))
+    out[~finite] = np.nan
+    return out
+
+
+def unit_robot(robot, measure, dtype):
+    """(the robot the kernel runs on, the factor its K and sigmas are multiplied by).
+
+    An arm so small or so large that its kernel would leave ``dtype``'s range
+    runs scaled to unit reach by a power of two (exact, see ``unit_scale``);
+    other arms run as given (so no new trace).  Prismatic joints have unit,
+    not length, Jacobian columns, so those arms cannot be rescaled: outside
+    the range they are refused.
+    """
+    scale = unit_scale(robot)
+    bound = _safe_exponent(dtype, robot.task_dim, measure)
+    exponent = round(math.log2(scale))
+    if abs(exponent) <= bound:
+        return robot, 1.0
+    if has_prismatic(robot):
+        lo, hi = math.ldexp(1.0, -bound), math.ldexp(1.0, bound)
+        raise ValueError(
+            f"this arm's reach {robot.reach():g} is outside the {np.dtype(dtype)} range {lo:.3g}..{hi:.3g} "
+            f"of its {measure!r} kernel: pass dtype=np.float64 (CLI: --dtype float64), or change the length unit"
+        )
+    return robot.scaled(1.0 / scale), (1.0 if measure == "rho" else scale)
+
+
 def _robot_measure(robot, q, failures, measure, dtype):
     dtype = _dtype_for(dtype)
     if failures is not None:
         failures = check_failures(robot, failures)
+    unit, scale = unit_robot(robot, measure, dtype)
     with precision(dtype):
         q = _as_q(robot, q, dtype)
-        out = np.asarray(_robot_core(robot, q, failures, measure))
-    return out.min(axis=-1) if measure == "k" else out
+        finite, q = _finite_rows(q, 1)
+        out = np.asarray(_robot_core(unit, q, failures, measure))
+    if measure == "k":
+        out = out.min(axis=-1)
+    if scale != 1.0:
+        out = out * np.asarray(scale, out.dtype)
+    return _with_nan_rows(out, finite)
 
 
 def _jacobian_measure_np(jac, failures, measure, dtype):
@@ -478,9 +545,19 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     jac = _as_jac(jac, dtype)
     if failures is not None:
         failures = _check_jac_failures(jac, failures)
+    finite, jac = _finite_rows(jac, 2)
+    # Each Jacobian scaled by the power of two nearest its largest entry (exact), so that the squared
+    # minors of the closed forms stay inside the dtype's range whatever the units.
+    largest = np.max(np.abs(jac), axis=(-2, -1), initial=0.0)
+    _, exponent = np.frexp(np.where(largest > 0, largest, 1))
+    scale = np.ldexp(np.ones_like(largest), exponent - 1)  # entries in [1, 2): 2^exponent can overflow
     with precision(dtype):
-        out = np.asarray(_jacobian_core(jac, failures, measure))
-    return out.min(axis=-1) if measure == "k" else out
+        out = np.asarray(_jacobian_core((jac / scale[..., None, None]).astype(dtype), failures, measure))
+    if measure == "k":
+        out = out.min(axis=-1)
+    if measure != "rho":
+        out = out * (scale[..., None] if out.ndim > scale.ndim else scale).astype(out.dtype)
+    return _with_nan_rows(out, finite)
 
 
 # ------------------------------------------------------------------ public

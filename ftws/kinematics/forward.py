@@ -10,6 +10,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ftws.kinematics.robots import DH, Planar
 
@@ -167,7 +168,42 @@ def distance_single(robot, q):
     return jnp.linalg.norm(position_single(robot, q))
 
 
-position = batched(position_single)
-jacobian = batched(jacobian_single)
-joint_positions = batched(joint_positions_single)
-distance = batched(distance_single)
+def as_joint_values(robot, q):
+    """q as a float array of shape (..., n): integer and bool angles become the working float type.
+
+    Lists and tuples are accepted; a wrong last axis is a ValueError (not an
+    assertion, which ``python -O`` would drop).  Works on tracers too.
+    """
+    if not isinstance(robot, (Planar, DH)):
+        raise TypeError(f"expected ftws.Planar or ftws.DH, got {type(robot).__name__}")
+    if not isinstance(q, (jax.Array, jax.core.Tracer)):
+        try:
+            q = np.asarray(q)
+        except (TypeError, ValueError):
+            raise TypeError(f"q must be an array of joint values, got {q!r}") from None
+    if np.dtype(q.dtype).kind not in "biuf":
+        raise TypeError(f"q must hold real numbers, got dtype {q.dtype}")
+    q = jnp.asarray(q)
+    if not jnp.issubdtype(q.dtype, jnp.floating):
+        # Cast before the kinematics: lengths, cos and sin would otherwise be cast to the integer dtype.
+        q = q.astype(jnp.result_type(float))
+    n = robot.n_joints
+    if q.ndim < 1 or q.shape[-1] != n:
+        raise ValueError(f"q must have shape (..., {n}) for this {n}-joint arm, got {q.shape}")
+    return q
+
+
+def _public(single):
+    lifted = batched(single)
+
+    @functools.wraps(single)
+    def wrapper(robot, q):
+        return lifted(robot, as_joint_values(robot, q))
+
+    return wrapper
+
+
+position = _public(position_single)
+jacobian = _public(jacobian_single)
+joint_positions = _public(joint_positions_single)
+distance = _public(distance_single)

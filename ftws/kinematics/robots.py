@@ -85,11 +85,12 @@ class Planar:
             raise ValueError("lengths must name at least one link, got []")
         if (lengths < 0).any():
             raise ValueError(f"link lengths must be >= 0, got {lengths[lengths < 0][0]} in {lengths.tolist()}")
-        if lengths.sum() <= 0:
+        if not lengths.any():
             raise ValueError(f"link lengths must not all be zero, got {lengths.tolist()}")
         _check_length_scale(self.task, self.length_scale)
         object.__setattr__(self, "lengths", lengths)
         object.__setattr__(self, "length_scale", float(self.length_scale))
+        _check_reach(self, f"link lengths {lengths.tolist()}")
 
     @property
     def n_joints(self) -> int:
@@ -105,7 +106,12 @@ class Planar:
         return True
 
     def reach(self) -> float:
-        return float(np.sum(self.lengths))
+        with np.errstate(over="ignore"):  # an overflowing sum is inf, which the constructor refuses
+            return float(np.sum(self.lengths))
+
+    def scaled(self, factor: float) -> Planar:
+        """This arm with every length (and ``length_scale``) times ``factor``: J and K scale by ``factor``."""
+        return Planar(np.asarray(self.lengths) * factor, task=self.task, length_scale=self.length_scale * factor)
 
     def describe(self) -> dict:
         """Plain parameters, for result files and cache keys."""
@@ -182,6 +188,7 @@ class DH:
         object.__setattr__(self, "prismatic", prismatic)
         if self.length_scale is not None:
             object.__setattr__(self, "length_scale", float(self.length_scale))
+        _check_reach(self, f"d = {d.tolist()}, a = {a.tolist()}, prismatic_range = {self.prismatic_range}")
 
     @property
     def n_joints(self) -> int:
@@ -209,6 +216,19 @@ class DH:
                 total += math.hypot(a[i], d[i])
         return float(total)
 
+    def scaled(self, factor: float) -> DH:
+        """This arm with every length times ``factor`` (``d``, ``a``, ``length_scale``, ``prismatic_range``).
+
+        Revolute columns of J scale by ``factor``; prismatic ones (unit joint axes) do not.
+        """
+        return dataclasses.replace(
+            self,
+            d=np.asarray(self.d) * factor,
+            a=np.asarray(self.a) * factor,
+            length_scale=None if self.length_scale is None else self.length_scale * factor,
+            prismatic_range=None if self.prismatic_range is None else tuple(v * factor for v in self.prismatic_range),
+        )
+
     def describe(self) -> dict:
         return {
             "type": "DH",
@@ -227,6 +247,32 @@ class DH:
 
 
 Robot = Planar | DH
+
+
+def _check_reach(robot, values: str) -> None:
+    """Refuse an arm whose reach is 0 (no workspace, nothing to bin) or overflows float64."""
+    reach = robot.reach()
+    if not (math.isfinite(reach) and reach > 0):
+        raise ValueError(
+            f"the arm's reach must be finite and > 0, got {reach!r} from {values}"
+            + ("" if reach > 0 else ": every link has zero length")
+        )
+
+
+def unit_scale(robot) -> float:
+    """The power of two nearest the arm's reach: dividing every length by it is exact in floating point.
+
+    K and the singular values scale linearly with the arm's lengths, so the
+    kernels can run on ``robot.scaled(1 / unit_scale(robot))`` (reach in
+    [0.7, 1.5)) and multiply back, exactly, which keeps float32 from
+    overflowing or underflowing for arms of any size.  Only for arms without
+    prismatic joints, whose Jacobian columns are all lengths.
+    """
+    return math.ldexp(1.0, round(math.log2(robot.reach())))
+
+
+def has_prismatic(robot) -> bool:
+    return any(getattr(robot, "prismatic", None) or ())
 
 
 def robot_from_description(desc: dict) -> Robot:

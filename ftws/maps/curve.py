@@ -167,9 +167,10 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
     chunk_size = int(min(chunk_size, grid.size))
     reach = robot.reach()
     start = time.perf_counter()
+    unit, scale = measures.unit_robot(robot, "k", dtype)  # too small or large for dtype: run at unit reach
     with measures.precision(dtype):
         best_k, best_q = scan_grid(
-            robot, grid, failures, bins, reach, dtype=dtype, chunk_size=chunk_size, progress=progress
+            unit, grid, failures, bins, reach / scale, dtype=dtype, chunk_size=chunk_size, progress=progress
         )
     empty = ~np.isfinite(best_k)
     argmax_q = np.where(empty[:, None], np.nan, best_q.astype(np.float64))
