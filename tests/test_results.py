@@ -429,5 +429,10 @@ class TestCache:
         with pytest.raises(ValueError, match=re.escape(str(path))):
             ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, progress=False, **BASE)
         assert path.read_bytes() == before and not compute_calls
+        if case == "text":  # not HDF5 at all (a robot file, say): not even overwrite replaces it
+            with pytest.raises(ValueError, match=re.escape(str(path)) + ".*not an HDF5 file"):
+                ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, overwrite=True, progress=False, **BASE)
+            assert path.read_bytes() == before and not compute_calls
+            return
         ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, overwrite=True, progress=False, **BASE)
         assert ftws.load(path).failures == 1 and len(compute_calls) == 1

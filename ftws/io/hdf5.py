@@ -3,7 +3,8 @@
 Layout of every file (any kind of result)::
 
     /                   attrs  ftws_format = "ftws-result", ftws_format_version,
-                               kind, request (JSON: the cache key)
+                               kind, request (JSON: the cache key),
+                               ftws_revision (the numerics that computed it)
     /inputs             attrs  every input of the computation (kind-specific)
     /provenance         attrs  what produced it: versions, devices, wall time ...
     /<datasets>                the arrays of the result (kind-specific)
@@ -16,6 +17,12 @@ its name listed in the object's ``json_attrs`` attribute, so
 Each kind of result describes its own ``inputs`` and datasets with a
 :class:`ResultKind`, defined next to the result's class; the table of all
 kinds is :data:`ftws.io.results.KINDS`.
+
+Trust: every non-empty array dataset carries HDF5's Fletcher-32 checksum
+filter, which HDF5 verifies whenever it is read; :func:`read_result` reads
+every dataset once and checks cheap invariants of the values (``max_k`` is
+the row minimum of ``sigmas``, K >= 0), so a damaged file is a
+:class:`CorruptResultError` (a ValueError naming the file), never a result.
 """
 
 from __future__ import annotations
@@ -33,7 +40,17 @@ import numpy as np
 from ftws.io.atomic import atomic_write
 
 FORMAT = "ftws-result"
-FORMAT_VERSION = 1
+# 2: Fletcher-32 checksums on the datasets, the ftws_revision attribute.  Version 1 files still load.
+FORMAT_VERSION = 2
+# The revision of the numerics behind stored values: bump it whenever a change to a kernel, the
+# refinement or a map changes the numbers a request gives (not for speed-ups that keep them).
+# It is part of the cache key: a file of another revision is recomputed, never reused.
+RESULT_REVISION = 1
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+class CorruptResultError(ValueError):
+    """A file that is an ftws result, or starts as one, but whose contents cannot be trusted."""
 
 
 # ------------------------------------------------------- kinds of result
@@ -107,8 +124,13 @@ def read_attrs(obj: h5py.HLObject) -> dict:
 
 
 def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.Dataset:
-    """A dataset with a one-line ``description`` attribute (what it means in SPEC terms)."""
-    ds = group.create_dataset(name, data=np.asarray(data))
+    """A dataset with a one-line ``description`` attribute (what it means in SPEC terms).
+
+    Checksummed (Fletcher-32) where HDF5 allows a filter: arrays of at least one element.
+    """
+    data = np.asarray(data)
+    checksum = data.ndim > 0 and data.size > 0
+    ds = group.create_dataset(name, data=data, fletcher32=checksum, chunks=True if checksum else None)
     ds.attrs["description"] = description
     return ds
 
@@ -130,6 +152,7 @@ class Header:
     inputs: dict
     metadata: dict
     datasets: dict  # name -> (shape, dtype)
+    revision: int | None = None  # RESULT_REVISION of the ftws that wrote it; None before format 2
 
 
 def write_result(result, path, entry: ResultKind) -> Path:
@@ -137,10 +160,12 @@ def write_result(result, path, entry: ResultKind) -> Path:
 
     The file is written under a temporary name in the same folder and moved
     over ``path`` only when complete, so an existing file is never left
-    half-written, whatever happens during the write.
+    half-written, whatever happens during the write.  An existing file that
+    is not HDF5 (a robot file, notes) is never replaced.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    refuse_non_hdf5(path)
     metadata = entry.metadata(result)
     request = entry.request(result)
     metadata.pop("request", None)  # stored once, at the root
@@ -151,11 +176,29 @@ def write_result(result, path, entry: ResultKind) -> Path:
             f.attrs["ftws_format_version"] = np.int64(FORMAT_VERSION)
             f.attrs["kind"] = entry.kind
             f.attrs["request"] = to_json(request)
+            f.attrs["ftws_revision"] = np.int64(RESULT_REVISION)
             write_attrs(f.create_group("provenance"), metadata)
             entry.to_h5(result, f)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
     return path
+
+
+def _has_hdf5_signature(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(_HDF5_SIGNATURE)) == _HDF5_SIGNATURE
+    except OSError:
+        return False
+
+
+def refuse_non_hdf5(path: Path) -> None:
+    target = path.resolve() if path.is_symlink() else path
+    if target.is_file() and target.stat().st_size > 0 and not _has_hdf5_signature(target):
+        raise ValueError(
+            f"{path} exists and is not an HDF5 file (a robot file? notes?); refusing to replace it with a "
+            "result: choose another file, or delete it first"
+        )
 
 
 def _open(path) -> h5py.File:
@@ -167,6 +210,8 @@ def _open(path) -> h5py.File:
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
+        if _has_hdf5_signature(path):  # an HDF5 file that does not open: truncated or damaged
+            raise CorruptResultError(f"{path} is a corrupt or incomplete HDF5 file ({exc})") from None
         raise ValueError(f"{path} is not an ftws result file: not readable as HDF5 ({exc})") from None
     try:
         marker = f.attrs.get("ftws_format")
@@ -184,8 +229,8 @@ def _open(path) -> h5py.File:
     return f
 
 
-def _corrupt(path, exc) -> ValueError:
-    return ValueError(f"{path} is a corrupt or incomplete ftws result file ({type(exc).__name__}: {exc})")
+def _corrupt(path, exc) -> CorruptResultError:
+    return CorruptResultError(f"{path} is a corrupt or incomplete ftws result file ({type(exc).__name__}: {exc})")
 
 
 def read_header(path) -> Header:
@@ -203,8 +248,16 @@ def read_header(path) -> Header:
                     datasets[name] = (obj.shape, str(obj.dtype))
 
             f.visititems(note)
+            revision = int(f.attrs["ftws_revision"]) if "ftws_revision" in f.attrs else None
             return Header(
-                path, str(f.attrs["kind"]), int(f.attrs["ftws_format_version"]), request, inputs, metadata, datasets
+                path,
+                str(f.attrs["kind"]),
+                int(f.attrs["ftws_format_version"]),
+                request,
+                inputs,
+                metadata,
+                datasets,
+                revision,
             )
         except (KeyError, OSError, TypeError, json.JSONDecodeError) as exc:
             raise _corrupt(path, exc) from None
@@ -220,10 +273,52 @@ def read_result(path, kinds: dict[str, ResultKind]):
             known = ", ".join(sorted(kinds))
             raise ValueError(f"{path} holds a result of kind {kind!r}, which this ftws cannot read (known: {known})")
         try:
+            verify(f)
             metadata = read_attrs(f["provenance"])
             request = json.loads(f.attrs["request"])
             if request is not None:
                 metadata["request"] = request
             return kinds[kind].from_h5(f, metadata)
+        except CorruptResultError as exc:
+            raise CorruptResultError(f"{path}: {exc}") from None
         except (KeyError, OSError, TypeError, ValueError, json.JSONDecodeError) as exc:
             raise _corrupt(path, exc) from None
+
+
+def verify(f: h5py.File) -> None:
+    """Read every dataset (HDF5 checks its checksum on the way) and check the values' invariants.
+
+    A format-2 file must carry a checksum on every array that can have one.
+    An OSError (a checksum mismatch, a damaged chunk) or a
+    :class:`CorruptResultError` says what is wrong.
+    """
+    checked = int(f.attrs.get("ftws_format_version", 1)) >= 2
+    arrays = {}
+
+    def read(name, obj):
+        if isinstance(obj, h5py.Dataset):
+            if checked and obj.ndim > 0 and obj.size > 0 and not obj.fletcher32:
+                raise CorruptResultError(f"dataset {name!r} has lost its checksum")
+            arrays[name] = obj[()]
+
+    f.visititems(read)
+    _check_invariants(arrays)
+
+
+def _check_invariants(arrays: dict) -> None:
+    """K is a minimum of singular values: >= 0, and ``max_k`` is the row minimum of ``sigmas``."""
+    for name in ("max_k", "sigmas"):
+        values = arrays.get(name)
+        if values is not None and np.issubdtype(values.dtype, np.floating) and np.any(values < 0):
+            raise CorruptResultError(f"{name} holds negative values ({values[values < 0][:3]}), but K >= 0")
+    max_k, sigmas = arrays.get("max_k"), arrays.get("sigmas")
+    if max_k is None or sigmas is None or sigmas.ndim != 2 or max_k.shape != sigmas.shape[:1] or not sigmas.size:
+        return
+    row_min = sigmas.min(axis=1)  # NaN where the bin is empty, as when it was computed
+    same = (max_k == row_min) | (np.isnan(max_k) & np.isnan(row_min))
+    if not same.all():
+        bad = int(np.argmin(same))
+        raise CorruptResultError(
+            f"max_k is not the minimum of sigmas in bin {bad} ({max_k[bad]!r} vs {row_min[bad]!r}): the values "
+            "were changed after they were computed"
+        )
