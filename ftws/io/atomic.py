@@ -103,14 +103,27 @@ def target_lock(path):
     finally:
         with _HELD_GUARD:
             held[1] -= 1
-            release = held[1] == 0
-            if release:
-                del _HELD[key]
+            release = held[1] == 0 and _HELD.pop(key, None) is held
         if release:
-            try:
-                os.unlink(lock_path(target))
-            finally:
-                os.close(held[0])  # closing the descriptor releases the flock
+            _release(key, held)
+
+
+def _release(key: str, held: list) -> None:
+    try:
+        os.unlink(Path(key).parent / f".{Path(key).name}.lock")
+    except FileNotFoundError:
+        pass
+    finally:
+        os.close(held[0])  # closing the descriptor releases the flock
+
+
+def _release_all() -> None:
+    """Give up every lock this process holds: it is about to end (SIGTERM)."""
+    with _HELD_GUARD:
+        held = list(_HELD.items())
+        _HELD.clear()
+    for key, entry in held:
+        _release(key, entry)
 
 
 def _process_start(pid: int) -> float | None:
@@ -182,7 +195,9 @@ def _sigterm_raises():
     try:
         yield
     except _Terminated:
-        # The write is cleaned up by now: end the way the signal asks, by the previous handler.
+        # The temporary file is gone by now; so go the locks (the cache's too, held around this
+        # write), and the process ends the way the signal asks, by the previous handler.
+        _release_all()
         signal.signal(signal.SIGTERM, previous)
         signal.raise_signal(signal.SIGTERM)
         raise  # the previous handler chose to go on: the write is still aborted
