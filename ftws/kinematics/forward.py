@@ -200,6 +200,7 @@ def _public(single):
     def wrapper(robot, q):
         return lifted(robot, as_joint_values(robot, q))
 
+    wrapper.__name__ = wrapper.__qualname__ = single.__name__.removesuffix("_single")
     return wrapper
 
 
