@@ -166,6 +166,13 @@ def _add_with_carry(base_digits, offsets, radix):
     return digits, carry
 
 
+def wrap_angle(angle):
+    """Angles (radians, any shape) wrapped to [-pi, pi): the one convention for joint angles on the host."""
+    wrapped = np.mod(np.asarray(angle, dtype=np.float64) + np.pi, 2 * np.pi) - np.pi
+    # mod can round a tiny negative angle + pi up to 2 pi: keep the interval half-open.
+    return np.where(wrapped >= np.pi, wrapped - 2 * np.pi, wrapped)
+
+
 def joint_grid(robot, resolution, ranges: Sequence | None = None) -> JointGrid:
     """The grid for ``robot``: every joint but a free first joint (SPEC §3).
 

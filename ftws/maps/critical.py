@@ -23,24 +23,25 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.designs.catalog import CatalogEntry
 from ftws.io.provenance import provenance
 from ftws.kernel import measures
-from ftws.kernel.grid import JointGrid, joint_grid
+from ftws.kernel.grid import JointGrid
 from ftws.kernel.progress import progress_bar
 from ftws.kinematics import forward as kinematics
-from ftws.kinematics.robots import DH, Planar
+from ftws.kinematics.robots import Planar
 from ftws.maps.curve_grid import fold_chunk
+from ftws.maps.request import (
+    InvalidType,
+    finite_number,
+    grid_for,
+    integer_at_least,
+    integers,
+    map_request,
+    positive_int,
+    robot_entry,
+)
 
 DEFAULT_CHUNK = 1 << 14
-
-
-def _robot_of(arm):
-    if isinstance(arm, CatalogEntry):
-        return arm.robot, arm.name
-    if isinstance(arm, (Planar, DH)):
-        return arm, None
-    raise TypeError(f"expected ftws.Planar, ftws.DH or a catalog entry, got {type(arm).__name__}: {arm!r}")
 
 
 # ------------------------------------------------------------ closed form
@@ -52,16 +53,21 @@ def signed_sums(lengths) -> np.ndarray:
     return lengths[0] + signs @ lengths[1:]
 
 
-def critical_radii(arm, *, tol: float = 1e-12) -> np.ndarray:
-    """The critical circles of a planar positional arm: sorted distinct |a_1 +- ... +- a_n|.
+def critical_radii(robot, *, tol: float = 1e-12) -> np.ndarray:
+    """The critical circles of a planar positional arm: sorted distinct |a_1 +- ... +- a_n| (R,), length units.
 
-    Values closer than ``tol`` times the reach are merged.
+    ``robot``: an :class:`ftws.Planar`, or anything :func:`ftws.resolve`
+    takes that is one.  Values closer than ``tol`` times the reach are
+    merged.
     """
-    robot, _ = _robot_of(arm)
+    entry = robot_entry(robot)
+    robot = robot if entry is None else entry.robot
     if not isinstance(robot, Planar):
-        raise TypeError(
-            "critical_radii is the closed form for planar arms; for a DH arm use "
-            "ftws.singular_image (numerical critical values in the (rho, z) cross-section)"
+        raise InvalidType(
+            "robot",
+            robot,
+            "critical_radii is the closed form for planar arms; for a DH arm use ftws.singular_image "
+            "(numerical critical values in the (rho, z) cross-section); {name} is {value}",
         )
     values = np.sort(np.abs(signed_sums(robot.lengths)))
     keep = np.concatenate([[True], np.diff(values) > tol * robot.reach()])
@@ -167,7 +173,7 @@ def _bucket(size: int) -> int:
 
 @dataclasses.dataclass
 class SingularImage:
-    """Points of the critical-value set found numerically (SPEC §3, critical values).
+    """Points of the critical-value set (end-effector positions of singular configurations), found numerically.
 
     ``points`` are cross-section coordinates of end-effector positions in
     singular configurations: ``(P, 1)`` distances |p| for a planar arm,
@@ -205,7 +211,7 @@ class SingularImage:
 
 
 def singular_image(
-    arm,
+    robot,
     resolution=None,
     bins=None,
     *,
@@ -218,29 +224,44 @@ def singular_image(
 ) -> SingularImage:
     """The numerical image of the singular configurations, in the arm's cross-section.
 
-    A joint grid (``resolution`` per gridded joint; the first joint is
-    dropped when it is free) is streamed in chunks; per cross-section cell
-    the configuration of smallest sigma_min(J) is kept.  Cells whose
-    smallest sigma_min is below ``threshold`` (default: the change of
-    sigma_min across half a grid cell, ~ reach * step * sqrt(joints)) are
-    refined by ``iterations`` Gauss-Newton steps onto the set where every
-    maximal minor of J vanishes; the refined points with
-    sigma_min <= ``tolerance`` are returned.
+    ``robot``: a redundant arm (more joints than task dimensions), as an
+    :class:`ftws.Planar` / :class:`ftws.DH`, a catalog entry, a catalog name,
+    ``"planar:a1,a2,..."`` or a robot file.  The cross-section is the
+    distance |p| on [0, reach] for a planar arm, (rho, z) on [0, R] x [-R, R]
+    for a spatial one (length units).
+
+    A joint grid (``resolution`` per gridded joint, an int or one per
+    gridded joint; default 64 planar, 40 spatial; the first joint is
+    dropped when it is free) is streamed in chunks of ``chunk_size`` points
+    (default 2**14); per cross-section cell (``bins``: an int for a planar
+    arm, default 512, (B_rho, B_z) for a spatial one, default (96, 192)) the
+    configuration of smallest sigma_min(J) is kept.  Cells whose smallest
+    sigma_min is below ``threshold`` (default: the change of sigma_min
+    across half a grid cell, ~ reach * step * sqrt(joints)) are refined by
+    ``iterations`` (default 30) Gauss-Newton steps onto the set where every
+    maximal minor of J vanishes; the refined points with sigma_min <=
+    ``tolerance`` (default reach * 1e-9 in float64, reach * 1e-4 in float32)
+    are returned: ``points`` (P, 1) distances or (P, 2) (rho, z), ``q``
+    (P, n) radians.  ``dtype``: float32 (default) or float64.  Bad
+    arguments raise a ValueError or TypeError naming the parameter and the
+    value.
     """
-    robot, name = _robot_of(arm)
-    dtype = measures._dtype_for(dtype)
+    request = map_request(robot, dtype=dtype)
+    robot, name, dtype = request.robot, request.name, request.dtype
     planar = isinstance(robot, Planar)
-    if robot.task_dim >= robot.n_joints:
-        raise ValueError(f"a {robot.n_joints}-joint arm with a {robot.task_dim}-dimensional task is not redundant")
     if resolution is None:
         resolution = 64 if planar else 40
-    grid = joint_grid(robot, resolution)
+    chunk_size = positive_int("chunk_size", chunk_size)
+    iterations = integer_at_least("iterations", iterations, 0)
+    grid = grid_for(robot, resolution, chunk_size=chunk_size)
     if bins is None:
         bins = 512 if planar else (96, 192)
-    bins = (int(bins),) if isinstance(bins, (int, np.integer)) else tuple(int(b) for b in bins)
     bounds = section_bounds(robot)
-    if len(bins) != len(bounds) or min(bins) < 1:
-        raise ValueError(f"bins must be {len(bounds)} positive integer(s) for this arm, got {bins!r}")
+    bins = integers("bins", bins, len(bounds), 1, "for this arm's cross-section")
+    if threshold is not None:
+        threshold = finite_number("threshold", threshold, at_least=0)
+    if tolerance is not None:
+        tolerance = finite_number("tolerance", tolerance, at_least=0)
     reach = robot.reach()
     if threshold is None:
         threshold = 0.5 * reach * max(grid.step) * math.sqrt(len(grid.joints))

@@ -1,4 +1,4 @@
-"""max-K versus distance (SPEC §3): M_k(d) = max { K_k(q) : |p(q)| = d }.
+"""max-K versus distance: M_k(d) = max { K_k(q) : |p(q)| = d }.
 
 The grid streams through a compiled step in fixed-size chunks; each step
 bins its points by distance and folds the per-bin best (K, q) into a
@@ -9,24 +9,23 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import os
 import time
 
 import h5py
 import numpy as np
 
-from ftws.designs.catalog import CatalogEntry, resolve
 from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
 from ftws.io.provenance import provenance
 from ftws.kernel import measures
-from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
+from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.measures import failure_label
-from ftws.kinematics.robots import check_failures, robot_from_description
+from ftws.kinematics.robots import robot_from_description
 from ftws.maps.curve_grid import evaluate_at, scan_grid
 from ftws.maps.refine import refine_curve
 from ftws.maps.regions import write_regions
+from ftws.maps.request import MapRequest, grid_for, gridded_joints, map_request, positive_int
 
 DEFAULT_CHUNK = 1 << 15
 
@@ -93,74 +92,72 @@ def max_k_curve(
     cache=None,
     overwrite: bool = False,
 ) -> MaxKCurve:
-    """The max-K-versus-distance curve of ``robot`` on a regular joint grid.
+    """The max-K-versus-distance curve M_k(d) = max { K_k(q) : |p(q)| = d } of ``robot`` on a regular joint grid.
 
-    ``resolution`` points per gridded joint (an int, or one per joint; by
-    default :func:`default_resolution`, 256 for up to three gridded joints and
-    fewer beyond, so that the grid stays near 2**24 points), the first joint
-    dropped when K and |p| do not depend on it; ``ranges`` joint limits (see
-    :func:`ftws.joint_grid`).  The grid alone gives a lower bound of the true
-    envelope M_k(d); ``refine=True`` raises it by local
-    optimization from the best grid configurations.
+    K_k(q) is the worst case, over the C(n, k) sets of k locked joints, of
+    the smallest singular value of the Jacobian without those columns; d is
+    the distance |p| of the end effector from the base (in the robot's
+    length unit).
 
-    ``robot`` may be a catalog entry (``ftws.catalog[name]``), or anything
-    :func:`ftws.resolve` accepts (a catalog name, ``"planar:1,0.8,0.5"``, a
-    robot file); for an entry
-    ``failures``, ``k_opt`` and ``name`` default to the entry's.
-    ``failures`` defaults to 1 otherwise.
+    ``robot``: a catalog entry (``ftws.catalog[name]``), a catalog name,
+    ``"planar:a1,a2,..."``, a JSON/TOML robot file, or an :class:`ftws.Planar`
+    / :class:`ftws.DH`.  ``failures`` (k, 1 <= k <= n - m) defaults to the
+    entry's design k, else 1; ``name`` to the entry's; ``k_opt`` (the
+    design's optimal K, drawn and used for regions) to the entry's when k is
+    the design's, else None.
+
+    ``resolution``: grid points per gridded joint, an int or one per
+    gridded joint (default :func:`default_resolution`: 256 for up to three
+    gridded joints and fewer beyond, so that the grid stays near 2**24
+    points); the first joint is not gridded when K and |p| do not depend on
+    it.  ``ranges``: joint limits, one ``None`` or ``(lo, hi)`` per joint
+    (radians, or length for a prismatic joint; see :func:`ftws.joint_grid`).
+    ``bins`` (default 400): distance bins of equal width on [0, reach].
+    ``dtype``: float32 (default) or float64.  ``chunk_size`` (default 2**15):
+    grid points per compiled step.
+
+    The grid alone gives a lower bound of M_k(d) per bin; ``refine=True``
+    raises it to the envelope by local optimization from the best grid
+    configurations.  The result holds per bin (B = ``bins``): ``max_k``
+    (B,), ``argmax_q`` (B, n) radians, ``argmax_distance`` (B,), ``sigmas``
+    (B, C(n, k)).
 
     ``cache``: an HDF5 path.  When it holds the result of this same request
     it is loaded instead of computed (``overwrite=True`` recomputes); else
-    the result is computed and written there.
+    the result is computed and written there.  Bad arguments raise a
+    ValueError or TypeError naming the parameter and the value.
     """
-    if isinstance(robot, (str, os.PathLike)):
-        robot = resolve(robot)
-    if isinstance(robot, CatalogEntry):
-        entry, robot = robot, robot.robot
-        failures = entry.failures if failures is None else failures
-        if failures == entry.failures and k_opt is None:
-            k_opt = entry.k_opt
-        name = entry.name if name is None else name
-    failures = check_failures(robot, 1 if failures is None else failures)
-    if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:
-        raise ValueError(f"bins must be an integer >= 1, got {bins!r}")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
-    dtype = measures._dtype_for(dtype)
+    request = map_request(robot, failures, dtype=dtype, name=name, k_opt=k_opt)
+    robot, failures, dtype = request.robot, request.failures, request.dtype
+    bins = positive_int("bins", bins)
+    chunk_size = positive_int("chunk_size", chunk_size)
     if resolution is None:
         resolution = default_resolution(robot)
-    grid = joint_grid(robot, resolution, ranges)
-    request = curve_request(robot, failures, grid, int(bins), dtype, bool(refine))
+    grid = grid_for(robot, resolution, ranges, chunk_size=chunk_size)
+    key = curve_request(robot, failures, grid, bins, dtype, bool(refine))
 
     def compute() -> MaxKCurve:
-        curve = _grid_curve(robot, failures, grid, int(bins), dtype, chunk_size, progress, k_opt, name)
-        curve.metadata["request"] = request
+        curve = _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, request.k_opt, request.name)
+        curve.metadata["request"] = key
         if refine:
             curve = refine_curve(curve)
         return curve
 
     if cache is None:
         return compute()
-    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
 
 
 def default_resolution(robot, target_points: int = 1 << 24, cap: int = 256) -> int:
     """Points per gridded joint for a grid of about ``target_points`` (at most ``cap``)."""
-    gridded = robot.n_joints - (1 if robot.free_first_joint else 0)
+    gridded = len(gridded_joints(robot))
     return max(2, min(cap, int(round(target_points ** (1 / max(gridded, 1))))))
 
 
 def curve_request(robot, failures, grid, bins, dtype, refine) -> dict:
     """Everything that determines a curve's values: the cache key of its file."""
-    return {
-        "kind": "max_k_curve",
-        "robot": robot.describe(),
-        "failures": failures,
-        "grid": grid.describe(),
-        "bins": bins,
-        "dtype": str(np.dtype(dtype)),
-        "refine": refine,
-    }
+    request = MapRequest(robot=robot, failures=failures, dtype=np.dtype(dtype))
+    return request.key("max_k_curve", grid=grid.describe(), bins=bins, refine=refine)
 
 
 def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt, name) -> MaxKCurve:

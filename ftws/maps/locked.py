@@ -48,7 +48,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.designs.catalog import CatalogEntry
 from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
@@ -57,8 +56,9 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid
 from ftws.kernel.measures import failure_label
 from ftws.kernel.progress import progress_bar
-from ftws.kinematics.robots import DH, Planar, check_failures, robot_from_description
+from ftws.kinematics.robots import Planar, robot_from_description
 from ftws.maps.critical import critical_radii, signed_sums
+from ftws.maps.request import finite_number, integer_at_least, map_request, positive_int
 
 # Elements of the (chunk, failure sets, radii) margin block evaluated at once.
 _BLOCK = 1 << 21
@@ -444,7 +444,7 @@ def snap_boundaries(raw, at_centre, candidates, kinds, tolerance, step):
 
 # ------------------------------------------------------------------ public
 def locked_joint_ftws(
-    arm,
+    robot,
     failures: int | None = None,
     *,
     lock_resolution: int | None = None,
@@ -457,69 +457,64 @@ def locked_joint_ftws(
     cache=None,
     overwrite: bool = False,
 ) -> LockedJointFTWS:
-    """The locked-joint k-fault-tolerant workspace of a planar arm (SPEC §3).
+    """The locked-joint k-fault-tolerant workspace of a planar arm: the distances |p| that every arm left
+    after any k joints lock, at any angles, still reaches (a union of annuli around the base).
+
+    ``robot``: a planar arm, as an :class:`ftws.Planar`, a catalog entry, a
+    catalog name, ``"planar:a1,a2,..."`` or a robot file (only positions
+    count, whatever its task).  ``failures`` (k, 1 <= k <= n - 2) defaults to
+    the entry's design k, else 1; ``name`` to the entry's.
 
     For each of the C(n, k) failure sets, the k lock angles run over a
-    regular grid of ``lock_resolution`` values each on [-pi, pi) (default
-    :func:`default_lock_resolution`), streamed in chunks; for each lock the
-    reduced arm's reachable set in closed form gives a signed margin at
-    ``radii`` uniform distances on [0, reach] plus every critical and
-    closure value.  The minimum over all locks and failure sets gives the
-    FTWS (a superset of the exact one by the grid's error), whose boundaries
-    are snapped to those values (``boundary_kind`` says which).  The snap
-    window is ``snap_tol`` or by default the radial step plus the lock
+    regular grid of ``lock_resolution`` values each on [-pi, pi) (an integer
+    >= 2; default :func:`default_lock_resolution`: 1440, 240, 48, 24 for
+    k = 1, 2, 3, 4+), streamed in chunks of ``chunk_size`` locks (default: a
+    block of about 2**21 margins).  For each lock the reduced arm's
+    reachable set, in closed form, gives a signed margin at ``radii``
+    (integer >= 2, default 1024) uniform distances on [0, reach] plus every
+    critical value |a_1 +- ... +- a_n| and closure value.  The minimum over
+    all locks and failure sets gives the FTWS (a superset of the exact one by
+    the grid's error), whose boundaries are snapped to those values
+    (``boundary_kind`` says which).  The snap window (in length units) is
+    ``snap_tol`` (a number >= 0) or by default the radial step plus the lock
     grid's error: reach * k * h^2 / 8 for critical values (collinear links,
     a smooth extremum), reach * sqrt(k) * h / 2 for closure values (a cone),
-    h = 2 pi / lock_resolution.
+    h = 2 pi / lock_resolution.  ``dtype``: float32 (default) or float64.
 
-    ``arm`` is a :class:`ftws.Planar` or a catalog entry (``failures`` then
-    defaults to the entry's; otherwise to 1).  ``cache``: an HDF5 path, as
-    for :func:`ftws.max_k_curve`.
+    The result holds ``annuli`` (P, 2), (r_in, r_out) per piece, and per
+    failure set the margins ``margin`` (C, R) at the sampled ``radii`` (R,).
+    ``cache``: an HDF5 path, as for :func:`ftws.max_k_curve`.  Bad arguments
+    raise a ValueError or TypeError naming the parameter and the value.
     """
-    if isinstance(arm, CatalogEntry):
-        failures = arm.failures if failures is None else failures
-        name = arm.name if name is None else name
-        arm = arm.robot
-    if isinstance(arm, DH):
-        raise TypeError(
-            "locked_joint_ftws is for planar arms; for a DH arm use ftws.spatial_ftws (the (rho, z) cross-section)"
-        )
-    if not isinstance(arm, Planar):
-        raise TypeError(f"expected ftws.Planar or a catalog entry, got {type(arm).__name__}: {arm!r}")
-    robot = Planar(arm.lengths)  # the FTWS is a set of positions, whatever the arm's task
-    failures = check_failures(robot, 1 if failures is None else failures)
+    request = map_request(
+        robot,
+        failures,
+        dtype=dtype,
+        name=name,
+        positions=True,
+        kind=Planar,
+        other="for a DH arm use ftws.spatial_ftws (the (rho, z) cross-section)",
+        map_name="locked_joint_ftws",
+    )
+    robot, failures, dtype, name = request.robot, request.failures, request.dtype, request.name
     if lock_resolution is None:
         lock_resolution = default_lock_resolution(failures)
-    for label, value, least in (("lock_resolution", lock_resolution, 2), ("radii", radii, 2)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-            raise ValueError(f"{label} must be an integer >= {least}, got {value!r}")
-    if snap_tol is not None and not (isinstance(snap_tol, (int, float)) and math.isfinite(snap_tol) and snap_tol >= 0):
-        raise ValueError(f"snap_tol must be a finite number >= 0, got {snap_tol!r}")
-    if chunk_size is not None and (
-        isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1
-    ):
-        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
-    dtype = measures._dtype_for(dtype)
-    request = {
-        "kind": "locked_joint_ftws",
-        "robot": robot.describe(),
-        "failures": failures,
-        "lock_resolution": int(lock_resolution),
-        "radii": int(radii),
-        "snap_tol": None if snap_tol is None else float(snap_tol),
-        "dtype": str(np.dtype(dtype)),
-    }
+    lock_resolution = integer_at_least("lock_resolution", lock_resolution, 2)
+    radii = integer_at_least("radii", radii, 2)
+    if snap_tol is not None:
+        snap_tol = finite_number("snap_tol", snap_tol, at_least=0)
+    if chunk_size is not None:
+        chunk_size = positive_int("chunk_size", chunk_size)
+    key = request.key("locked_joint_ftws", lock_resolution=lock_resolution, radii=radii, snap_tol=snap_tol)
 
     def compute():
-        result = _compute(
-            robot, failures, int(lock_resolution), int(radii), snap_tol, dtype, chunk_size, progress, name
-        )
-        result.metadata["request"] = request
+        result = _compute(robot, failures, lock_resolution, radii, snap_tol, dtype, chunk_size, progress, name)
+        result.metadata["request"] = key
         return result
 
     if cache is None:
         return compute()
-    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
 
 
 REFINE_ROUNDS = 16

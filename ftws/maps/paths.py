@@ -1,4 +1,4 @@
-"""Along a radial path (SPEC §5): staying at max K, its jumps, and the continuous alternative.
+"""Along a radial path: staying at max K, its jumps, and the continuous alternative.
 
 The path runs from the bin holding the design point outward to the outer
 edge of the fault-tolerant annulus that holds it, the end effector on a
@@ -24,12 +24,13 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.designs.catalog import catalog
 from ftws.kernel import measures
+from ftws.kernel.grid import wrap_angle
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import Planar
 from ftws.maps.refine import follow_branch
 from ftws.maps.regions import FTRegions, ft_regions
+from ftws.maps.request import catalog_design, finite_number
 
 DEFAULT_JUMP_RTOL = 1e-6
 DEFAULT_JUMP_ANGLE = 0.1  # radians
@@ -93,30 +94,26 @@ class RadialPath:
         }
 
 
-def _wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def _on_ray(robot, q):
     """q (P, n) with joint 1 turned so that the end effector lies on the ray at angle 0."""
     with measures.precision(np.float64):
         p = np.asarray(kinematics.position(robot, jnp.asarray(q, jnp.float64)))
     out = np.array(q, np.float64)
-    out[:, 0] = _wrap(out[:, 0] - np.arctan2(p[:, 1], p[:, 0]))
+    out[:, 0] = wrap_angle(out[:, 0] - np.arctan2(p[:, 1], p[:, 0]))
     return out
 
 
 def joint_motion(q) -> np.ndarray:
     """sum_j |wrapped theta_j(i) - theta_j(i - 1)| per step, radians: (P - 1,)."""
     q = np.asarray(q, np.float64)
-    return np.sum(np.abs(_wrap(np.diff(q, axis=0))), axis=1)
+    return np.sum(np.abs(wrap_angle(np.diff(q, axis=0))), axis=1)
 
 
 def _closest_mirror(robot, q, previous):
     """Per row, q or its mirror image -q (on the ray), whichever is nearer ``previous`` (P, n)."""
     a, b = _on_ray(robot, q), _on_ray(robot, -q)
-    da = np.sum(np.abs(_wrap(a - previous)), axis=1)
-    db = np.sum(np.abs(_wrap(b - previous)), axis=1)
+    da = np.sum(np.abs(wrap_angle(a - previous)), axis=1)
+    db = np.sum(np.abs(wrap_angle(b - previous)), axis=1)
     return np.where((db < da)[:, None], b, a)
 
 
@@ -134,26 +131,35 @@ def radial_path(
 ) -> RadialPath:
     """The radial path of a planar arm's (refined) max-K curve from its design point outward.
 
-    ``regions`` (or ``threshold``/``fraction``/``rtol``, see
-    :func:`ftws.ft_regions`) gives the annulus to cross.  A jump is
-    flagged where continuation falls short of max K by more than
-    ``jump_rtol`` (relative) and the maximizing configuration is more than
-    ``jump_angle`` radians away (in some joint) from where continuation
-    got.  ``design_q`` (default: the catalog's) picks, between a
-    configuration and its mirror image, the one to start from.
+    ``regions`` (or ``threshold``/``fraction``/``rtol``, as for
+    :func:`ftws.ft_regions`; default W(K_opt)) gives the annulus to cross,
+    from ``design_distance`` (>= 0, length units; default the regions' or
+    the catalog's design distance) to its outer edge.  A jump is flagged
+    where continuation falls short of max K by more than ``jump_rtol``
+    (relative, >= 0, default 1e-6) and the maximizing configuration is more
+    than ``jump_angle`` radians away (> 0, default 0.1) in some joint from
+    where continuation got.  ``design_q`` ((n,) radians; default the
+    catalog's, for a catalog design at its own k) picks, between a
+    configuration and its mirror image, the one to start from.  Returns per
+    path bin P the configurations ``q`` (P, n) radians, ``distance`` (P,),
+    ``max_k`` and ``continued_k`` (P,).
     """
     robot = curve.robot
     if not isinstance(robot, Planar):
-        raise ValueError(f"radial paths are defined for planar arms (SPEC §5), got {robot!r}")
+        raise ValueError(f"radial paths are defined for planar arms, got {robot!r}")
+    jump_rtol = finite_number("jump_rtol", jump_rtol, at_least=0)
+    jump_angle = finite_number("jump_angle", jump_angle, above=0)
     if regions is None:
         regions = ft_regions(curve, threshold, fraction=fraction, rtol=rtol, design_distance=design_distance)
-    d0 = regions.design_distance if design_distance is None else float(design_distance)
+    if design_distance is None:
+        d0 = regions.design_distance
+    else:
+        d0 = finite_number("design_distance", design_distance, at_least=0)
     if d0 is None:
         raise ValueError("the design distance is unknown for this curve: pass design_distance=")
-    if design_q is None and curve.name:
-        entry = catalog.get(curve.name)
-        if entry is not None and entry.design_q is not None and entry.robot.describe() == robot.describe():
-            design_q = entry.design_q
+    design = catalog_design(curve)
+    if design_q is None and design is not None:
+        design_q = design.design_q
     edges = curve.bin_edges
     first = int(np.clip(np.searchsorted(edges, d0, side="right") - 1, 0, curve.bins - 1))
     annulus = regions.design_annulus
@@ -209,7 +215,7 @@ def radial_path(
         d_i = float(curve.argmax_distance[bins[i]])
         # A maximum within jump_angle of where the branch got to is that branch,
         # which the follower did not quite reach: catch up, no reconfiguration.
-        if np.max(np.abs(_wrap(q_i[0] - fq[stop]))) > jump_angle:
+        if np.max(np.abs(wrap_angle(q_i[0] - fq[stop]))) > jump_angle:
             jumps.append(i)
     jumps = np.asarray(jumps, int)
     steps = joint_motion(q)

@@ -48,7 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel import measures
-from ftws.kernel.grid import joint_grid
+from ftws.kernel.grid import joint_grid, wrap_angle
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import Planar
 from ftws.maps.curve_grid import evaluate_at, scan_grid
@@ -462,7 +462,7 @@ def _discovery_starts(curve, sub_bins: int | None = None, points: int = DISCOVER
 def _canonical(robot, q):
     """Gridded angles wrapped to [-pi, pi); for a planar arm, of q and its mirror image -q
     (same K, same |p|) the one whose first clearly nonzero angle is positive."""
-    q = (q + np.pi) % (2 * np.pi) - np.pi
+    q = wrap_angle(q)
     if isinstance(robot, Planar):
         lead = np.take_along_axis(q, np.argmax(np.abs(q) > 1e-6, axis=-1)[..., None], axis=-1)
         q = np.where(lead < 0, -q, q)
@@ -501,7 +501,7 @@ class _Branches:
             # rounding, or points of one plateau would displace each other forever.
             margin = 1e-12 * max(np.max(np.abs(pool_k)), 1e-300)
             for i in np.argsort(-(pool_k - margin * pool_new), kind="stable"):
-                if all(np.max(np.abs(_wrap(canon[i] - canon[j]))) > tol for j in chosen):
+                if all(np.max(np.abs(wrap_angle(canon[i] - canon[j]))) > tol for j in chosen):
                     chosen.append(i)
                     if len(chosen) == self.keep:
                         break
@@ -512,10 +512,6 @@ class _Branches:
             scale = max(abs(self.k[b, 0]), 1e-300)
             raised += bool(self.k[b, 0] > best_before + 1e-14 * scale)
         return raised
-
-
-def _wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
 def _hops(q: np.ndarray, joints, size: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Fault-tolerant regions at a threshold (SPEC §3, Ben-Gharbia et al.).
+"""Fault-tolerant regions at a threshold (Ben-Gharbia, Maciejewski & Roberts 2014).
 
 W(tau) = { p : M_k(|p|) >= tau } is, for a planar arm, a union of annuli
 around the base.  On a curve of B distance bins a bin belongs to W when
@@ -12,13 +12,12 @@ reaches the threshold.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import h5py
 import numpy as np
 
-from ftws.designs.catalog import catalog
 from ftws.io.hdf5 import read_attrs, write_attrs, write_dataset
+from ftws.maps.request import catalog_design, finite_number
 
 # Refined float64 curves sit on a K_opt plateau to ~1e-15; float32 ones to a few float32 eps.
 DEFAULT_RTOL = {"float64": 1e-9, "float32": 1e-6}
@@ -80,55 +79,48 @@ class FTRegions:
         }
 
 
-def _positive_number(name, value, *, allow_zero=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")
-    return value
-
-
 def design_distance_of(curve) -> float | None:
-    """The catalog's design distance for a curve computed for a catalog entry, else None."""
-    entry = catalog.get(curve.name) if curve.name else None
-    if entry is None or entry.design_distance is None or entry.robot.describe() != curve.robot.describe():
-        return None
-    return float(entry.design_distance)
+    """The design distance of the catalog design a curve was computed for (same robot, same k), else None."""
+    entry = catalog_design(curve)
+    return None if entry is None or entry.design_distance is None else float(entry.design_distance)
 
 
 def ft_regions(curve, threshold=None, *, fraction=None, rtol: float | None = None, design_distance=None) -> FTRegions:
-    """The fault-tolerant region W(tau) of ``curve`` as annuli.
+    """The fault-tolerant region W(tau) = { p : M_k(|p|) >= tau } of a max-K ``curve``, as annuli.
 
-    Give either ``threshold`` (absolute K) or ``fraction`` (tau = fraction
-    times the curve's ``k_opt``); with neither, tau = k_opt.  A bin is in W
-    when its max_k >= tau (1 - ``rtol``): the relative tolerance absorbs
-    rounding where M_k sits exactly on a plateau at tau, as it does at
-    K_opt for most designs; default 1e-9 for float64 curves, 1e-6 for
-    float32 ones (refined curves reach such plateaus to ~1e-15, and to a
-    few float32 eps: within 2e-7 on the bg2014 designs).  Near a smooth
-    maximum that just touches tau a tolerance eps widens W by about
-    sqrt(eps) in distance.  A grid-only
-    curve needs a much larger rtol (its plateau values are below K_opt by
-    the grid error) and still fragments: refine it.  ``design_distance``
-    defaults to the catalog entry's.
+    Give either ``threshold`` (an absolute K, > 0) or ``fraction`` (> 0:
+    tau = fraction times the curve's ``k_opt``, the design's optimal K);
+    with neither, tau = k_opt.  A bin is in W when its max_k >= tau (1 -
+    ``rtol``): the relative tolerance (0 <= rtol < 1) absorbs rounding where
+    M_k sits exactly on a plateau at tau, as it does at K_opt for most
+    designs; default 1e-9 for float64 curves, 1e-6 for float32 ones (refined
+    curves reach such plateaus to ~1e-15, and to a few float32 eps: within
+    2e-7 on the bg2014 designs).  Near a smooth maximum that just touches
+    tau a tolerance eps widens W by about sqrt(eps) in distance.  A
+    grid-only curve needs a much larger rtol (its plateau values are below
+    K_opt by the grid error) and still fragments: refine it.
+
+    ``design_distance`` (>= 0, length units) picks the annulus holding the
+    design point; by default the catalog's, when the curve is of a catalog
+    design at its own k.  Returns annuli (P, 2) (r_in, r_out) in length
+    units, outward, and the per-bin membership ``in_region`` (B,).  Bad
+    arguments raise a ValueError or TypeError naming the parameter and the
+    value.
     """
     if threshold is not None and fraction is not None:
         raise ValueError(f"give threshold= or fraction=, not both (got {threshold!r} and {fraction!r})")
     if threshold is None:
-        fraction = 1.0 if fraction is None else _positive_number("fraction", fraction)
+        fraction = 1.0 if fraction is None else finite_number("fraction", fraction, above=0)
         if curve.k_opt is None:
             raise ValueError("this curve has no k_opt (not a catalog design); pass an absolute threshold=")
         tau = fraction * float(curve.k_opt)
     else:
-        tau = _positive_number("threshold", threshold)
-    rtol = default_rtol(curve) if rtol is None else _positive_number("rtol", rtol, allow_zero=True)
-    if rtol >= 1:
-        raise ValueError(f"rtol must be < 1, got {rtol!r}")
+        tau = finite_number("threshold", threshold, above=0)
+    rtol = default_rtol(curve) if rtol is None else finite_number("rtol", rtol, at_least=0, below=1)
     if design_distance is None:
         design_distance = design_distance_of(curve)
     else:
-        design_distance = _positive_number("design_distance", design_distance, allow_zero=True)
+        design_distance = finite_number("design_distance", design_distance, at_least=0)
 
     edges = np.asarray(curve.bin_edges, np.float64)
     reach = float(edges[-1])

@@ -35,17 +35,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.designs.catalog import CatalogEntry
 from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
 from ftws.io.provenance import provenance
 from ftws.kernel import measures, sharding
-from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
+from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.progress import progress_bar
 from ftws.kinematics import forward as kinematics
-from ftws.kinematics.robots import DH, check_failures, robot_from_description
+from ftws.kinematics.robots import DH, robot_from_description
 from ftws.maps.critical import cell_index, singular_image
+from ftws.maps.request import InvalidValue, grid_for, integer_at_least, integers, map_request, positive_int
 
 DEFAULT_CHUNK = 1 << 15
 
@@ -242,7 +242,7 @@ def dilate_rings(cells: np.ndarray, width: int, rho_centres: np.ndarray, d_rho: 
 
 # ------------------------------------------------------------------ public
 def spatial_ftws(
-    arm,
+    robot,
     failures: int | None = None,
     *,
     resolution: int = 48,
@@ -260,13 +260,27 @@ def spatial_ftws(
 ) -> SpatialFTWS:
     """Reachable set, critical curves and single-failure FTWS of a DH arm in the (rho, z) cross-section.
 
-    ``resolution`` grid values per joint 2..n (these are also the lock
-    angles), ``bins`` = (B_rho, B_z) cells on [0, R] x [-R, R], ``phi_bins``
-    cells per turn for the set reached with joint 1 locked, ``dilation`` in
+    ``robot``: a DH arm whose joint 1 turns about the base z axis, as an
+    :class:`ftws.DH`, a catalog entry, a catalog name or a robot file (only
+    positions count, whatever its task).  ``failures`` must be 1 (the
+    default); ``name`` defaults to the entry's.
+
+    ``resolution`` (integer >= 2, default 48): grid values per joint 2..n,
+    on [-pi, pi) for a revolute joint (these are also the lock angles);
+    ``bins`` = (B_rho, B_z) (integers >= 2, default (48, 96)) cells on
+    [0, R] x [-R, R], R an upper bound of the reach (length units);
+    ``phi_bins`` (integer >= 4, default 64) cells per turn for the set
+    reached with joint 1 locked; ``dilation`` (integer >= 0, default 1) in
     cells (module doc).  ``critical`` adds the critical-value curves from
     :func:`ftws.singular_image` on a grid of ``critical_resolution``
-    (default: ``resolution``).  ``cache``: an HDF5 path, as for
-    :func:`ftws.max_k_curve`.
+    (default: ``resolution``).  ``dtype``: float32 (default) or float64;
+    ``chunk_size`` (default 2**15) grid points per compiled step.
+
+    The result holds boolean cell sets ``reachable`` and ``ftws``
+    (B_rho, B_z), ``tolerant`` (n, B_rho, B_z) per locked joint, and the
+    critical points ``critical`` (P, 2) as (rho, z).  ``cache``: an HDF5
+    path, as for :func:`ftws.max_k_curve`.  Bad arguments raise a ValueError
+    or TypeError naming the parameter and the value.
 
     Keep B_rho at most about ``resolution``: with cells finer than the grid
     resolves, a region the arm reaches through only a thin set of
@@ -274,79 +288,66 @@ def spatial_ftws(
     |z| ~ 1.4) is missed in some lock slices, and its cells drop out of the
     FTWS.
     """
-    if isinstance(arm, CatalogEntry):
-        failures = arm.failures if failures is None else failures
-        name = arm.name if name is None else name
-        arm = arm.robot
-    if not isinstance(arm, DH):
-        raise TypeError(
-            f"spatial_ftws is for DH arms (for a planar arm use ftws.locked_joint_ftws), "
-            f"got {type(arm).__name__}: {arm!r}"
-        )
-    robot = DH(
-        d=arm.d,
-        a=arm.a,
-        alpha=arm.alpha,
-        offset=arm.offset,
-        prismatic=arm.prismatic,
-        prismatic_range=arm.prismatic_range,
-    )  # positions only, whatever the arm's task
+    request = map_request(
+        robot,
+        failures,
+        dtype=dtype,
+        name=name,
+        positions=True,
+        kind=DH,
+        other="for a planar arm use ftws.locked_joint_ftws",
+        map_name="spatial_ftws",
+    )
+    robot, failures, dtype, name = request.robot, request.failures, request.dtype, request.name
     if not robot.free_first_joint:
-        raise ValueError(
-            "spatial_ftws needs a revolute first joint (turning about the base z axis); this arm's joint 1 is prismatic"
+        raise InvalidValue(
+            "robot",
+            name or robot,
+            "spatial_ftws needs a revolute first joint (turning about the base z axis); the joint 1 of "
+            "{name} {value} is prismatic",
         )
-    failures = check_failures(robot, 1 if failures is None else failures)
     if failures != 1:
-        raise ValueError(f"spatial_ftws computes the single-failure FTWS only (failures=1), got {failures}")
-    try:
-        bins = tuple(int(b) for b in bins)
-    except TypeError:
-        raise TypeError(f"bins must be (B_rho, B_z), got {bins!r}") from None
-    if len(bins) != 2 or min(bins) < 2:
-        raise ValueError(f"bins must be two integers >= 2 (B_rho, B_z), got {bins!r}")
-    for label, value, least in (
-        ("resolution", resolution, 2),
-        ("phi_bins", phi_bins, 4),
-        ("dilation", dilation, 0),
-        ("chunk_size", chunk_size, 1),
-    ):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-            raise ValueError(f"{label} must be an integer >= {least}, got {value!r}")
-    dtype = measures._dtype_for(dtype)
-    grid = joint_grid(robot, int(resolution))
-    request = {
-        "kind": "spatial_ftws",
-        "robot": robot.describe(),
-        "failures": failures,
-        "grid": grid.describe(),
-        "bins": list(bins),
-        "phi_bins": int(phi_bins),
-        "dilation": int(dilation),
-        "critical": bool(critical),
-        "critical_resolution": critical_resolution,
-        "dtype": str(np.dtype(dtype)),
-    }
+        raise InvalidValue(
+            "failures", failures, "spatial_ftws computes the single-failure FTWS only: {name} must be 1, got {value}"
+        )
+    bins = integers("bins", bins, 2, 2, "(B_rho, B_z)")
+    resolution = integer_at_least("resolution", resolution, 2)
+    phi_bins = integer_at_least("phi_bins", phi_bins, 4)
+    dilation = integer_at_least("dilation", dilation, 0)
+    chunk_size = positive_int("chunk_size", chunk_size)
+    if critical_resolution is not None:
+        critical_resolution = positive_int("critical_resolution", critical_resolution)
+    grid = grid_for(robot, resolution, chunk_size=chunk_size)
+    key = request.key(
+        "spatial_ftws",
+        grid=grid.describe(),
+        bins=list(bins),
+        phi_bins=phi_bins,
+        dilation=dilation,
+        critical=bool(critical),
+        critical_resolution=critical_resolution,
+    )
 
     def compute():
         result = _compute(
             robot,
             grid,
             bins,
-            int(phi_bins),
-            int(dilation),
+            phi_bins,
+            dilation,
             critical,
             critical_resolution,
             dtype,
-            int(chunk_size),
+            chunk_size,
             progress,
             name,
         )
-        result.metadata["request"] = request
+        result.metadata["request"] = key
         return result
 
     if cache is None:
         return compute()
-    return cached(cache, request, compute, RESULT_KIND, overwrite=overwrite)
+    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
 
 
 def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
