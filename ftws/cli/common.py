@@ -1,14 +1,18 @@
-"""What every subcommand shares: the argument types, the ROBOT text, errors, output helpers."""
+"""What every subcommand shares: the argument types, the ROBOT text, errors, output checks and helpers."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import re
+import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from ftws.designs.catalog import catalog, resolve
+from ftws.designs.catalog import resolve
+from ftws.maps.request import RequestError
 
 ROBOT_HELP = """\
 ROBOT is one of:
@@ -25,6 +29,10 @@ DEFAULT_RESULTS = Path("results")
 
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+# A request whose result file would be larger than this is refused before anything is computed.
+MAX_RESULT_BYTES = 1 << 29
 
 
 class UsageError(Exception):
@@ -100,9 +108,90 @@ def out_rows(rows) -> None:
         out(f"  {label + ':':<15} {text}")
 
 
-def design_distance(curve):
-    """The design distance of a catalog robot, if the curve is of one (same arm, same k)."""
-    entry = catalog.get(curve.name or "")
-    if entry is None or entry.failures != curve.failures or entry.robot.describe() != curve.robot.describe():
-        return None
-    return entry.design_distance
+def warn(message: str) -> None:
+    """A one-line warning on stderr; the command goes on."""
+    print(f"ftws: warning: {one_line(message)}", file=sys.stderr)
+
+
+# ----------------------------------------------------- front-door errors
+def _shown(value, separator: str) -> str:
+    """A value as it was typed on the command line."""
+    if isinstance(value, (tuple, list)):
+        return separator.join(str(v) for v in value)
+    return str(value)
+
+
+@contextlib.contextmanager
+def usage_errors(command: str, options: dict):
+    """Turn a bad argument found by the maps' front door into a UsageError in the CLI's words.
+
+    ``options`` maps a Python parameter name to the option that sets it
+    (``{"lock_resolution": "--lock-resolution"}``), or to (option, separator
+    of its values) for an option with several values.  An error about a
+    parameter the command line does not set is left as it is.
+    """
+    try:
+        yield
+    except RequestError as exc:
+        option = options.get(exc.parameter)
+        if option is None:
+            raise
+        flag, separator = option if isinstance(option, tuple) else (option, ",")
+        raise UsageError(f"{command}: {exc.message(flag, _shown(exc.value, separator))}") from None
+
+
+# --------------------------------------------------------- output checks
+def _writable_directory(command: str, flag: str, path: Path, directory: Path) -> None:
+    """The directory ``directory`` (made if missing) for ``path`` can take new files."""
+    ancestor = directory
+    while not ancestor.exists():  # mkdir -p would start at the nearest existing ancestor
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UsageError(f"{command}: {flag} {path}: {ancestor} is not a directory")
+    try:
+        # A real write, not os.access: it also sees read-only file systems, and root.
+        with tempfile.NamedTemporaryFile(dir=ancestor, prefix=".ftws-probe-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{command}: {flag} {path}: cannot write in {ancestor} ({exc.strerror or exc})") from None
+
+
+def check_output_file(command: str, flag: str, path: Path, inputs=()) -> None:
+    """Refuse, before anything is computed, an output file that cannot or must not be written.
+
+    ``path`` must be a regular file or not exist (not a directory, FIFO or
+    device), must not be one of ``inputs`` (the files the command reads),
+    and its directory must take new files.
+    """
+    if path.is_dir():
+        raise UsageError(f"{command}: {flag} {path} is a directory; name a file (e.g. {path / 'result.h5'})")
+    if path.exists() and not path.is_file():
+        raise UsageError(f"{command}: {flag} {path} is not a regular file (a FIFO, device or socket); name a file")
+    for source in inputs:
+        if source is not None and path.exists() and Path(source).exists() and path.samefile(source):
+            raise UsageError(f"{command}: {flag} {path} is the input file {source}; name another file")
+    _writable_directory(command, flag, path, path.parent)
+
+
+def check_output_directory(command: str, flag: str, path: Path) -> None:
+    """Refuse, before anything is computed, an output directory that is a file or cannot be written."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{command}: {flag} {path} exists and is not a directory; name a directory")
+    _writable_directory(command, flag, path, path)
+
+
+def _bytes(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
+
+
+def check_result_size(command: str, flag: str, value, nbytes: float) -> None:
+    """Refuse a request whose result file would hold about ``nbytes``, above MAX_RESULT_BYTES."""
+    if nbytes > MAX_RESULT_BYTES:
+        raise UsageError(
+            f"{command}: {flag} {value} would write a result file of about {_bytes(nbytes)}, more than the "
+            f"{_bytes(MAX_RESULT_BYTES)} allowed; lower {flag}"
+        )

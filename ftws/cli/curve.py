@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,18 +14,30 @@ from ftws.cli.common import (
     FIGURE_SUFFIXES,
     Command,
     UsageError,
-    design_distance,
+    check_output_file,
+    check_result_size,
     file_stem,
     out,
     out_rows,
     positive_int,
     resolution,
     robot,
+    usage_errors,
+    warn,
 )
-from ftws.kinematics.robots import check_failures
-from ftws.maps.curve import curve_summary, max_k_curve
+from ftws.maps.curve import DEFAULT_CHUNK, curve_summary, default_resolution, max_k_curve
 from ftws.maps.regions import ft_regions
+from ftws.maps.request import grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
+
+# The Python parameters of max_k_curve that an option sets.
+OPTIONS = {
+    "robot": "ROBOT",
+    "failures": "--failures",
+    "resolution": "--resolution",
+    "bins": "--bins",
+    "dtype": "--dtype",
+}
 
 
 # ---------------------------------------------------------------- curve
@@ -83,24 +96,44 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
+def curve_file_bytes(robot, failures: int, bins: int) -> int:
+    """About how large a curve's result file is: per bin max_k, argmax_q (n), the C(n, k) sigmas, ...."""
+    n = robot.n_joints
+    per_bin = 8 * (6 + n + math.comb(n, failures)) + 2  # + in_region of the two stored regions
+    return bins * per_bin
+
+
 def run(args) -> int:
     entry = args.robot
-    failures = entry.failures if args.failures is None else args.failures
-    try:
-        check_failures(entry.robot, failures)
-    except (ValueError, TypeError) as exc:
-        raise UsageError(f"curve: --failures: {exc}") from None
+    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    with usage_errors("curve", OPTIONS):
+        request = map_request(entry, args.failures, dtype=dtype)
+        grid = grid_for(
+            request.robot,
+            default_resolution(request.robot) if args.resolution is None else args.resolution,
+            chunk_size=DEFAULT_CHUNK,
+        )
+    failures = request.failures
     output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5"
     if output.suffix.lower() in FIGURE_SUFFIXES:
         raise UsageError(
             f"curve: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is written beside it"
+        )
+    check_output_file("curve", "-o", output, inputs=[entry.source])
+    if not args.no_plot:
+        check_output_file("curve", "-o", output.with_suffix(".png"), inputs=[entry.source])
+    check_result_size("curve", "--bins", f"{args.bins:,}", curve_file_bytes(request.robot, failures, args.bins))
+    if args.bins > grid.size:
+        warn(
+            f"curve: --bins {args.bins:,} is more than the grid's {grid.size:,} configurations: at least "
+            f"{args.bins - grid.size:,} bins hold no grid point (raise --resolution or lower --bins)"
         )
     curve = max_k_curve(
         entry,
         failures=failures,
         resolution=args.resolution,
         bins=args.bins,
-        dtype=None if args.dtype is None else np.dtype(args.dtype),
+        dtype=dtype,
         refine=args.refine,
         progress=not args.quiet,
         cache=output,
@@ -110,7 +143,7 @@ def run(args) -> int:
     figure = None
     if not args.no_plot:
         figure = output.with_suffix(".png")
-        plot_curve_regions(curve, figure, design_distance=design_distance(curve))  # plot_curve without K_opt
+        plot_curve_regions(curve, figure, design_distance=request.design_distance)  # plot_curve without K_opt
     if args.quiet:
         out(*(str(p) for p in (output, figure) if p is not None))
         return 0
@@ -129,17 +162,17 @@ def run(args) -> int:
             f"{', '.join(curve.metadata.get('devices', []))}; wrote {output}"
         )
     out_rows(curve_summary(curve))
-    out_rows(_region_lines(curve))
+    out_rows(_region_lines(curve, request.design_distance))
     if figure is not None:
         out(f"  wrote {figure}")
     return 0
 
 
-def _region_lines(curve) -> list:
+def _region_lines(curve, design_distance) -> list:
     """W(K_opt) in one line, when the curve knows K_opt."""
     if curve.k_opt is None or not any(v == v for v in curve.max_k):
         return []
-    regions = ft_regions(curve, design_distance=design_distance(curve))
+    regions = ft_regions(curve, design_distance=design_distance)
     annuli = ", ".join(f"{a:.4g}..{b:.4g}" for a, b in regions.annuli) or "none"
     return [
         (

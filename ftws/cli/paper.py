@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ftws.cli.common import DEFAULT_RESULTS, Command, out, positive_int
+from ftws.cli.common import DEFAULT_RESULTS, Command, UsageError, check_output_directory, out, positive_int
+from ftws.designs.catalog import catalog, nearest_names
 from ftws.study.planar import BINS, RESOLUTION_3R, RESOLUTION_4R, run_study
 
 
@@ -44,6 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    check_output_directory("paper", "--out", args.out)
+    designs = [name for name, entry in catalog.items() if entry.k_opt is not None]
+    for name in args.designs or ():
+        if name not in designs:
+            close = nearest_names(name, designs)
+            hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+            raise UsageError(f"paper: --designs: {name!r} is not a catalog design with a known K_opt{hint}")
     study = run_study(
         args.out,
         resolution_3r=args.resolution_3r,

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ftws.cli.common import Command, UsageError, design_distance, out
+from ftws.cli.common import Command, UsageError, check_output_file, out
 from ftws.io.results import load
 from ftws.maps.curve import MaxKCurve
 from ftws.maps.paths import radial_path
-from ftws.maps.regions import ft_regions
+from ftws.maps.regions import design_distance_of, ft_regions
 from ftws.plot.paths import plot_path
 from ftws.plot.regions import plot_curve_regions
 from ftws.plot.results import plot
@@ -41,15 +41,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    result = load(args.file)
     output = Path(args.output) if args.output else Path(args.file).with_suffix(".png")
+    check_output_file("plot", "-o", output, inputs=[args.file])
+    if args.path:
+        check_output_file("plot", "-o", output.with_name(output.stem + "-path" + output.suffix), inputs=[args.file])
+    result = load(args.file)
     if not isinstance(result, MaxKCurve):
         if args.threshold is not None or args.fraction is not None or args.path:
             raise UsageError("plot: --threshold, --fraction and --path apply to max-K curve files")
         plot(result, output)
         out(f"wrote {output}")
         return 0
-    design = design_distance(result)
+    design = design_distance_of(result)
     regions = None
     if args.threshold is not None or args.fraction is not None or result.k_opt is not None:
         regions = ft_regions(result, args.threshold, fraction=args.fraction, design_distance=design)

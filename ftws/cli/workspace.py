@@ -8,6 +8,7 @@ an HDF5 file and drawn beside it.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
@@ -17,16 +18,37 @@ from ftws.cli.common import (
     FIGURE_SUFFIXES,
     Command,
     UsageError,
+    check_output_file,
+    check_result_size,
     file_stem,
     out,
     out_rows,
     positive_int,
     robot,
+    usage_errors,
+    warn,
 )
-from ftws.kinematics.robots import DH, check_failures
+from ftws.kinematics.robots import DH
 from ftws.maps.locked import locked_joint_ftws, locked_summary
+from ftws.maps.request import map_request
 from ftws.maps.spatial import spatial_ftws, spatial_summary
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+
+# The Python parameters of locked_joint_ftws and spatial_ftws that an option sets.
+PLANAR_OPTIONS = {
+    "robot": "ROBOT",
+    "failures": "--failures",
+    "lock_resolution": "--lock-resolution",
+    "radii": "--radii",
+    "dtype": "--dtype",
+}
+SPATIAL_OPTIONS = {
+    "robot": "ROBOT",
+    "failures": "--failures",
+    "resolution": "--resolution",
+    "bins": ("--bins", " "),
+    "dtype": "--dtype",
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -89,47 +111,71 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
+def locked_file_bytes(robot, failures: int, radii: int) -> int:
+    """About how large a planar FTWS file is: per sampled radius and failure set a margin and k lock angles."""
+    sampled = radii + 2 ** (robot.n_joints - 1) * 2  # + the critical and closure values
+    return 8 * sampled * (1 + math.comb(robot.n_joints, failures) * (1 + failures))
+
+
+def spatial_file_bytes(robot, bins) -> int:
+    """About how large a spatial FTWS file is: n + 2 boolean (B_rho, B_z) cell sets."""
+    return (robot.n_joints + 2) * bins[0] * bins[1]
+
+
 def run(args) -> int:
     entry = args.robot
     spatial = isinstance(entry.robot, DH)
-    failures = entry.failures if args.failures is None else args.failures
-    try:
-        check_failures(entry.robot if spatial else type(entry.robot)(entry.robot.lengths), failures)
-    except (ValueError, TypeError) as exc:
-        raise UsageError(f"workspace: --failures: {exc}") from None
-    if spatial and failures != 1:
-        raise UsageError(f"workspace: --failures: spatial arms get the single-failure FTWS only, got {failures}")
+    options = SPATIAL_OPTIONS if spatial else PLANAR_OPTIONS
+    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    with usage_errors("workspace", options):
+        request = map_request(entry, args.failures, dtype=dtype, positions=True)
+    failures = request.failures
     output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-ftws-k{failures}.h5"
     if output.suffix.lower() in FIGURE_SUFFIXES:
         raise UsageError(
             f"workspace: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is "
             f"written beside it"
         )
-    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    check_output_file("workspace", "-o", output, inputs=[entry.source])
+    if not args.no_plot:
+        check_output_file("workspace", "-o", output.with_suffix(".png"), inputs=[entry.source])
     if spatial:
-        result = spatial_ftws(
-            entry,
-            failures,
-            resolution=args.resolution,
-            bins=tuple(args.bins),
-            dtype=dtype,
-            progress=not args.quiet,
-            cache=output,
-            overwrite=args.force,
-        )
-        summary, draw = spatial_summary, plot_spatial_ftws
+        bins = tuple(args.bins)
+        check_result_size("workspace", "--bins", " ".join(map(str, bins)), spatial_file_bytes(request.robot, bins))
+        if bins[0] > args.resolution:
+            warn(
+                f"workspace: --bins B_RHO {bins[0]} is finer than the grid (--resolution {args.resolution}): "
+                "cells the grid does not resolve may drop out of the FTWS (keep B_RHO <= --resolution)"
+            )
     else:
-        result = locked_joint_ftws(
-            entry,
-            failures,
-            lock_resolution=args.lock_resolution,
-            radii=args.radii,
-            dtype=dtype,
-            progress=not args.quiet,
-            cache=output,
-            overwrite=args.force,
+        check_result_size(
+            "workspace", "--radii", f"{args.radii:,}", locked_file_bytes(request.robot, failures, args.radii)
         )
-        summary, draw = locked_summary, plot_locked_ftws
+    with usage_errors("workspace", options):
+        if spatial:
+            result = spatial_ftws(
+                entry,
+                failures,
+                resolution=args.resolution,
+                bins=bins,
+                dtype=dtype,
+                progress=not args.quiet,
+                cache=output,
+                overwrite=args.force,
+            )
+            summary, draw = spatial_summary, plot_spatial_ftws
+        else:
+            result = locked_joint_ftws(
+                entry,
+                failures,
+                lock_resolution=args.lock_resolution,
+                radii=args.radii,
+                dtype=dtype,
+                progress=not args.quiet,
+                cache=output,
+                overwrite=args.force,
+            )
+            summary, draw = locked_summary, plot_locked_ftws
     figure = None if args.no_plot else output.with_suffix(".png")
     if figure is not None:
         draw(result, figure)

@@ -13,6 +13,7 @@ cannot drift from :func:`ftws.enumerate_designs`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import os
@@ -38,7 +39,8 @@ class CatalogEntry:
     ``k_opt`` its optimal K_k (the threshold of its fault-tolerant region),
     ``design_distance`` the distance |p| of its design point and
     ``design_q`` a configuration where K_k = k_opt (all n joint angles,
-    radians), where known.
+    radians), where known.  ``source`` is the robot file the entry was read
+    from (None for the built-in catalog and ``planar:...``).
     """
 
     name: str
@@ -49,6 +51,7 @@ class CatalogEntry:
     reference: str = ""
     description: str = ""
     design_q: tuple | None = None
+    source: str | None = None
 
 
 _BG2014_REFERENCE = "Ben-Gharbia, Maciejewski & Roberts, IEEE T-RO 2014"
@@ -253,6 +256,11 @@ def _entry_from_table(doc, default_name: str) -> CatalogEntry:
     failures = doc.get("failures", 1)
     if isinstance(failures, bool) or not isinstance(failures, int):
         raise ValueError(f"failures must be an integer, got {failures!r}")
+    if robot.n_joints <= robot.task_dim:
+        raise ValueError(
+            f"the arm is not redundant: {robot.n_joints} joint{'s' if robot.n_joints > 1 else ''} for a "
+            f"{robot.task_dim}-dimensional task leave no joint to spare, so it tolerates no failure"
+        )
     check_failures(robot, failures)
     design_q = doc.get("design_q")
     if design_q is not None:
@@ -306,9 +314,10 @@ def load_robot_file(path) -> CatalogEntry:
         kind = "JSON" if suffix == ".json" else "TOML"
         raise ValueError(f"robot file {path}: not valid {kind}: {exc}") from None
     try:
-        return _entry_from_table(doc, path.stem)
+        entry = _entry_from_table(doc, path.stem)
     except (ValueError, TypeError) as exc:  # ours, and the robot constructors' own checks
         raise ValueError(f"robot file {path}: {exc}") from None
+    return dataclasses.replace(entry, source=str(path))
 
 
 def robot_file_dict(entry: CatalogEntry) -> dict:
@@ -371,7 +380,11 @@ def write_robot_file(entry, path) -> pathlib.Path:
 
 # ------------------------------------------------------------------ resolve
 def resolve(spec) -> CatalogEntry:
-    """A catalog name, ``planar:a1,a2,...``, or a path to a JSON/TOML robot file (:func:`load_robot_file`)."""
+    """A :class:`CatalogEntry` from a catalog name, ``planar:a1,a2,...``, a JSON/TOML robot file
+    (:func:`load_robot_file`), an :class:`ftws.Planar` / :class:`ftws.DH` (named "custom") or an entry.
+
+    An unknown name raises a ValueError that suggests the nearest catalog names.
+    """
     if isinstance(spec, CatalogEntry):
         return spec
     if isinstance(spec, (Planar, DH)):
@@ -383,12 +396,43 @@ def resolve(spec) -> CatalogEntry:
     if spec in catalog:
         return catalog[spec]
     if spec.startswith("planar:"):
-        text = spec[len("planar:") :]
+        lengths = planar_lengths(spec[len("planar:") :])
         try:
-            lengths = [float(x) for x in text.split(",") if x.strip()]
-        except ValueError:
-            raise ValueError(f"planar link lengths must be numbers separated by commas, got {text!r}") from None
-        return CatalogEntry(name="planar-" + "-".join(f"{x:g}" for x in lengths), robot=Planar(lengths))
+            robot = Planar(lengths)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"planar link lengths {spec[len('planar:') :]!r}: {exc}") from None
+        return CatalogEntry(name="planar-" + "-".join(f"{x:g}" for x in lengths), robot=robot)
     if spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.isfile(spec):
         return load_robot_file(spec)
-    raise ValueError(f"unknown robot {spec!r}: not a catalog name (see `ftws robots`), 'planar:...' or a file")
+    close = nearest_names(spec)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    raise ValueError(f"unknown robot {spec!r}: not a catalog name (see `ftws robots`), 'planar:...' or a file{hint}")
+
+
+def nearest_names(name: str, names=None, n: int = 3) -> list[str]:
+    """Up to ``n`` catalog names (or ``names``) like ``name`` (difflib ratio >= 0.6), nearest first, ties by name."""
+    names = list(catalog if names is None else names)
+    scored = [(difflib.SequenceMatcher(None, name, other).ratio(), other) for other in names]
+    return [other for score, other in sorted(scored, key=lambda so: (-so[0], so[1])) if score >= 0.6][:n]
+
+
+def planar_lengths(text: str) -> list[float]:
+    """The link lengths of ``planar:a1,a2,...``: one finite number per comma-separated entry, none empty."""
+    entries = text.split(",")
+    if not text.strip():
+        raise ValueError("planar: needs at least one link length, e.g. planar:1.0,0.8,0.5")
+    lengths = []
+    for i, entry in enumerate(entries, start=1):
+        entry = entry.strip()
+        if not entry:
+            raise ValueError(f"planar link lengths {text!r}: length {i} is empty (lengths are separated by commas)")
+        try:
+            value = float(entry)
+        except ValueError:
+            raise ValueError(
+                f"planar link lengths must be numbers separated by commas; length {i} of {text!r} is {entry!r}"
+            ) from None
+        if not math.isfinite(value):
+            raise ValueError(f"planar link lengths must be finite; length {i} of {text!r} is {entry!r}")
+        lengths.append(value)
+    return lengths

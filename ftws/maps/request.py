@@ -183,7 +183,7 @@ def grid_for(robot, resolution, ranges=None, *, chunk_size: int | None = None, m
             raise InvalidValue(
                 "resolution",
                 resolution,
-                f"{{name}} needs one entry per gridded joint (joints {listed}: {len(joints)}) or a single "
+                f"{{name}} needs one entry per gridded joint ({len(joints)}, for joints {listed}) or a single "
                 "integer, got {value}",
             )
         for r in entries:

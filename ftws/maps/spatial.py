@@ -303,12 +303,12 @@ def spatial_ftws(
         raise InvalidValue(
             "robot",
             name or robot,
-            "spatial_ftws needs a revolute first joint (turning about the base z axis); the joint 1 of "
-            "{name} {value} is prismatic",
+            "{name} {value} has a prismatic joint 1: the spatial FTWS needs a revolute first joint "
+            "(turning about the base z axis)",
         )
     if failures != 1:
         raise InvalidValue(
-            "failures", failures, "spatial_ftws computes the single-failure FTWS only: {name} must be 1, got {value}"
+            "failures", failures, "{name} must be 1 for a spatial arm (the single-failure FTWS only), got {value}"
         )
     bins = integers("bins", bins, 2, 2, "(B_rho, B_z)")
     resolution = integer_at_least("resolution", resolution, 2)
