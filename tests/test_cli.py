@@ -1,5 +1,7 @@
 """The ftws command line, through main([...]) and, twice, through `python -m ftws`."""
 
+import json
+import os
 import re
 import subprocess
 import sys
@@ -178,6 +180,167 @@ def test_errors_are_one_line(case, capsys, tmp_path, compute_calls):
     code, out, err = run(capsys, *argv(tmp_path))
     assert_one_line_error(code, out, err, expected, *fragments)
     assert not compute_calls
+
+
+# ----------------------------------------- bad values: exit 2, the CLI's words
+def _robot_file(tmp_path):
+    path = tmp_path / "arm.json"
+    path.write_text(json.dumps({"planar": {"lengths": [1.0, 0.8, 0.5]}}))
+    return path
+
+
+# Each: argv, fragments the one-line message must hold, fragments it must not hold.
+BAD_VALUES = {
+    "resolutions for the wrong number of joints": (
+        lambda t: ["curve", "planar:1,1,1,1", "-r", "8,8"],
+        ["--resolution", "one entry per gridded joint (3, for joints 2, 3, 4)", "got 8,8"],
+        [],
+    ),
+    "lock resolution below 2": (
+        lambda t: ["workspace", "planar:1,1,1,1", "--lock-resolution", "1", "-o", str(t / "w.h5")],
+        ["--lock-resolution must be an integer >= 2, got 1"],
+        ["lock_resolution"],
+    ),
+    "radii below 2": (
+        lambda t: ["workspace", "planar:1,1,1,1", "--radii", "1", "-o", str(t / "w.h5")],
+        ["--radii must be an integer >= 2, got 1"],
+        [],
+    ),
+    "spatial bins below 2": (
+        lambda t: ["workspace", "pk1996-5dof", "--bins", "1", "1", "-o", str(t / "w.h5")],
+        ["--bins must be 2 integers >= 2", "got 1 1"],
+        [],
+    ),
+    "spatial arm with two failures": (
+        lambda t: ["workspace", "pk1996-5dof", "--failures", "2", "-o", str(t / "w.h5")],
+        ["--failures must be 1", "got 2"],
+        ["spatial_ftws"],
+    ),
+    "grid too large to stream": (
+        lambda t: ["curve", "equal-8r", "-r", "256", "-o", str(t / "c.h5")],
+        ["--resolution 256", "72,057,594,037,927,936 configurations", "lower --resolution"],
+        ["chunk_size", "chunk"],
+    ),
+    "a 1-link planar arm": (
+        lambda t: ["curve", "planar:1"],
+        ["ROBOT planar-1 is not redundant", "1-link planar arm", "tolerates no failure"],
+        ["n - m = -1"],
+    ),
+    "an empty link length": (lambda t: ["curve", "planar:1,,1,1"], ["planar", "length 2 is empty"], []),
+    "a trailing comma": (lambda t: ["curve", "planar:1,1,1,"], ["length 4 is empty"], []),
+    "a misspelt name": (lambda t: ["curve", "bg2014-3r-l"], ["did you mean 'bg2014-3r-1'"], []),
+    "a misspelt paper design": (
+        lambda t: ["paper", "--designs", "bg2014-4r-15", "--out", str(t / "paper")],
+        ["--designs", "'bg2014-4r-15'", "did you mean 'bg2014-4r-1'"],
+        [],
+    ),
+    "bins that would write a huge file": (
+        lambda t: ["curve", "planar:1,1,1", "-r", "4", "-b", "10000000", "-o", str(t / "c.h5")],
+        ["--bins 10,000,000", "about 934.6 MiB", "lower --bins"],
+        [],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_VALUES))
+def test_bad_values_exit_2_with_the_option_names(case, capsys, tmp_path, compute_calls):
+    argv, present, absent = BAD_VALUES[case]
+    code, out, err = run(capsys, *argv(tmp_path))
+    assert_one_line_error(code, out, err, 2, *present)
+    for fragment in absent:
+        assert fragment not in err, (fragment, err)
+    assert not compute_calls and not list(tmp_path.iterdir())
+
+
+def test_bins_beyond_what_the_grid_fills_warn_on_stderr(capsys, tmp_path):
+    h5 = tmp_path / "c.h5"
+    # planar:1,1,1 drops joint 1 from the grid: 4 x 4 = 16 configurations for 40 bins.
+    code, out, err = run(capsys, "curve", "planar:1,1,1", "-r", "4", "-b", "40", "--no-refine", "-q", "-o", str(h5))
+    assert code == 0 and out.split() == [str(h5), str(h5.with_suffix(".png"))]
+    assert err.startswith("ftws: warning: ") and err.count("\n") == 1, err
+    assert "--bins 40" in err and "16 configurations" in err and "at least 24 bins" in err
+    # the warning is true: at least 24 of the 40 bins are empty
+    assert np.sum(~np.isfinite(ftws.load(h5).max_k)) >= 24
+    finer = tmp_path / "finer.h5"  # 64 configurations for 40 bins: no warning
+    code, out, err = run(
+        capsys, "curve", "planar:1,1,1", "-r", "8", "-b", "40", "--no-refine", "-q", "--no-plot", "-o", str(finer)
+    )
+    assert code == 0 and not err
+
+
+# ----------------------------------------- outputs checked before computing
+def _unwritable_parent(tmp_path):
+    blocker = tmp_path / "plain-file"
+    blocker.write_text("x")
+    return blocker / "sub" / "c.h5", str(blocker)
+
+
+def _fifo(tmp_path):
+    path = tmp_path / "pipe.h5"
+    os.mkfifo(path)
+    return path
+
+
+BAD_OUTPUTS = {
+    # --force: without the check the file would be replaced (and a FIFO opened for reading would block).
+    "-o is the robot file": (
+        lambda t: (["curve", str(_robot_file(t)), *SMALL, "-o", str(t / "arm.json"), "--force"], [str(t / "arm.json")])
+    ),
+    "-o is a directory": (lambda t: (["curve", ROBOT, *SMALL, "-o", str(t), "--force"], [str(t), "is a directory"])),
+    "-o is a FIFO": (
+        lambda t: (["curve", ROBOT, *SMALL, "-o", str(_fifo(t)), "--force"], [str(t / "pipe.h5"), "not a regular file"])
+    ),
+    "-o is a device": (lambda t: (["curve", ROBOT, *SMALL, "-o", os.devnull], [os.devnull, "not a regular file"])),
+    "-o under a plain file": (
+        lambda t: (
+            ["workspace", "planar:1,1,1,1", "-o", str(_unwritable_parent(t)[0])],
+            [str(t / "plain-file" / "sub" / "c.h5"), "is not a directory"],
+        )
+    ),
+    "paper --out an existing file": (
+        lambda t: (["paper", "--out", str(_robot_file(t)), "--designs", "bg2014-3r-1"], [str(t / "arm.json")])
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_OUTPUTS))
+def test_bad_outputs_are_refused_before_computing(case, capsys, tmp_path, compute_calls):
+    argv, fragments = BAD_OUTPUTS[case](tmp_path)
+    before = {p: (p.stat().st_mode, p.read_bytes() if p.is_file() else None) for p in tmp_path.rglob("*")}
+    code, out, err = run(capsys, *argv)
+    assert_one_line_error(code, out, err, 2, *fragments)
+    assert ".ftws" not in err and not compute_calls
+    after = {p: (p.stat().st_mode, p.read_bytes() if p.is_file() else None) for p in tmp_path.rglob("*")}
+    assert after == before  # nothing written, nothing replaced
+
+
+def test_plot_onto_its_own_result_file_is_refused(capsys, result_file, tmp_path):
+    source, _ = result_file
+    copy = tmp_path / "c.h5"
+    copy.write_bytes(source.read_bytes())
+    code, out, err = run(capsys, "plot", str(copy), "-o", str(copy))
+    assert_one_line_error(code, out, err, 2, str(copy), "input file")
+    assert copy.read_bytes() == source.read_bytes()
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only directories")
+def test_read_only_output_directory_is_refused_before_computing(capsys, tmp_path, compute_calls):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        code, out, err = run(capsys, "curve", ROBOT, *SMALL, "-o", str(locked / "c.h5"))
+    finally:
+        locked.chmod(0o700)
+    assert_one_line_error(code, out, err, 2, str(locked / "c.h5"), "cannot write in")
+    assert not compute_calls and not list(locked.iterdir())
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs a Linux /proc, which nobody may write in")
+def test_output_on_a_read_only_file_system_is_refused_before_computing(capsys, compute_calls):
+    code, out, err = run(capsys, "curve", ROBOT, *SMALL, "-o", "/proc/ftws-test/c.h5")
+    assert_one_line_error(code, out, err, 2, "/proc/ftws-test/c.h5", "cannot write in /proc")
+    assert ".ftws" not in err and not compute_calls
 
 
 # ------------------------------------------------------------- subprocess
