@@ -104,6 +104,58 @@ def test_resolve_names_and_planar_specs():
         ftws.resolve(3)
 
 
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("planar:1,,1,1", "length 2 is empty"),
+        ("planar:1,1,1,", "length 4 is empty"),
+        ("planar:", "at least one link length"),
+        ("planar: , ", "length 1 is empty"),
+        ("planar:1,x,1", "length 2 of '1,x,1' is 'x'"),
+        ("planar:1,inf,1", "must be finite"),
+        ("planar:1,-1,1", "link lengths must be >= 0"),
+    ],
+)
+def test_planar_specs_take_one_number_per_entry(spec, match):
+    with pytest.raises(ValueError, match=re.escape(match)):
+        ftws.resolve(spec)
+
+
+def test_planar_specs_allow_spaces():
+    assert_close(ftws.resolve("planar: 1.0 , 0.8,0.5 ").robot.lengths, [1.0, 0.8, 0.5])
+
+
+@pytest.mark.parametrize(
+    "typo, suggested",
+    [
+        ("bg2014-3r-l", "bg2014-3r-1"),
+        ("equal4r", "equal-4r"),
+        ("pk1996", "pk1996-5dof"),
+        ("BG2014-4R-7", "bg2014-4r-7"),
+        ("zzz", None),
+    ],
+)
+def test_unknown_names_suggest_the_nearest_catalog_names(typo, suggested):
+    with pytest.raises(ValueError, match=f"unknown robot '{typo}'") as info:
+        ftws.resolve(typo)
+    message = str(info.value)
+    if suggested is None:
+        assert "did you mean" not in message
+    else:
+        # the first suggestion is the intended name; every suggestion is a catalog name
+        first = re.search(r"did you mean '([^']+)'", message)[1]
+        assert first == suggested
+        assert all(name in ftws.catalog for name in re.findall(r"'([^']+)'", message.split("did you mean")[1]))
+
+
+def test_a_robot_file_entry_knows_its_file(tmp_path):
+    path = tmp_path / "arm.toml"
+    ftws.write_robot_file("equal-3r", path)
+    assert ftws.resolve(str(path)).source == str(path)
+    assert ftws.resolve(path).source == str(path)
+    assert ftws.catalog["equal-3r"].source is None and ftws.resolve("planar:1,1").source is None
+
+
 ROUND_TRIP = {
     "bg2014-4r-7": ftws.catalog["bg2014-4r-7"],
     "pk1996-5dof": ftws.catalog["pk1996-5dof"],
@@ -182,6 +234,7 @@ BAD_FILES = [
     ("bad.json", '{"planar": {"lengths": [1, -1, 1]}}', "planar: link lengths must be >= 0"),
     ("bad.json", '{"planar": {"lengths": [1, 1, 1], "width": 2}}', "planar.width"),
     ("bad.json", '{"planar": {"lengths": [1, 1, 1]}, "failures": 2}', "failures must be between 1"),
+    ("bad.json", '{"planar": {"lengths": [1, 1]}}', "not redundant: 2 joints for a 2-dimensional task"),
     ("bad.json", '{"planar": {"lengths": [1, 1, 1]}, "failures": "one"}', "failures must be an integer"),
     ("bad.json", '{"planar": {"lengths": [1, 1, 1]}, "task": "grasp"}', "grasp"),
     ("bad.json", '{"planar": {"lengths": [1, 1, 1]}, "design_q": [0, 1]}', "design_q must have 3"),

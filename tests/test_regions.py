@@ -111,6 +111,9 @@ def test_design_distance_comes_from_the_catalog():
         (dict(threshold=0.5, rtol=1.5), "rtol"),
         (dict(threshold=0.5, rtol=-1e-3), "rtol"),
         (dict(threshold=0.5, design_distance=-1.0), "design_distance"),
+        (dict(threshold=0.5, rtol=1.0), "rtol must be a finite number >= 0 and < 1, got 1.0"),
+        (dict(threshold=float("inf")), "threshold must be a finite number > 0, got inf"),
+        (dict(threshold=0.5, design_distance=float("nan")), "design_distance must be a finite number >= 0"),
     ],
 )
 def test_bad_arguments_are_value_errors(kwargs, match):
@@ -123,6 +126,19 @@ def test_fraction_needs_k_opt():
         ftws.ft_regions(synthetic_curve(np.ones(4), 1.0))
     with pytest.raises(TypeError, match="threshold"):
         ftws.ft_regions(synthetic_curve(np.ones(4), 1.0), "0.5")
+    with pytest.raises(TypeError, match="fraction must be a finite number > 0, got True"):
+        ftws.ft_regions(synthetic_curve(np.ones(4), 1.0, k_opt=1.0), fraction=True)
+
+
+def test_design_distance_is_the_designs_only_at_its_own_k():
+    """bg2014-4r designs are made for two locked joints; their design point is at |p| = 1/sqrt(2)."""
+    entry = ftws.catalog["bg2014-4r-3"]
+    curve = synthetic_curve(np.full(10, 1.0), 3.0, k_opt=entry.k_opt, name=entry.name)
+    curve.robot = entry.robot
+    curve.failures = 2
+    assert ftws.ft_regions(curve).design_distance == pytest.approx(1 / math.sqrt(2))
+    curve.failures = 1  # the same arm, another k: K_opt and the design point do not hold
+    assert ftws.ft_regions(curve).design_distance is None
 
 
 # ----------------------------------------------------------- a real design

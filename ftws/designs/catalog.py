@@ -410,9 +410,10 @@ def resolve(spec) -> CatalogEntry:
 
 
 def nearest_names(name: str, names=None, n: int = 3) -> list[str]:
-    """Up to ``n`` catalog names (or ``names``) like ``name`` (difflib ratio >= 0.6), nearest first, ties by name."""
+    """Up to ``n`` catalog names (or ``names``) like ``name`` (difflib ratio >= 0.6 ignoring case), nearest
+    first, ties by name."""
     names = list(catalog if names is None else names)
-    scored = [(difflib.SequenceMatcher(None, name, other).ratio(), other) for other in names]
+    scored = [(difflib.SequenceMatcher(None, name.lower(), other.lower()).ratio(), other) for other in names]
     return [other for score, other in sorted(scored, key=lambda so: (-so[0], so[1])) if score >= 0.6][:n]
 
 
