@@ -314,6 +314,15 @@ def test_bad_outputs_are_refused_before_computing(case, capsys, tmp_path, comput
     assert after == before  # nothing written, nothing replaced
 
 
+def test_plot_threshold_and_fraction_in_the_options_words(capsys, result_file, tmp_path):
+    path, _ = result_file
+    code, out, err = run(capsys, "plot", str(path), "--threshold", "-0.5", "-o", str(tmp_path / "f.png"))
+    assert_one_line_error(code, out, err, 2, "--threshold must be a finite number > 0, got -0.5")
+    code, out, err = run(capsys, "plot", str(path), "--fraction", "nan", "-o", str(tmp_path / "f.png"))
+    assert_one_line_error(code, out, err, 2, "--fraction must be a finite number > 0, got nan")
+    assert not list(tmp_path.iterdir())
+
+
 def test_plot_onto_its_own_result_file_is_refused(capsys, result_file, tmp_path):
     source, _ = result_file
     copy = tmp_path / "c.h5"

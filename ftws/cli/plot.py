@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ftws.cli.common import Command, UsageError, check_output_file, out
+from ftws.cli.common import Command, UsageError, check_output_file, out, usage_errors
 from ftws.io.results import load
 from ftws.maps.curve import MaxKCurve
 from ftws.maps.paths import radial_path
@@ -53,9 +53,12 @@ def run(args) -> int:
         out(f"wrote {output}")
         return 0
     design = design_distance_of(result)
+    if args.fraction is not None and result.k_opt is None:
+        raise UsageError(f"plot: --fraction needs the design's K_opt, which {args.file} does not hold; use --threshold")
     regions = None
     if args.threshold is not None or args.fraction is not None or result.k_opt is not None:
-        regions = ft_regions(result, args.threshold, fraction=args.fraction, design_distance=design)
+        with usage_errors("plot", {"threshold": "--threshold", "fraction": "--fraction"}):
+            regions = ft_regions(result, args.threshold, fraction=args.fraction, design_distance=design)
     if args.path and regions is None:
         raise UsageError("plot: --path needs a threshold (--threshold TAU: this curve has no K_opt)")
     plot_curve_regions(result, output, regions=regions, design_distance=design)

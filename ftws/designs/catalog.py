@@ -5,7 +5,8 @@ the CLI's ROBOT argument (a name, ``planar:1.0,0.8,0.5``, or a JSON/TOML
 robot file, see :func:`load_robot_file`) into one.
 
 The Ben-Gharbia et al. designs are not a stored table: they are
-enumerated from the optimal Jacobians of SPEC §4 at import (numpy only,
+enumerated at import from the optimal Jacobians
+(:func:`ftws.optimal_jacobian_3r`, :func:`ftws.optimal_jacobian_4r`) (numpy only,
 a few milliseconds), so names, link lengths and design configurations
 cannot drift from :func:`ftws.enumerate_designs`.
 """
@@ -55,7 +56,7 @@ class CatalogEntry:
 
 
 _BG2014_REFERENCE = "Ben-Gharbia, Maciejewski & Roberts, IEEE T-RO 2014"
-# (name prefix, optimal Jacobian, failures, k_opt with sigma = 1, length symbols of SPEC §4, their legend)
+# (name prefix, optimal Jacobian, failures, k_opt with sigma = 1, symbols of the link lengths, their legend)
 _BG2014 = (
     (
         "bg2014-3r",
@@ -83,7 +84,7 @@ _BG2014 = (
 
 def _symbol(length: float, symbols: dict[str, float]) -> str:
     name, value = min(symbols.items(), key=lambda kv: abs(kv[1] - length))
-    # Every link of these designs is one of the symbols (SPEC §4); a miss is a bug.
+    # Every link of these designs is one of the published symbols; a miss is a bug.
     assert abs(value - length) < 1e-9, (length, symbols)
     return name
 
@@ -118,7 +119,7 @@ def _entries() -> dict[str, CatalogEntry]:
     # Equal-link templates (Paredis & Khosla): 2k + 2 links give an FTWS disk of radius 2l.
     for n in range(3, 9):
         add(CatalogEntry(f"equal-{n}r", Planar([1.0] * n), failures=1, description=f"planar {n}R, equal unit links"))
-    # The 5-DOF spatial arm of Paredis & Khosla (SPEC §3), with a = b = 0.  The offsets d = a, -a
+    # The 5-DOF spatial arm of Paredis & Khosla (IJRR 1996), with a = b = 0.  The offsets d = a, -a
     # lie along the parallel axes z_1, z_2 (alpha_2 = 0), b, -b along z_3, z_4, so they cancel:
     # the end effector's pose, hence its workspaces, does not depend on a and b.
     add(

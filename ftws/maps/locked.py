@@ -1,4 +1,4 @@
-"""The locked-joint fault-tolerant workspace (FTWS) of a planar arm (Paredis & Khosla; SPEC §3).
+"""The locked-joint fault-tolerant workspace (FTWS) of a planar arm (Paredis & Khosla, IJRR 1996).
 
 A failed joint locks at an unknown angle.  A point is in the k-fault-tolerant
 workspace when every arm left after any k joints lock, at every combination

@@ -2,7 +2,7 @@
 
 For a DH arm whose first joint turns about the base z axis, the reachable
 set is a solid of revolution, drawn by its cross-section in the half-plane
-(rho = sqrt(x^2 + y^2), z) (SPEC §3).  One streamed pass over a regular grid
+(rho = sqrt(x^2 + y^2), z).  One streamed pass over a regular grid
 of joints 2..n (joint 1 held at 0) gives all of:
 
 * the intact arm's cross-section: the (rho, z) cells the grid reaches;
