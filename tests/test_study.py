@@ -68,7 +68,8 @@ def test_markdown_and_figures_are_written(study):
 def test_paper_rejects_unknown_designs(capsys, tmp_path):
     code = cli.main(["paper", "--out", str(tmp_path), "--designs", "equal-4r"])
     out, err = capsys.readouterr()
-    assert code == 1 and err.startswith("ftws: error: ") and "equal-4r" in err and err.count("\n") == 1
+    # a bad value on the command line: exit status 2, like every other one
+    assert code == 2 and err.startswith("ftws: error: ") and "equal-4r" in err and err.count("\n") == 1
     assert not any(tmp_path.iterdir())
 
 

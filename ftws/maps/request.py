@@ -105,15 +105,11 @@ def integers(name: str, value, length: int, minimum: int, meaning: str = "") -> 
     """``value`` as a tuple of ``length`` integers >= ``minimum`` (an int counts as one when length is 1)."""
     what = f"{length} integer{'s' if length > 1 else ''} >= {minimum}{' ' + meaning if meaning else ''}"
     template = f"{{name}} must be {what}, got {{value}}"
-    if _is_int(value) and length == 1:
-        value = (value,)
     try:
-        items = tuple(value)
+        items = (value,) if _is_int(value) and length == 1 else tuple(value)
     except TypeError:
         raise InvalidType(name, value, template) from None
-    if len(items) != length or not all(_is_int(v) for v in items):
-        raise InvalidValue(name, value, template)
-    if min(items) < minimum:
+    if len(items) != length or not all(_is_int(v) for v in items) or min(items) < minimum:
         raise InvalidValue(name, value, template)
     return tuple(int(v) for v in items)
 
