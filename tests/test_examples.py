@@ -1,0 +1,49 @@
+"""The example scripts run (with --quick, in a subprocess, as a user would run them) and draw real PNG files."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+# Each example and the figures it must draw (the names the README and the docs show).
+FIGURES = {
+    "curve_regions": ["bg2014-3r-1-k1.png"],
+    "locked_ftws": ["ftws_equal-4r_k1.png", "ftws_equal-5r_k2.png"],
+    "spatial_section": ["pk1996-5dof-ftws-k1.png"],
+    "design_study": ["max_k_3r.png", "regions_3r.png", "sigmas_bg2014-3r-4.png", "path_bg2014-3r-4.png"],
+    "measures_vs_numpy": ["fault_tolerance_vs_numpy.png"],
+}
+
+
+def test_every_example_is_listed():
+    scripts = {p.stem for p in EXAMPLES.glob("*.py")} - {"make_figures"}
+    assert scripts == set(FIGURES)
+
+
+@pytest.mark.parametrize("name", sorted(FIGURES))
+def test_example_quick(name, tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), MPLBACKEND="Agg")
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    for figure in FIGURES[name]:
+        path = tmp_path / figure
+        assert path.is_file(), f"{name} did not write {figure}; it printed:\n{done.stdout}"
+        with open(path, "rb") as fh:
+            assert fh.read(8) == PNG_SIGNATURE, f"{path} is not a PNG file"
+        assert path.stat().st_size > 1000
+        assert f"wrote {path}" in done.stdout
