@@ -5,7 +5,7 @@ the CLI's ROBOT argument (a name, ``planar:1.0,0.8,0.5``, or a JSON/TOML
 robot file, see :func:`load_robot_file`) into one.
 
 The Ben-Gharbia et al. designs are not a stored table: they are
-enumerated from the optimal Jacobians of SPEC §4 at import (numpy only,
+enumerated from the optimal 3R and 4R Jacobians at import (numpy only,
 a few milliseconds), so names, link lengths and design configurations
 cannot drift from :func:`ftws.enumerate_designs`.
 """
@@ -32,7 +32,10 @@ else:  # pragma: no cover - Python 3.10
 
 @dataclasses.dataclass(frozen=True)
 class CatalogEntry:
-    """A robot with what is known about it.
+    """A robot with what is known about it: an entry of :data:`ftws.catalog`, or a robot file's contents.
+
+    ``name`` the catalog name; ``robot`` a :class:`ftws.Planar` or
+    :class:`ftws.DH`.
 
     ``failures`` is the number of locked joints the design is made for,
     ``k_opt`` its optimal K_k (the threshold of its fault-tolerant region),
@@ -52,7 +55,7 @@ class CatalogEntry:
 
 
 _BG2014_REFERENCE = "Ben-Gharbia, Maciejewski & Roberts, IEEE T-RO 2014"
-# (name prefix, optimal Jacobian, failures, k_opt with sigma = 1, length symbols of SPEC §4, their legend)
+# (name prefix, optimal Jacobian, failures, k_opt with sigma = 1, the link-length symbols, their legend)
 _BG2014 = (
     (
         "bg2014-3r",
@@ -80,7 +83,7 @@ _BG2014 = (
 
 def _symbol(length: float, symbols: dict[str, float]) -> str:
     name, value = min(symbols.items(), key=lambda kv: abs(kv[1] - length))
-    # Every link of these designs is one of the symbols (SPEC §4); a miss is a bug.
+    # Every link of these designs is one of the symbols (L_s, L_l; L_a .. L_d); a miss is a bug.
     assert abs(value - length) < 1e-9, (length, symbols)
     return name
 
@@ -115,7 +118,7 @@ def _entries() -> dict[str, CatalogEntry]:
     # Equal-link templates (Paredis & Khosla): 2k + 2 links give an FTWS disk of radius 2l.
     for n in range(3, 9):
         add(CatalogEntry(f"equal-{n}r", Planar([1.0] * n), failures=1, description=f"planar {n}R, equal unit links"))
-    # The 5-DOF spatial arm of Paredis & Khosla (SPEC §3), with a = b = 0.  The offsets d = a, -a
+    # The 5-DOF spatial arm of Paredis & Khosla (IJRR 1996), with a = b = 0.  The offsets d = a, -a
     # lie along the parallel axes z_1, z_2 (alpha_2 = 0), b, -b along z_3, z_4, so they cancel:
     # the end effector's pose, hence its workspaces, does not depend on a and b.
     add(
@@ -131,6 +134,10 @@ def _entries() -> dict[str, CatalogEntry]:
 
 
 catalog: dict[str, CatalogEntry] = _entries()
+"""The named robots, name -> :class:`CatalogEntry`: ``bg2014-3r-1..4`` and ``bg2014-4r-1..14``
+(the designs of Ben-Gharbia, Maciejewski & Roberts 2014, enumerated at import), ``equal-3r`` ..
+``equal-8r`` (unit links) and ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996).
+``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
 
 
 # ------------------------------------------------------------ robot files
@@ -351,7 +358,11 @@ def _toml_value(value) -> str:
 
 
 def write_robot_file(entry, path) -> pathlib.Path:
-    """Write ``entry`` (a catalog entry, name or robot) as a JSON or TOML robot file, by suffix."""
+    """Write ``entry`` (a catalog entry, name or robot) as a JSON or TOML robot file, by the suffix of ``path``.
+
+    Angles are written in radians; :func:`load_robot_file` reads the file
+    back into an equal entry.  Returns the path.
+    """
     entry = resolve(entry)
     path = pathlib.Path(path)
     doc = robot_file_dict(entry)
@@ -371,7 +382,14 @@ def write_robot_file(entry, path) -> pathlib.Path:
 
 # ------------------------------------------------------------------ resolve
 def resolve(spec) -> CatalogEntry:
-    """A catalog name, ``planar:a1,a2,...``, or a path to a JSON/TOML robot file (:func:`load_robot_file`)."""
+    """The :class:`CatalogEntry` a ROBOT argument names.
+
+    ``spec``: a catalog name (``"bg2014-3r-1"``), ``"planar:a1,a2,..."`` (a
+    planar arm with these link lengths, failures 1), a path to a JSON/TOML
+    robot file (:func:`load_robot_file`), a robot (then named ``"custom"``)
+    or an entry (returned as is).  An unknown name or a malformed spec is a
+    ValueError naming it, any other type a TypeError.
+    """
     if isinstance(spec, CatalogEntry):
         return spec
     if isinstance(spec, (Planar, DH)):

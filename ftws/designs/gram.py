@@ -1,4 +1,4 @@
-"""Planar designs read off an optimally fault-tolerant Jacobian (SPEC §4).
+"""Planar designs read off an optimally fault-tolerant Jacobian (Ben-Gharbia, Maciejewski & Roberts 2014).
 
 The Gram matrix G = J^T J fixes a planar positional Jacobian up to a
 rotation or mirror of the base, and hence fixes the robot *and* its
@@ -32,7 +32,11 @@ MAX_JOINTS = 7
 
 # ------------------------------------------------------------------ Gram
 def gram(jac) -> np.ndarray:
-    """G = J^T J: (..., n, n) for Jacobians (..., m, n)."""
+    """G = J^T J, shape (..., n, n), for Jacobians ``jac`` of shape (..., m, n) (float64).
+
+    Two planar positional Jacobians with equal Grams belong to the same robot
+    in the same configuration, up to a rotation or mirror of the base.
+    """
     jac = np.asarray(jac, dtype=np.float64)
     if jac.ndim < 2:
         raise ValueError(f"a Jacobian must have shape (..., m, n), got {jac.shape}")
@@ -171,11 +175,18 @@ def _configuration(jac, rtol: float) -> np.ndarray:
 
 
 def planar_design(g, *, rtol: float = 1e-8) -> PlanarDesign:
-    """The planar nR design with Gram matrix ``g`` at its design configuration (SPEC §4).
+    """The planar nR design with Gram matrix ``g`` (n, n) at its design configuration.
 
-    ``g`` must be symmetric positive semidefinite of rank <= 2 (to ``rtol``
-    relative to its largest entry / eigenvalue), as every planar positional
-    Gram matrix is.
+    Link lengths a_i = sqrt(G_ii + G_{i+1,i+1} - 2 G_{i,i+1}), a_n = sqrt(G_nn)
+    (in the Jacobian's length unit), and the design configuration (radians)
+    at which ``ftws.jacobian(robot, design_q)`` has this Gram matrix.
+    ``g`` must be symmetric positive semidefinite of rank <= 2 (to ``rtol``,
+    default 1e-8, relative to its largest entry / eigenvalue), as every
+    planar positional Gram matrix is; otherwise a ValueError.
+
+    Example::
+
+        ftws.planar_design(ftws.gram(ftws.optimal_jacobian_3r())).lengths  # [1.4142 1.4142 0.8165]
     """
     g = _check_gram(g, rtol)
     jac = _factor_rank2(g, rtol)
@@ -217,10 +228,10 @@ def _matrix(perm, sign) -> np.ndarray:
 
 
 def signed_permutations(n: int) -> np.ndarray:
-    """All n! 2^n signed permutation matrices S (int8, exact), so that J @ S permutes and flips columns.
+    """All n! 2^n signed permutation matrices S, shape (n! 2^n, n, n), int8: J @ S permutes and flips columns.
 
     Column j of J S is s_j J[:, pi(j)], i.e. S[pi(j), j] = s_j; the order is
-    that of :func:`enumerate_designs` (identity first).
+    that of :func:`enumerate_designs` (identity first).  1 <= n <= 7.
     """
     n = _check_joints(n)
     perm, sign = _signed_permutation_indices(n)
@@ -340,7 +351,12 @@ def _check_tol(jac, tol) -> float:
 
 
 def enumerate_designs(jac, failures: int, *, tol: float | None = None, rtol: float = 1e-8) -> tuple[PlanarDesign, ...]:
-    """All distinct planar designs of the signed column permutations J S of a 2 x n Jacobian (SPEC §4).
+    """All distinct planar designs of the signed column permutations J S of a 2 x n Jacobian.
+
+    ``jac`` (2, n), n <= 7; ``failures`` the k that the design's K_k is
+    reported for (1 <= k <= n - 2).  Returns a tuple of
+    :class:`PlanarDesign` (lengths in the Jacobian's length unit, angles in
+    radians).
 
     Two designs are the same when their link-length vectors agree to ``tol``
     in every entry (default 1e-6 times the largest column norm of J).
@@ -351,6 +367,11 @@ def enumerate_designs(jac, failures: int, *, tol: float | None = None, rtol: flo
     order, that gives it), every other distinct design configuration
     (``configurations``), and K_k there.  ``rtol`` is passed to
     :func:`planar_design`.
+
+    Example::
+
+        designs = ftws.enumerate_designs(ftws.optimal_jacobian_4r(), failures=2)
+        len(designs), designs[0].lengths, designs[0].k  # 14, [0.5412 0.5412 0.5412 0.7071], 0.38268
     """
     jac = _check_planar_jacobian(jac)
     failures = _check_jac_failures(jac, failures)
@@ -362,9 +383,14 @@ def enumerate_designs(jac, failures: int, *, tol: float | None = None, rtol: flo
     return tuple(dataclasses.replace(d, failures=failures, k=float(kd)) for d, kd in zip(designs, k))
 
 
-# ------------------------------------------- optimal Jacobians of SPEC §4
+# ------------------------------------------- optimal Jacobians
 def optimal_jacobian_3r() -> np.ndarray:
-    """The isotropic (sigma = 1) planar 3R Jacobian with K_1 = 1/sqrt(3) for every failure (SPEC §2)."""
+    """The isotropic (sigma = 1) planar 3R Jacobian, shape (2, 3), with K_1 = 1/sqrt(3) for every failure.
+
+    J = sqrt(2/3) [[1, -1/2, -1/2], [0, sqrt(3)/2, -sqrt(3)/2]]: every
+    reduced Jacobian has the same sigma_min, the largest possible for a
+    2 x 3 Jacobian with unit singular values.
+    """
     s = math.sqrt(3) / 2
     return math.sqrt(2 / 3) * np.array([[1.0, -0.5, -0.5], [0.0, s, -s]])
 
@@ -376,7 +402,10 @@ def optimal_null_space_4r() -> np.ndarray:
 
 
 def optimal_jacobian_4r() -> np.ndarray:
-    """An isotropic (sigma = 1) planar 4R Jacobian with null space :func:`optimal_null_space_4r` (SPEC §4).
+    """An isotropic (sigma = 1) planar 4R Jacobian, shape (2, 4), optimally tolerant to two failures.
+
+    Its null space N (4, 2) has rows of norm 1/sqrt(2) spaced 45 degrees
+    apart (``optimal_null_space_4r``).
 
     Its rows are an orthonormal basis of the orthogonal complement of the
     null space, so J^T J = I - N N^T; optimal K_2 = sqrt((1 - 1/sqrt(2)) / 2).

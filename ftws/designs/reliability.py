@@ -1,4 +1,4 @@
-"""Reliability of a fault-tolerant arm built from unreliable modules (SPEC §6).
+"""Reliability of a fault-tolerant arm built from unreliable modules.
 
 Each of the n joint modules works independently with probability R; an
 arm that tolerates k failures works while at most k modules have failed.
@@ -20,8 +20,13 @@ def _count(name: str, value) -> int:
 def reliability(n: int, k: int, R):
     """P(at most k of n modules fail) = sum_{i=0..k} C(n, i) R^(n-i) (1 - R)^i.
 
-    ``R`` (module reliability) may be a number or an array of numbers in
+    ``n`` modules (>= 1), ``k`` tolerated failures (0 <= k <= n), ``R`` the
+    probability that one module works: a number or an array of numbers in
     [0, 1]; the result has its shape (a float for a scalar R).
+
+    Example::
+
+        ftws.reliability(8, 1, [0.1, 0.5, 0.9])  # [7.3e-07 0.0352 0.8131]
     """
     n, k = _count("n (the number of modules)", n), _count("k (the tolerated failures)", k)
     if n < 1:

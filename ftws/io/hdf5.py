@@ -107,7 +107,7 @@ def read_attrs(obj: h5py.HLObject) -> dict:
 
 
 def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.Dataset:
-    """A dataset with a one-line ``description`` attribute (what it means in SPEC terms)."""
+    """A dataset with a one-line ``description`` attribute: what it holds, in the terms of the docs, and its shape."""
     ds = group.create_dataset(name, data=np.asarray(data))
     ds.attrs["description"] = description
     return ds

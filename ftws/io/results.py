@@ -32,12 +32,22 @@ def kind_of(result) -> ResultKind:
 
 def save(result, path) -> Path:
     """Write ``result`` (a :class:`ftws.MaxKCurve`, :class:`ftws.LockedJointFTWS` or
-    :class:`ftws.SpatialFTWS`) to the HDF5 file ``path``, atomically, and return the path."""
+    :class:`ftws.SpatialFTWS`) to the HDF5 file ``path``, atomically, and return the path.
+
+    Missing folders are created.  The file is written under a temporary name
+    beside ``path`` and moved over it only when complete, so an existing file
+    is never left half-written.  The format: ``docs/hdf5.md``.
+    """
     return hdf5.write_result(result, path, kind_of(result))
 
 
 def load(path):
-    """The result stored in the HDF5 file ``path`` (a ValueError naming the path if it is not one)."""
+    """The result stored in the HDF5 file ``path``: a MaxKCurve, LockedJointFTWS or SpatialFTWS.
+
+    A missing file, a file that is not HDF5, an HDF5 file that is not an ftws
+    result, or a corrupt one is a ValueError naming the path.  The result's
+    ``metadata`` holds the file's provenance.
+    """
     return hdf5.read_result(path, KINDS)
 
 

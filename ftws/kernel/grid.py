@@ -20,8 +20,13 @@ import numpy as np
 class JointGrid:
     """A regular grid over some joints of an n-joint arm; the others are fixed.
 
-    ``periodic`` joints run over [lower, upper) with the endpoint left out
-    (a full turn), the others over the closed interval [lower, upper].
+    ``joints`` the gridded joints (0-based), ``resolution`` points per
+    gridded joint, ``lower`` / ``upper`` their ranges (radians, or length
+    for prismatic joints), ``fixed`` the value of every one of the n joints
+    that is not gridded (n entries).  ``periodic`` joints run over
+    [lower, upper) with the endpoint left out (a full turn), the others over
+    the closed interval [lower, upper].  The grid is never materialized:
+    maps stream it in chunks.
     """
 
     n_joints: int
@@ -167,7 +172,11 @@ def _add_with_carry(base_digits, offsets, radix):
 
 
 def joint_grid(robot, resolution, ranges: Sequence | None = None) -> JointGrid:
-    """The grid for ``robot``: every joint but a free first joint (SPEC §3).
+    """The grid for ``robot``: every joint but a free first joint (one turning the whole arm about the base axis).
+
+    Example::
+
+        ftws.joint_grid(ftws.Planar([1, 1, 1]), 64).resolution  # (64, 64): joints 2 and 3
 
     ``resolution`` is an int (all gridded joints) or one int per gridded
     joint.  ``ranges`` has one entry per joint of the arm, each ``None``

@@ -1,4 +1,4 @@
-"""Local fault-tolerance measures of one Jacobian (SPEC §2).
+"""Local fault-tolerance measures of one Jacobian: reduced sigma_min, K_k, relative manipulability.
 
 For k locked joints there are C(n, k) failure sets F, in
 ``itertools.combinations(range(n), k)`` order.  The reduced Jacobian ^F J
@@ -38,7 +38,13 @@ TRACES: collections.Counter = collections.Counter()
 # ------------------------------------------------------------ failure sets
 @functools.cache
 def failure_sets(n: int, k: int) -> tuple[tuple[int, ...], ...]:
-    """All sets of k failed joints, in ``itertools.combinations`` order."""
+    """All C(n, k) sets of k failed joints (0-based joint indices), in ``itertools.combinations`` order.
+
+    This is the column order of :func:`reduced_sigmas` and of every ``sigmas``
+    or ``margin`` array of a result::
+
+        ftws.failure_sets(3, 2)  # ((0, 1), (0, 2), (1, 2))
+    """
     return tuple(itertools.combinations(range(n), k))
 
 
@@ -120,10 +126,10 @@ def materialized(cols, dtype):
     """The columns, computed once and kept in memory (for the m = 3 closed form).
 
     Otherwise XLA fuses the kinematics into each of the ~100 terms that read
-    the columns and recomputes the whole chain per term: from q, the 7-DOF
-    positional kernel ran 9x slower than from a given Jacobian, and its grid
-    step 1.6x slower (and compiled 2x longer).  For m = 2 the recomputation
-    is cheaper than the round trip through memory, except for long arms.
+    the columns and recomputes the whole chain per term, which made the
+    kernel from q several times slower than from a given Jacobian (see the
+    benchmarks).  For m = 2 the recomputation is cheaper than the round trip
+    through memory, except for long arms.
     """
     return columns_of(jax.lax.optimization_barrier(kinematics.stack_columns(cols, dtype)))
 
@@ -485,43 +491,102 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
 
 # ------------------------------------------------------------------ public
 def reduced_sigmas(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """Smallest singular value of each reduced Jacobian: (..., C(n, k)).
+    """^F sigma_m, the smallest singular value of each reduced Jacobian: shape (..., C(n, k)).
 
-    Failure sets are in ``failure_sets(n, k)`` order.
+    ``robot`` a :class:`ftws.Planar` or :class:`ftws.DH`; ``q`` joint values
+    of shape (..., n) (radians; length for prismatic joints), any leading
+    batch shape; ``failures`` k, 1 <= k <= n - m (default 1).  Column c is
+    the failure set ``failure_sets(n, k)[c]``: the Jacobian with those
+    columns removed.  Values in the robot's length unit per radian.
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+
+    Example::
+
+        arm = ftws.Planar([1.0, 1.0, 1.0])
+        ftws.reduced_sigmas(arm, [[0.0, 1.0, 1.0]], failures=1)  # shape (1, 3)
     """
     return _robot_measure(robot, q, failures, "sigmas", dtype)
 
 
 def fault_tolerance(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """K_k = min over failure sets of the reduced sigma_min: (...)."""
+    """K_k = min over the failure sets F of ^F sigma_m: shape (...), one value per configuration.
+
+    The worst-case dexterity of configuration q after any ``failures`` = k
+    locked joints (default 1; 1 <= k <= n - m).  ``q`` has shape (..., n),
+    radians (length for prismatic joints); the result is in the robot's
+    length unit per radian.  The minimum over the columns of
+    :func:`reduced_sigmas`.
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+
+    Example::
+
+        arm = ftws.Planar([2**0.5, 2**0.5, (2 / 3) ** 0.5])
+        q = np.random.default_rng(0).uniform(-np.pi, np.pi, (1000, 3))
+        ftws.fault_tolerance(arm, q, failures=1)  # shape (1000,)
+    """
     return _robot_measure(robot, q, failures, "k", dtype)
 
 
 def relative_manipulability(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """Relative manipulability of each failure set: (..., C(n, k))."""
+    """^F rho = sqrt(det(^F J ^F J^T) / det(J J^T)) for each failure set: shape (..., C(n, k)).
+
+    The fraction of the intact arm's manipulability (the volume of its
+    velocity ellipsoid) left after the failure F; unitless, in [0, 1].
+    ``q`` (..., n), ``failures`` k (default 1), columns in
+    :func:`failure_sets` order.
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+    """
     return _robot_measure(robot, q, failures, "rho", dtype)
 
 
 def singular_values(robot, q, *, dtype=None) -> np.ndarray:
-    """All singular values of the intact Jacobian, descending: (..., m)."""
+    """All m singular values of the intact Jacobian J(q), descending: shape (..., m).
+
+    ``q`` (..., n); values in the robot's length unit per radian.
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+    """
     return _robot_measure(robot, q, None, "singular_values", dtype)
 
 
 def reduced_sigmas_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """:func:`reduced_sigmas` of given Jacobians (..., m, n)."""
+    """:func:`reduced_sigmas` of given Jacobians ``jac`` of shape (..., m, n): shape (..., C(n, k)).
+
+    ``failures`` k, 1 <= k <= n - m (default 1); columns in
+    :func:`failure_sets` order.  ``jac`` is any array-like (numpy or JAX).
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+    """
     return _jacobian_measure_np(jac, failures, "sigmas", dtype)
 
 
 def fault_tolerance_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """:func:`fault_tolerance` of given Jacobians (..., m, n)."""
+    """:func:`fault_tolerance` of given Jacobians ``jac`` of shape (..., m, n): shape (...).
+
+    ``failures`` k, 1 <= k <= n - m (default 1).
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+
+    Example (the optimal 3R Jacobian: K_1 = 1/sqrt(3))::
+
+        ftws.fault_tolerance_of(ftws.optimal_jacobian_3r(), 1)  # 0.57735 = 1/sqrt(3)
+    """
     return _jacobian_measure_np(jac, failures, "k", dtype)
 
 
 def relative_manipulability_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
-    """:func:`relative_manipulability` of given Jacobians (..., m, n)."""
+    """:func:`relative_manipulability` of given Jacobians ``jac`` of shape (..., m, n): shape (..., C(n, k)).
+
+    ``failures`` k, 1 <= k <= n - m (default 1).
+    ``dtype``: float32 or float64; default float32, or float64 when JAX's
+    x64 mode is on (float64 switches x64 on for this call only).
+    """
     return _jacobian_measure_np(jac, failures, "rho", dtype)
 
 
 def failure_label(failed) -> str:
-    """A failure set as in SPEC terms, with 1-based joint numbers: F = {1, 3}."""
+    """A failure set as the summaries print it, with 1-based joint numbers: F = {1, 3}."""
     return "F = {" + ", ".join(str(j + 1) for j in failed) + "}"

@@ -1,4 +1,4 @@
-"""Forward kinematics and manipulator Jacobians (SPEC §1).
+"""Forward kinematics and manipulator Jacobians of planar and Denavit-Hartenberg arms.
 
 Every kernel is written for one configuration ``q`` of shape ``(n,)`` and
 batched over any leading axes with ``jax.vmap`` by :func:`batched`.
@@ -138,7 +138,11 @@ def _split(q):
 
 # ------------------------------------------------------------------ public
 def joint_positions_single(robot, q):
-    """Joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 or 3."""
+    """Positions of joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 (planar) or 3 (DH).
+
+    ``ftws.joint_positions(robot, q)`` takes q of shape (..., n) (radians)
+    and returns (..., n + 1, dim), in the robot's length unit.
+    """
     if isinstance(robot, Planar):
         # Joint i sits at p - (p - p_i); the columns hold R90 (p - p_i).
         columns, (px, py) = planar_columns(robot, _split(q))
@@ -149,13 +153,27 @@ def joint_positions_single(robot, q):
 
 
 def position_single(robot, q):
-    """End-effector position, (2,) planar or (3,) spatial."""
+    """End-effector position p(q): (2,) planar or (3,) spatial, in the robot's length unit.
+
+    ``ftws.position(robot, q)`` takes a numpy or JAX array q of shape
+    (..., n) (radians; length for prismatic joints) and returns (..., 2) or
+    (..., 3).
+    """
     _, p = jacobian_columns(robot, _split(q))
     return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
 
 
 def jacobian_single(robot, q):
-    """The task Jacobian, (m, n)."""
+    """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (m, n).
+
+    ``ftws.jacobian(robot, q)`` takes q of shape (..., n) and returns
+    (..., m, n); positional rows in length per radian, angular rows scaled
+    by the robot's ``length_scale``.
+
+    Example::
+
+        ftws.jacobian(ftws.Planar([1.0, 1.0]), np.zeros((1, 2)))  # (1, 2, 2): [[[0, 0], [2, 1]]]
+    """
     columns, _ = jacobian_columns(robot, _split(q))
     jac = stack_columns(columns, q.dtype)
     assert jac.shape == (robot.task_dim, robot.n_joints), jac.shape
@@ -163,7 +181,10 @@ def jacobian_single(robot, q):
 
 
 def distance_single(robot, q):
-    """|p|, the distance of the end effector from the base origin."""
+    """|p|, the distance of the end effector from the base origin, in the robot's length unit.
+
+    ``ftws.distance(robot, q)`` takes q of shape (..., n) and returns (...).
+    """
     return jnp.linalg.norm(position_single(robot, q))
 
 

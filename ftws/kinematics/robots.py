@@ -65,10 +65,18 @@ def _check_length_scale(task: str, length_scale) -> None:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Planar:
-    """A planar nR arm with link lengths ``a_1..a_n`` (SPEC §1).
+    """A planar nR arm with link lengths ``a_1..a_n``: all joints revolute, about parallel axes.
 
-    ``task="position"`` uses the 2 x n positional Jacobian; ``task="pose"``
-    adds the orientation row (``length_scale`` times a row of ones, m = 3).
+    ``lengths`` (n,), >= 0, in any length unit (results inherit it); joint
+    angles q_i are relative, in radians.  ``task="position"`` (default) uses
+    the 2 x n positional Jacobian (m = 2); ``task="pose"`` adds the
+    orientation row (``length_scale`` times a row of ones, m = 3;
+    ``length_scale`` default 1.0, length per radian).
+
+    Example::
+
+        arm = ftws.Planar([1.0, 0.8, 0.5])
+        ftws.position(arm, np.zeros(3))  # [2.3, 0.0]
     """
 
     lengths: np.ndarray  # (n,)
@@ -125,14 +133,23 @@ class Planar:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class DH:
-    """A serial arm in standard Denavit-Hartenberg convention (SPEC §1).
+    """A serial arm in standard Denavit-Hartenberg convention.
+
+    ``d``, ``a`` (n,) in any length unit; ``alpha``, ``offset`` (n,) radians
+    (``offset`` default 0); ``prismatic`` n bools (default all revolute),
+    and for a prismatic joint ``prismatic_range`` = (lo, hi), the range its
+    grids run over.
 
     Link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), where
     theta_i = q_i + offset_i for a revolute joint and d_i = d_i + q_i for a
     prismatic one.  ``task="position"`` gives the 3 x n positional Jacobian;
     ``task="full"`` the 6 x n geometric Jacobian whose angular rows are
     multiplied by ``length_scale`` (length per radian), so that both halves
-    share one unit and singular values mean something.
+    share one unit and singular values mean something (required there).
+
+    Example (the 5-DOF arm of Paredis & Khosla)::
+
+        arm = ftws.DH(d=[0, 0, 0, 0, 0], a=[1, 1, 1, 1, 1], alpha=[np.pi / 2, 0, np.pi / 2, 0, 0])
     """
 
     d: np.ndarray  # (n,)
@@ -251,7 +268,7 @@ def robot_from_description(desc: dict) -> Robot:
 
 
 def check_failures(robot: Robot, failures) -> int:
-    """Validate the number of locked joints k: 1 <= k <= n - m (SPEC §2)."""
+    """Validate the number of locked joints k: 1 <= k <= n - m, so that every reduced Jacobian can keep rank m."""
     if isinstance(failures, bool) or not isinstance(failures, (int, np.integer)):
         raise TypeError(f"failures must be an integer, got {failures!r}")
     n, m = robot.n_joints, robot.task_dim

@@ -53,9 +53,15 @@ def signed_sums(lengths) -> np.ndarray:
 
 
 def critical_radii(arm, *, tol: float = 1e-12) -> np.ndarray:
-    """The critical circles of a planar positional arm: sorted distinct |a_1 +- ... +- a_n|.
+    """The critical circles of a planar positional arm: sorted distinct |a_1 +- ... +- a_n|, shape (R,).
 
-    Values closer than ``tol`` times the reach are merged.
+    ``arm`` a :class:`ftws.Planar` or a catalog entry of one; radii in
+    the arm's length unit.  Values closer than ``tol`` times the reach are
+    merged.
+
+    Example::
+
+        ftws.critical_radii(ftws.Planar([1, 1, 1, 1, 1, 1]))  # [0. 2. 4. 6.]
     """
     robot, _ = _robot_of(arm)
     if not isinstance(robot, Planar):
@@ -167,7 +173,7 @@ def _bucket(size: int) -> int:
 
 @dataclasses.dataclass
 class SingularImage:
-    """Points of the critical-value set found numerically (SPEC §3, critical values).
+    """Points of the critical-value set (end-effector positions of singular configurations), found numerically.
 
     ``points`` are cross-section coordinates of end-effector positions in
     singular configurations: ``(P, 1)`` distances |p| for a planar arm,
@@ -225,7 +231,17 @@ def singular_image(
     sigma_min across half a grid cell, ~ reach * step * sqrt(joints)) are
     refined by ``iterations`` Gauss-Newton steps onto the set where every
     maximal minor of J vanishes; the refined points with
-    sigma_min <= ``tolerance`` are returned.
+    sigma_min <= ``tolerance`` (default reach * 1e-9 in float64, reach *
+    1e-4 in float32) are returned.  Defaults: ``resolution`` 64 (planar) or
+    40 (spatial) per joint; ``bins`` 512 distance bins (planar) or
+    (96, 192) (rho, z) cells (spatial).  ``dtype``: float32 by default,
+    float64 on request.  Planar results also give ``radii``, the distinct
+    critical circles found.
+
+    Example::
+
+        im = ftws.singular_image(ftws.Planar([0.9, 1.3, 0.5, 0.8, 0.6]), resolution=24)
+        im.points  # (P, 1) distances |p| of singular configurations
     """
     robot, name = _robot_of(arm)
     dtype = measures._dtype_for(dtype)

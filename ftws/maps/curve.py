@@ -1,4 +1,4 @@
-"""max-K versus distance (SPEC §3): M_k(d) = max { K_k(q) : |p(q)| = d }.
+"""max-K versus distance: M_k(d) = max { K_k(q) : |p(q)| = d }, the best worst-case dexterity at distance d.
 
 The grid streams through a compiled step in fixed-size chunks; each step
 bins its points by distance and folds the per-bin best (K, q) into a
@@ -40,6 +40,17 @@ class MaxKCurve:
     distance ``argmax_distance``, and ``sigmas``, the per-failure-set
     sigma_min at ``argmax_q`` (columns in ``failure_sets`` order).
     ``max_k`` is K evaluated at ``argmax_q``, not a separate estimate.
+
+    Shapes, for B bins, n joints and C = C(n, k) failure sets:
+    ``bin_edges`` (B + 1,) and ``distance`` (B,, the bin centres) in the
+    robot's length unit; ``max_k`` (B,) and ``sigmas`` (B, C) in length per
+    radian; ``argmax_q`` (B, n) radians (NaN rows for empty bins);
+    ``argmax_distance`` (B,); ``critical_failure`` (B,) the row of
+    ``failure_sets`` attaining K (-1 for an empty bin).  ``grid`` the
+    :class:`ftws.JointGrid` scanned, ``dtype`` the precision, ``k_opt`` and
+    ``name`` the catalog's when known; ``metadata`` the provenance (versions,
+    devices, wall time, refinement settings) and, after a ``cache=`` call,
+    ``metadata["cache"]``: ``"hit"``, ``"miss"`` or ``"overwrite"``.
     """
 
     robot: object
@@ -109,9 +120,22 @@ def max_k_curve(
     ``failures``, ``k_opt`` and ``name`` default to the entry's.
     ``failures`` defaults to 1 otherwise.
 
+    ``bins`` (default 400) distance bins of equal width on [0, reach];
+    ``dtype`` float32 (default; float64 when JAX's x64 mode is on) or
+    float64; ``chunk_size`` grid points per compiled step (default 2**15;
+    it does not change the values); ``progress`` shows a bar on long runs.
+
     ``cache``: an HDF5 path.  When it holds the result of this same request
     it is loaded instead of computed (``overwrite=True`` recomputes); else
-    the result is computed and written there.
+    the result is computed and written there.  The result's
+    ``metadata["cache"]`` says which: ``"hit"``, ``"miss"`` or
+    ``"overwrite"``.  A file holding another request is a ValueError naming
+    what differs.
+
+    Example::
+
+        curve = ftws.max_k_curve("bg2014-3r-1", resolution=128, bins=200, refine=True, cache="r3.h5")
+        curve.max_k.shape, curve.metadata["cache"]  # (200,), "miss" (then "hit")
     """
     if isinstance(robot, (str, os.PathLike)):
         robot = resolve(robot)
@@ -145,7 +169,7 @@ def max_k_curve(
 
 
 def default_resolution(robot, target_points: int = 1 << 24, cap: int = 256) -> int:
-    """Points per gridded joint for a grid of about ``target_points`` (at most ``cap``)."""
+    """Points per gridded joint for a grid of about ``target_points`` (default 2**24; at most ``cap``, 256)."""
     gridded = robot.n_joints - (1 if robot.free_first_joint else 0)
     return max(2, min(cap, int(round(target_points ** (1 / max(gridded, 1))))))
 

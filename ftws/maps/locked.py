@@ -1,4 +1,4 @@
-"""The locked-joint fault-tolerant workspace (FTWS) of a planar arm (Paredis & Khosla; SPEC §3).
+"""The locked-joint fault-tolerant workspace (FTWS) of a planar arm (Paredis & Khosla 1996).
 
 A failed joint locks at an unknown angle.  A point is in the k-fault-tolerant
 workspace when every arm left after any k joints lock, at every combination
@@ -457,11 +457,11 @@ def locked_joint_ftws(
     cache=None,
     overwrite: bool = False,
 ) -> LockedJointFTWS:
-    """The locked-joint k-fault-tolerant workspace of a planar arm (SPEC §3).
+    """The locked-joint k-fault-tolerant workspace of a planar arm: reached whatever k joints lock, at any angles.
 
     For each of the C(n, k) failure sets, the k lock angles run over a
     regular grid of ``lock_resolution`` values each on [-pi, pi) (default
-    :func:`default_lock_resolution`), streamed in chunks; for each lock the
+    1440, 240, 48, 24 for k = 1, 2, 3, 4 and more), streamed in chunks; for each lock the
     reduced arm's reachable set in closed form gives a signed margin at
     ``radii`` uniform distances on [0, reach] plus every critical and
     closure value.  The minimum over all locks and failure sets gives the
@@ -473,8 +473,15 @@ def locked_joint_ftws(
     h = 2 pi / lock_resolution.
 
     ``arm`` is a :class:`ftws.Planar` or a catalog entry (``failures`` then
-    defaults to the entry's; otherwise to 1).  ``cache``: an HDF5 path, as
-    for :func:`ftws.max_k_curve`.
+    defaults to the entry's; otherwise to 1).  ``radii`` (default 1024)
+    uniform distances sampled; all radii in the arm's length unit.
+    ``dtype`` float32 by default, float64 on request.  ``cache``: an HDF5
+    path, as for :func:`ftws.max_k_curve`.
+
+    Example::
+
+        r = ftws.locked_joint_ftws(ftws.Planar([1, 1, 1, 1, 1, 1]), failures=2)
+        r.annuli, r.describe()  # [[0. 2.]], 'disk r <= 2'
     """
     if isinstance(arm, CatalogEntry):
         failures = arm.failures if failures is None else failures

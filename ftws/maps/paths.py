@@ -1,4 +1,4 @@
-"""Along a radial path (SPEC §5): staying at max K, its jumps, and the continuous alternative.
+"""Along a radial path: staying at max K from the design point outward, its jumps, and the continuous alternative.
 
 The path runs from the bin holding the design point outward to the outer
 edge of the fault-tolerant annulus that holds it, the end effector on a
@@ -141,10 +141,17 @@ def radial_path(
     ``jump_angle`` radians away (in some joint) from where continuation
     got.  ``design_q`` (default: the catalog's) picks, between a
     configuration and its mirror image, the one to start from.
+    ``design_distance`` (length) defaults to the regions' (the catalog's).
+    Defaults: ``jump_rtol`` 1e-6, ``jump_angle`` 0.1 rad.
+
+    Example::
+
+        path = ftws.radial_path(ftws.max_k_curve("bg2014-3r-4", bins=200, refine=True))
+        path.algorithmic_singularities, path.joint_motion_deg
     """
     robot = curve.robot
     if not isinstance(robot, Planar):
-        raise ValueError(f"radial paths are defined for planar arms (SPEC §5), got {robot!r}")
+        raise ValueError(f"radial paths are defined for planar arms, got {robot!r}")
     if regions is None:
         regions = ft_regions(curve, threshold, fraction=fraction, rtol=rtol, design_distance=design_distance)
     d0 = regions.design_distance if design_distance is None else float(design_distance)

@@ -1,4 +1,4 @@
-"""Exact max-K envelopes: local refinement of a grid curve (SPEC §3).
+"""Exact max-K envelopes: local refinement of a grid curve.
 
 A grid gives a lower bound of M_k(d).  For each distance bin
 [r_lo, r_hi] refinement solves, from the best grid configurations,
@@ -534,7 +534,7 @@ def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, k
     distinct local maxima (branches).  Round 1 starts bin b from the best
     grid configurations of bins b - 1, b, b + 1 (an empty bin borrows its
     nearest filled neighbour's, so empty bins get filled) and from a fixed
-    discovery grid (:func:`_discovery_starts`, the same whatever the curve's
+    discovery grid (about 2**15 points, the same whatever the curve's
     grid); round 2 also hops from each bin's best by +-``hop`` radians along
     each joint into neighbouring basins; every round restarts the
     neighbours of each bin from its new branches, so a branch spreads
@@ -676,9 +676,14 @@ def follow_branch(
 def max_k_at(curve, distances):
     """M_k(d) itself at given distances: the best local maximum of K with |p| = d exactly.
 
-    Starts from the curve's configurations of the bin holding each d and
-    its two neighbours (refine the curve first for the exact envelope).
-    Returns K (D,) and the configurations (D, n), in float64.
+    ``distances`` (D,) in [0, reach], in the robot's length unit.  Starts
+    from the curve's configurations of the bin holding each d and its two
+    neighbours (refine the curve first for the exact envelope).  Returns
+    ``(k, q)``: K (D,) and the configurations (D, n, radians), in float64.
+
+    Example::
+
+        k, q = ftws.max_k_at(curve, [np.sqrt(2 / 3)])  # M_1 at the design distance of a bg2014-3r design
     """
     d = np.atleast_1d(np.asarray(distances, np.float64))
     reach = float(curve.bin_edges[-1])

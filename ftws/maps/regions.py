@@ -1,4 +1,4 @@
-"""Fault-tolerant regions at a threshold (SPEC §3, Ben-Gharbia et al.).
+"""Fault-tolerant regions at a threshold (Ben-Gharbia, Maciejewski & Roberts 2014).
 
 W(tau) = { p : M_k(|p|) >= tau } is, for a planar arm, a union of annuli
 around the base.  On a curve of B distance bins a bin belongs to W when
@@ -37,7 +37,10 @@ class FTRegions:
     design point is outside W or its distance is unknown).
     ``area_fraction`` = sum pi (r_out^2 - r_in^2) / (pi reach^2),
     ``radial_fraction`` = sum (r_out - r_in) / reach.  ``in_region`` (B,)
-    marks the bins in W.
+    marks the bins in W.  ``threshold`` tau (length per radian, like K),
+    ``fraction`` tau / K_opt when W was asked for as a fraction, ``rtol``
+    the relative tolerance used; radii, ``reach`` and ``bin_width`` (the
+    uncertainty of every radius) are in the robot's length unit.
     """
 
     threshold: float
@@ -112,6 +115,11 @@ def ft_regions(curve, threshold=None, *, fraction=None, rtol: float | None = Non
     curve needs a much larger rtol (its plateau values are below K_opt by
     the grid error) and still fragments: refine it.  ``design_distance``
     defaults to the catalog entry's.
+
+    Example::
+
+        regions = ftws.ft_regions(curve, fraction=0.9)  # W(0.9 K_opt)
+        regions.annuli, regions.area_fraction  # (P, 2) radii (r_in, r_out); share of the reach disk
     """
     if threshold is not None and fraction is not None:
         raise ValueError(f"give threshold= or fraction=, not both (got {threshold!r} and {fraction!r})")

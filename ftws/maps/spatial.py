@@ -2,7 +2,7 @@
 
 For a DH arm whose first joint turns about the base z axis, the reachable
 set is a solid of revolution, drawn by its cross-section in the half-plane
-(rho = sqrt(x^2 + y^2), z) (SPEC §3).  One streamed pass over a regular grid
+(rho = sqrt(x^2 + y^2), z).  One streamed pass over a regular grid
 of joints 2..n (joint 1 held at 0) gives all of:
 
 * the intact arm's cross-section: the (rho, z) cells the grid reaches;
@@ -60,7 +60,8 @@ class SpatialFTWS:
     ``tolerant`` (n, B_rho, B_z): it still does with joint j (row j - 1)
     locked at any grid angle; ``ftws``: with any one joint locked at any angle (the single-failure FTWS, = all of
     ``tolerant``).  ``critical`` (P, 2): (rho, z) points of the critical-value
-    curves (end-effector positions of singular configurations).
+    curves (end-effector positions of singular configurations).  All cell
+    sets are bool arrays; edges and points in the robot's length unit.
     """
 
     robot: DH
@@ -272,7 +273,13 @@ def spatial_ftws(
     resolves, a region the arm reaches through only a thin set of
     configurations (for pk1996-5dof with joint 2 locked: near the axis at
     |z| ~ 1.4) is missed in some lock slices, and its cells drop out of the
-    FTWS.
+    FTWS.  Only ``failures=1`` is computed.  ``dtype`` float32 by default,
+    float64 on request.
+
+    Example::
+
+        s = ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], resolution=64, bins=(64, 128))
+        s.ftws.shape, s.volume_fraction  # (64, 128), FTWS volume / reachable volume
     """
     if isinstance(arm, CatalogEntry):
         failures = arm.failures if failures is None else failures

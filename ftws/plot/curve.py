@@ -18,7 +18,10 @@ def _grid_text(grid) -> str:
 def plot_curve(
     curve: MaxKCurve, path=None, ax=None, *, design_distance: float | None = None, show_sigmas: bool = True
 ) -> Figure:
-    """The max-K curve M_k(d) against the distance d = |p| (SPEC §3).
+    """The max-K curve M_k(d) against the distance d = |p|: returns the matplotlib Figure.
+
+    Draws into ``ax`` (or a new figure) and, when ``path`` is given, saves
+    it atomically (PNG, or PDF / SVG by the suffix).
 
     Drawn at each bin's exact distance ``argmax_distance``: the curve in
     black with a marker per bin coloured by the critical failure set there

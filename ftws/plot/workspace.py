@@ -70,7 +70,9 @@ def _draw_plane(result: LockedJointFTWS, ax) -> None:
 
 
 def plot_locked_ftws(result: LockedJointFTWS, path=None, ax=None, *, show_margin: bool = True):
-    """The planar FTWS over the full workspace, with the critical circles (SPEC §3).
+    """The planar FTWS over the full workspace, with the critical circles: returns the matplotlib Figure.
+
+    Saved atomically to ``path`` when given (PNG, or PDF / SVG by the suffix).
 
     Left (or in ``ax``): the top view, the intact workspace in grey, the FTWS
     annuli in blue (a single circle as a thick line), the critical circles
@@ -127,8 +129,9 @@ def plot_locked_ftws(result: LockedJointFTWS, path=None, ax=None, *, show_margin
 def plot_spatial_ftws(result: SpatialFTWS, path=None, ax=None, *, show_joints: bool = True):
     """The (rho, z) cross-section: reachable set (grey), single-failure FTWS (blue), critical curves.
 
-    With ``show_joints``, the outline of the set kept with each joint locked
-    is drawn too (thin coloured contours).
+    With ``show_joints`` (default), the outline of the set kept with each
+    joint locked is drawn too (thin coloured contours).  Returns the
+    matplotlib Figure; saved atomically to ``path`` when given.
     """
     with matplotlib.rc_context(STYLE):
         fig, ax = new_figure(ax, figsize=(4.2, 5.2))

@@ -1,4 +1,4 @@
-"""The planar study of Ben-Gharbia, Maciejewski & Roberts (2014), reproduced (SPEC §4, §5).
+"""The planar study of Ben-Gharbia, Maciejewski & Roberts (2014), reproduced: designs, regions, radial paths.
 
 Every design from the optimal 3R (one failure) and 4R (two failures)
 Jacobians: refined max-K curves, the fault-tolerant region at K_opt (and
@@ -141,7 +141,7 @@ def write_table(rows, out: Path, settings: dict) -> tuple[Path, Path]:
         "# The planar study (Ben-Gharbia, Maciejewski & Roberts 2014), reproduced by ftws",
         "",
         f"Refined max-K curves: 3R grid {settings['resolution_3r']}^2, 4R grid {settings['resolution_4r']}^3, "
-        f"{settings['bins']} distance bins, float64; regions and paths per SPEC §3 and §5. "
+        f"{settings['bins']} distance bins, float64; fault-tolerant regions W(K_opt) and radial paths. "
         f"ftws {settings['ftws_version']}, JAX {settings['jax_version']} on {settings['devices']}; "
         f"{settings['wall_time_s']:.0f} s.",
         "",
