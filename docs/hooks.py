@@ -67,8 +67,10 @@ def on_page_markdown(markdown, page, config, files):
 
 
 def on_page_content(output, page, config, files):
-    # The docstrings use Sphinx roles (:func:`x`); in this site they are plain code.
-    return re.sub(r":(?:func|class|mod|data|meth|attr|obj):(?=<code>|<a )", "", output)
+    # The docstrings use Sphinx roles (:func:`x`) and literal-block markers ("Example::"); in this
+    # site the roles are plain code and the block is markdown's indented code block.
+    output = re.sub(r":(?:func|class|mod|data|meth|attr|obj):(?=<code>|<a )", "", output)
+    return re.sub(r"::</p>", ":</p>", output)
 
 
 def on_post_build(config):
