@@ -34,7 +34,10 @@ else:  # pragma: no cover - Python 3.10
 
 @dataclasses.dataclass(frozen=True)
 class CatalogEntry:
-    """A robot with what is known about it.
+    """A robot with what is known about it: an entry of :data:`ftws.catalog`, or a robot file's contents.
+
+    ``name`` the catalog name; ``robot`` a :class:`ftws.Planar` or
+    :class:`ftws.DH`.
 
     ``failures`` is the number of locked joints the design is made for,
     ``k_opt`` its optimal K_k (the threshold of its fault-tolerant region),
@@ -135,6 +138,10 @@ def _entries() -> dict[str, CatalogEntry]:
 
 
 catalog: dict[str, CatalogEntry] = _entries()
+"""The named robots, name -> :class:`CatalogEntry`: ``bg2014-3r-1..4`` and ``bg2014-4r-1..14``
+(the designs of Ben-Gharbia, Maciejewski & Roberts 2014, enumerated at import), ``equal-3r`` ..
+``equal-8r`` (unit links) and ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996).
+``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
 
 
 # ------------------------------------------------------------ robot files
@@ -361,7 +368,11 @@ def _toml_value(value) -> str:
 
 
 def write_robot_file(entry, path) -> pathlib.Path:
-    """Write ``entry`` (a catalog entry, name or robot) as a JSON or TOML robot file, by suffix."""
+    """Write ``entry`` (a catalog entry, name or robot) as a JSON or TOML robot file, by the suffix of ``path``.
+
+    Angles are written in radians; :func:`load_robot_file` reads the file
+    back into an equal entry.  Returns the path.
+    """
     entry = resolve(entry)
     path = pathlib.Path(path)
     doc = robot_file_dict(entry)

@@ -124,7 +124,7 @@ def read_attrs(obj: h5py.HLObject) -> dict:
 
 
 def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.Dataset:
-    """A dataset with a one-line ``description`` attribute (what it means in SPEC terms).
+    """A dataset with a one-line ``description`` attribute: what it holds, in the terms of the docs, and its shape.
 
     Checksummed (Fletcher-32) where HDF5 allows a filter: arrays of at least one element.
     """

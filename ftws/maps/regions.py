@@ -36,7 +36,10 @@ class FTRegions:
     design point is outside W or its distance is unknown).
     ``area_fraction`` = sum pi (r_out^2 - r_in^2) / (pi reach^2),
     ``radial_fraction`` = sum (r_out - r_in) / reach.  ``in_region`` (B,)
-    marks the bins in W.
+    marks the bins in W.  ``threshold`` tau (length per radian, like K),
+    ``fraction`` tau / K_opt when W was asked for as a fraction, ``rtol``
+    the relative tolerance used; radii, ``reach`` and ``bin_width`` (the
+    uncertainty of every radius) are in the robot's length unit.
     """
 
     threshold: float
