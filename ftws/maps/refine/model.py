@@ -1,0 +1,105 @@
+"""The pieces of K and their gradients: what the local optimizer linearizes.
+
+For a configuration q the fault tolerance is
+
+    K(q) = min over failure sets F of sigma_F(q),
+
+sigma_F the smallest singular value of the Jacobian with the columns of the
+joints in F removed.  With G_F = J W_F J^T (W_F the diagonal 0/1 mask of the
+surviving joints) the reduced Gram matrix, sigma_F = sqrt(lambda_min(G_F)),
+and where lambda_min is simple
+
+    d lambda_min = tr(P_F dG_F),   d sigma_F = d lambda_min / (2 sigma_F),
+
+P_F the projector on its eigenvector.  Where it is double, tr(P dG) with P
+the average of the two projectors (I / 2 for a 2 x 2 Gram matrix) is an
+element of the subdifferential, a valid subgradient.  Computing it this way
+(rather than differentiating an SVD, or sqrt and hypot in closed form) gives
+no NaN at isotropic or singular points, where those derivatives are 0 / 0.
+
+Only the gridded joints move (:class:`JointSpace`); the others stay at the
+grid's fixed values.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ftws.kernel import measures
+from ftws.kinematics import forward as kinematics
+
+
+class JointSpace(NamedTuple):
+    """The joints refinement moves (a grid's, without its resolution, so grids share compiled code)."""
+
+    joints: tuple[int, ...]
+    fixed: tuple[float, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    periodic: tuple[bool, ...]
+
+    @classmethod
+    def of(cls, grid) -> JointSpace:
+        return cls(tuple(grid.joints), tuple(grid.fixed), tuple(grid.lower), tuple(grid.upper), tuple(grid.periodic))
+
+
+def full_q(grid, x):
+    """All n angles from the gridded ones; the others stay at the grid's fixed values."""
+    q = jnp.asarray(grid.fixed, x.dtype)
+    return q.at[jnp.asarray(grid.joints)].set(x)
+
+
+def _min_eigenprojector(gram):
+    """Projector on the eigenspace of the smallest eigenvalue of symmetric (m, m) matrices (C, m, m).
+
+    For m = 2 in closed form; at a double eigenvalue I / 2, the average of
+    the projectors, is an element of the subdifferential of lambda_min.
+    """
+    m = gram.shape[-1]
+    if m == 2:
+        a, b, c = gram[:, 0, 0], gram[:, 0, 1], gram[:, 1, 1]
+        half_gap = jnp.hypot(0.5 * (a - c), b)
+        lam_max = 0.5 * (a + c) + half_gap
+        simple = half_gap > 1e-12 * (a + c)
+        denom = jnp.where(simple, 2 * half_gap, 1.0)
+        eye = jnp.eye(2, dtype=gram.dtype)
+        proj = (lam_max[:, None, None] * eye - gram) / denom[:, None, None]
+        return jnp.where(simple[:, None, None], proj, 0.5 * eye)
+    _, vecs = jnp.linalg.eigh(gram)
+    u = vecs[:, :, 0]
+    return u[:, :, None] * u[:, None, :]
+
+
+def sigmas_and_gradients(robot, grid, x, failures: int):
+    """sigma_F (C,) by the grid's kernel and d sigma_F / dx (C, n_q) at gridded angles x (n_q,)."""
+    n = robot.n_joints
+
+    def jac_of(x):
+        return kinematics.jacobian_single(robot, full_q(grid, x))
+
+    jac = jac_of(x)
+    djac = jax.jacfwd(jac_of)(x)  # (m, n, n_q)
+    sig = measures.reduced_sigma_min_single(jac, failures)
+    keep = jnp.asarray(measures._keep_masks(n, failures, 1), x.dtype)  # (C, n)
+    gram = jnp.einsum("ac,fc,bc->fab", jac, keep, jac)
+    proj = _min_eigenprojector(gram)
+    # d lambda_F = tr(P_F dG_F) = 2 sum P_ab dJ_bc w_c J_ac; d sigma = d lambda / (2 sigma).
+    dlam = 2 * jnp.einsum("fab,bcj,fc,ac->fj", proj, djac, keep, jac)
+    floor = 1e-12 * (1 + jnp.max(sig))
+    grad = dlam / (2 * jnp.maximum(sig, floor))[:, None]
+    assert grad.shape == (sig.shape[0], x.shape[0]), grad.shape
+    return sig, grad
+
+
+def sigmas(robot, grid, x, failures: int):
+    """sigma_F (C,) at gridded angles x (n_q,), by the same kernel as the grid."""
+    return measures.reduced_sigma_min_single(kinematics.jacobian_single(robot, full_q(grid, x)), failures)
+
+
+def squared_distance(robot, grid, x):
+    """|p(q)|^2, the squared distance of the end effector from the base, at gridded angles x (n_q,)."""
+    p = kinematics.position_single(robot, full_q(grid, x))
+    return jnp.sum(p * p)

@@ -1,0 +1,241 @@
+"""One local maximization of K from a start: SQP on the epigraph of min_F sigma_F.
+
+The problem, for a distance interval [r_lo, r_hi] (r_lo = r_hi pins the
+distance) and the grid's joint limits, is
+
+    maximize K(q) = min_F sigma_F(q)   subject to   r_lo^2 <= |p(q)|^2 <= r_hi^2.
+
+K is a minimum of smooth functions, nonsmooth where two failure sets tie,
+which is exactly where its maxima usually sit: smoothing it would move them.
+Its epigraph form is smooth,
+
+    maximize t   subject to   sigma_F(q) >= t  (every F),  |p(q)|^2 in the interval,
+
+and each iteration solves the prox-linear model of it from the current q,
+
+    maximize t - |dq|^2 / (2 Delta)  (plus the curvature of the Lagrangian)
+    subject to sigma_F + g_F . dq >= t,  linearized |p|^2 in [r_lo^2, r_hi^2]
+               (or = r^2 when pinned),  joint limits,
+
+a tiny QP (:mod:`ftws.maps.refine.qp`).  At a maximum where n_q + 1 pieces
+are active (a vertex of the epigraph) this converges like Newton's method;
+elsewhere like gradient ascent with an adaptive step Delta (x3 after a step
+that raises K, /4 after one that does not), as in Levenberg-Marquardt.  A
+second-order correction re-solves the QP with the constraint values at the
+trial point, which bends the step along curved ridges where pieces tie.  A
+step is kept only when, after a Gauss-Newton correction of |p|^2 back into
+the interval, it strictly raises K evaluated by the same kernel as the grid,
+so K never decreases and the result is a point the grid kernel agrees on.
+
+Runs in float64, vmapped over starts in fixed-size chunks so that one
+compilation serves every call for an arm.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.kernel import measures
+from ftws.maps.refine.model import JointSpace, sigmas, sigmas_and_gradients, squared_distance
+from ftws.maps.refine.qp import cholesky, qp_interior_point
+
+ITERATIONS = 60  # SQP steps per start
+QP_ITERATIONS = 20  # interior-point steps per QP
+STALL = 6  # rejected steps in a row that end a start
+HESSIAN_STEP = 1e-5  # radians, central differences of the gradients
+CHUNK = 128  # starts per compiled call
+
+
+def _bounds(grid, dtype):
+    lower = jnp.asarray(grid.lower, dtype)
+    upper = jnp.asarray(grid.upper, dtype)
+    bounded = ~jnp.asarray(grid.periodic)
+    return lower, upper, bounded
+
+
+def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int):
+    """Maximize K from gridded angles x0 with lo2 <= |p|^2 <= hi2: (x, K, |p|^2, feasible).
+
+    ``scale`` is a length of the arm's size (its reach): step sizes and
+    tolerances are relative to it.  Each step is an SQP step: the QP's
+    curvature is the Hessian of the Lagrangian with the previous step's
+    multipliers plus a prox term I / Delta, and Delta adapts (x3 after a
+    step that raises K, /4 after one that does not or when that sum is not
+    positive definite), as in Levenberg-Marquardt.
+    """
+    dtype = x0.dtype
+    n_q = x0.shape[0]
+    lower, upper, bounded = _bounds(grid, dtype)
+    tol = 64 * jnp.finfo(dtype).eps * scale * scale
+    pinned = hi2 - lo2 <= tol
+    sq_dist = functools.partial(squared_distance, robot, grid)
+
+    def into_bin(x, steps):
+        """Gauss-Newton on |p|^2 towards [lo2, hi2], then the joint limits."""
+
+        def newton(_, x):
+            s, ds = jax.value_and_grad(sq_dist)(x)
+            target = jnp.clip(s, lo2, hi2)
+            return x + ds * (target - s) / (jnp.dot(ds, ds) + 1e-30 * scale**2)
+
+        x = jax.lax.fori_loop(0, steps, newton, x)
+        return jnp.where(bounded, jnp.clip(x, lower, upper), x)
+
+    def k_of(x):
+        s = sq_dist(x)
+        inside = (s >= lo2 - tol) & (s <= hi2 + tol)
+        inside &= jnp.all(~bounded | ((x >= lower) & (x <= upper)))
+        sig = sigmas(robot, grid, x, failures)
+        return jnp.where(inside, jnp.min(sig), -jnp.inf), s, inside
+
+    eye = jnp.eye(n_q, dtype=dtype)
+    zero_col = jnp.zeros((n_q, 1), dtype)
+    limit_rows = jnp.concatenate([jnp.concatenate([eye, zero_col], 1), jnp.concatenate([-eye, zero_col], 1)])
+    both = jnp.concatenate([bounded, bounded])
+    f = jnp.concatenate([jnp.zeros(n_q, dtype), -jnp.ones(1, dtype)])
+
+    def step(state):
+        x, k, delta, y_sig, y_dist, it, stall = state
+        s, ds = jax.value_and_grad(sq_dist)(x)
+        # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, |p|^2 in the bin.
+        # Central differences of the exact gradients: forward mode through the
+        # sigma kernel would cost several times the compile time, and the
+        # curvature only shapes the step (acceptance uses K itself).
+        offsets = jnp.concatenate([jnp.zeros((1, n_q), dtype), eye, -eye]) * HESSIAN_STEP
+        sig_all, grad_all = jax.vmap(lambda xi: sigmas_and_gradients(robot, grid, xi, failures))(x + offsets)
+        sig, grad = sig_all[0], grad_all[0]
+        c = sig.shape[0]
+        h_sig = jnp.moveaxis((grad_all[1 : n_q + 1] - grad_all[n_q + 1 :]) / (2 * HESSIAN_STEP), 0, -1)
+        h_sig = jnp.where(jnp.isfinite(h_sig), 0.5 * (h_sig + jnp.swapaxes(h_sig, 1, 2)), 0.0)
+        h_x = -jnp.einsum("f,fij->ij", y_sig, h_sig) + y_dist * jax.hessian(sq_dist)(x)
+        # Where the Lagrangian is not convex enough the step is not trusted:
+        # Delta shrinks (as on a rejected step) until I / Delta makes it so.
+        curvature = h_x + eye / delta
+        convex = cholesky(curvature)[1] > 0
+        hess = jnp.zeros((n_q + 1, n_q + 1), dtype).at[:n_q, :n_q].set(jnp.where(convex, curvature, eye / delta))
+        # Rows over z = (dx, t):  t - g_F dx <= sigma_F;  the bin;  the joint limits.
+        bin_row = jnp.concatenate([ds, jnp.zeros(1, dtype)])
+        use_bin = ~pinned
+        rows = jnp.concatenate(
+            [
+                jnp.concatenate([-grad, jnp.ones((c, 1), dtype)], axis=1),
+                jnp.where(use_bin, jnp.stack([bin_row, -bin_row]), 0.0),
+                jnp.where(both[:, None], limit_rows, 0.0),
+            ]
+        )
+        rhs = jnp.concatenate(
+            [
+                sig,
+                jnp.where(use_bin, jnp.stack([hi2 - s, s - lo2]), 1.0),
+                jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0),
+            ]
+        )
+        z, y, nu = qp_interior_point(hess, f, rows, rhs, bin_row, lo2 - s, pinned, QP_ITERATIONS)
+        step = z[:n_q]
+        # Second-order correction: along a curved ridge where pieces tie the
+        # linear model loses the tie at second order and K drops; re-solving
+        # with the values at x + step (minus their linear part) bends the step.
+        sig_at, s_at = sigmas(robot, grid, x + step, failures), sq_dist(x + step)
+        rhs_soc = jnp.concatenate(
+            [
+                sig_at - grad @ step,
+                jnp.where(use_bin, jnp.stack([hi2 - s_at + ds @ step, s_at - ds @ step - lo2]), 1.0),
+                rhs[c + 2 :],
+            ]
+        )
+        z_soc, _, _ = qp_interior_point(hess, f, rows, rhs_soc, bin_row, lo2 - s_at + ds @ step, pinned, QP_ITERATIONS)
+        trials = jax.vmap(lambda xi: into_bin(xi, 2))(x + jnp.stack([step, z_soc[:n_q]]))
+        (k_plain, k_soc), _, _ = jax.vmap(k_of)(trials)
+        trial, trial_soc = trials[0], trials[1]
+        use_soc = jnp.all(jnp.isfinite(z_soc)) & (k_soc > k_plain)
+        trial = jnp.where(use_soc, trial_soc, trial)
+        k_trial = jnp.where(use_soc, k_soc, k_plain)
+        better = convex & jnp.all(jnp.isfinite(trial)) & (k_trial > k)
+        delta = jnp.where(better, jnp.minimum(3 * delta, 1e3 / scale), 0.25 * delta)
+        ok = jnp.all(jnp.isfinite(y)) & jnp.isfinite(nu)
+        y_sig = jnp.where(ok, y[:c], y_sig)
+        y_dist = jnp.where(ok, y[c] - y[c + 1] + nu, y_dist)
+        return (
+            jnp.where(better, trial, x),
+            jnp.where(better, k_trial, k),
+            jnp.maximum(delta, 1e-14 / scale),
+            y_sig,
+            y_dist,
+            it + 1,
+            jnp.where(better, 0, stall + 1),
+        )
+
+    def going(state):
+        # STALL rejections in a row shrink Delta by 4^STALL: converged.
+        return (state[5] < iterations) & (state[6] < STALL)
+
+    x = into_bin(x0, 8)
+    k, _, _ = k_of(x)
+    n_sets = math.comb(robot.n_joints, failures)
+    state = (
+        x,
+        k,
+        jnp.asarray(0.05, dtype) / scale,
+        jnp.zeros(n_sets, dtype),
+        jnp.zeros((), dtype),
+        jnp.zeros((), jnp.int32),
+        jnp.zeros((), jnp.int32),
+    )
+    x, k, *_ = jax.lax.while_loop(going, step, state)
+    _, s, inside = k_of(x)
+    return x, k, s, inside
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "failures", "iterations"))
+def _maximize(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
+    measures.TRACES["refine"] += 1
+    return jax.vmap(
+        lambda x, lo, hi: maximize_single(robot, x, lo, hi, scale, grid=grid, failures=failures, iterations=iterations)
+    )(x0, lo2, hi2)
+
+
+def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS):
+    """Local maxima of K from configurations q0 (P, n) with lower <= |p| <= upper (P,), in float64.
+
+    Returns q (P, n), K (P,) (-inf where no feasible point was found) and
+    |p| (P,).  The non-gridded joints keep the grid's fixed values.
+    """
+    q0 = np.asarray(q0, np.float64)
+    lower = np.asarray(lower, np.float64)
+    upper = np.asarray(upper, np.float64)
+    if q0.ndim != 2 or q0.shape[1] != robot.n_joints or lower.shape != (q0.shape[0],) or upper.shape != lower.shape:
+        raise ValueError(
+            f"expected q0 (P, {robot.n_joints}) and bounds (P,), got {q0.shape}, {lower.shape}, {upper.shape}"
+        )
+    joints = list(grid.joints)
+    count = q0.shape[0]
+    # Fixed-size chunks: one compilation serves every call for this arm, and
+    # a slow start holds up only its own chunk.
+    padded = -(-count // CHUNK) * CHUNK
+    pad = lambda a: np.concatenate([a, np.repeat(a[-1:], padded - count, axis=0)])  # noqa: E731
+    x0, lo2, hi2 = pad(q0[:, joints]), pad(lower**2), pad(upper**2)
+    out = []
+    with measures.precision(np.float64):
+        for i in range(0, padded, CHUNK):
+            part = slice(i, i + CHUNK)
+            out.append(
+                _maximize(
+                    robot,
+                    jnp.asarray(x0[part]),
+                    jnp.asarray(lo2[part]),
+                    jnp.asarray(hi2[part]),
+                    jnp.asarray(float(robot.reach())),
+                    grid=JointSpace.of(grid),
+                    failures=failures,
+                    iterations=int(iterations),
+                )
+            )
+    x, k, s, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
+    q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
+    q[:, joints] = x
+    return q, np.where(inside, k, -np.inf), np.sqrt(s)
