@@ -20,6 +20,7 @@ jumps; the region it keeps ends where its K drops below the threshold.
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -120,6 +121,140 @@ def _closest_mirror(robot, q, previous):
     return np.where((db < da)[:, None], b, a)
 
 
+class _MaxKWalk(NamedTuple):
+    """The path that stays at max K, per path bin, and the first branch followed from its start."""
+
+    q: np.ndarray  # (P, n) on the ray
+    distance: np.ndarray  # (P,)
+    continued_k: np.ndarray  # (P,) what following the branch from the previous bin reached
+    jumps: np.ndarray  # path indices i with a reconfiguration between i - 1 and i
+    first_branch: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # (q, K, |p|) from bin 0 on
+
+
+def _path_bins(curve, d0: float, annulus) -> np.ndarray:
+    """The curve's bins from the one holding the design distance d0 out to the annulus' outer edge.
+
+    Only d0's bin when there is no annulus (the design point is outside the
+    fault-tolerant workspace: nothing to cross).
+    """
+    edges = curve.bin_edges
+    first = int(np.clip(np.searchsorted(edges, d0, side="right") - 1, 0, curve.bins - 1))
+    if annulus is None:
+        last = first
+    else:
+        last = int(np.clip(np.searchsorted(edges, annulus[1], side="left") - 1, first, curve.bins - 1))
+    bins = np.arange(first, last + 1)
+    if not np.all(np.isfinite(curve.max_k[bins])):
+        raise ValueError("the curve has empty bins along the path; refine it (refine=True) first")
+    return bins
+
+
+def _start_configuration(robot, maxima, design_q) -> np.ndarray:
+    """The path's first configuration (1, n): the first bin's maximizer, or its mirror image if nearer design_q."""
+    start = _on_ray(robot, np.asarray(design_q, np.float64)[None]) if design_q is not None else maxima[:1]
+    return _closest_mirror(robot, maxima[:1], start)
+
+
+def _follow_on(curve, q_i, lower, upper):
+    """Follow the local maximum of K from q_i (1, n) through the distance intervals [lower_j, upper_j].
+
+    Returns q (L, n) on the ray, K (L,) and |p| (L,); of each configuration
+    and its mirror image the one nearer the previous configuration is taken,
+    so that the branch moves continuously.
+    """
+    robot = curve.robot
+    fq, fk, fd = follow_branch(
+        robot, curve.failures, q_i[0], lower, upper, grid=curve.grid, pad_to=curve.bins
+    )  # one compilation per bin count
+    fq = _on_ray(robot, fq)
+    previous = q_i
+    for j in range(fq.shape[0]):
+        fq[j : j + 1] = previous = _closest_mirror(robot, fq[j : j + 1], previous)
+    return fq, fk, fd
+
+
+def _first_shortfall(continued_k, max_k, jump_rtol: float) -> int:
+    """Index of the first bin where the followed branch falls short of max K by more than jump_rtol (relative).
+
+    ``continued_k.size`` when it attains max K all the way.
+    """
+    short = continued_k < max_k - jump_rtol * np.abs(max_k)
+    return int(np.argmax(short)) if short.any() else continued_k.size
+
+
+def _is_reconfiguration(maximum, reached, jump_angle: float) -> bool:
+    """Whether the maximizer (n,) is another branch than the configuration continuation reached (n,).
+
+    A maximum within ``jump_angle`` radians in every joint of where the
+    branch got to is that branch, which the follower did not quite reach:
+    catching up is no reconfiguration.
+    """
+    return bool(np.max(np.abs(_wrap(maximum - reached))) > jump_angle)
+
+
+def _stay_at_max_k(curve, bins, max_k, maxima, start, jump_rtol: float, jump_angle: float) -> _MaxKWalk:
+    """Walk outward at max K: follow the branch while it attains max K; where it falls short, jump.
+
+    At a shortfall the walk moves to the curve's maximizing configuration
+    there (``maxima``, the mirror image nearer where the branch got) and
+    follows on from it; the move is a jump (an algorithmic singularity) when
+    that maximizer is another branch (:func:`_is_reconfiguration`).
+    """
+    robot = curve.robot
+    lo, hi = curve.bin_edges[bins], curve.bin_edges[bins + 1]
+    q = np.empty_like(maxima)
+    dist = np.empty(bins.size)
+    continued = max_k.copy()
+    jumps = []
+    i, q_i, d_i = 0, start, float(curve.argmax_distance[bins[0]])
+    first_branch = None
+    while True:
+        q[i], dist[i] = q_i[0], d_i
+        if i == bins.size - 1:
+            break
+        fq, fk, fd = _follow_on(curve, q_i, lo[i + 1 :], hi[i + 1 :])
+        if first_branch is None:
+            first_branch = (fq, fk, fd)
+        stop = _first_shortfall(fk, max_k[i + 1 :], jump_rtol)
+        q[i + 1 : i + 1 + stop], dist[i + 1 : i + 1 + stop] = fq[:stop], fd[:stop]
+        continued[i + 1 : i + 1 + stop] = fk[:stop]
+        if stop == fk.size:
+            break
+        i += stop + 1
+        continued[i] = fk[stop]
+        q_i = _closest_mirror(robot, maxima[i : i + 1], fq[stop : stop + 1])
+        d_i = float(curve.argmax_distance[bins[i]])
+        if _is_reconfiguration(q_i[0], fq[stop], jump_angle):
+            jumps.append(i)
+    return _MaxKWalk(q, dist, continued, np.asarray(jumps, int), first_branch)
+
+
+def _continuous_alternative(walk: _MaxKWalk, max_k):
+    """The first branch followed on past the first jump, from the path's first configuration: q, K, |p| (P,)."""
+    if walk.first_branch is None:
+        return walk.q.copy(), max_k.copy(), walk.distance.copy()
+    fq, fk, fd = walk.first_branch
+    return (
+        np.concatenate([walk.q[:1], fq]),
+        np.concatenate([max_k[:1], fk]),
+        np.concatenate([walk.distance[:1], fd]),
+    )
+
+
+def _kept_extent(follow_k, outer_edges, threshold: float, rtol: float, d0, annulus):
+    """How far a path keeps K >= threshold (to rtol): (path bins kept, radius reached, fraction of the way).
+
+    The fraction is of the way from the design distance d0 to the annulus'
+    outer edge; 0 when there is no annulus.
+    """
+    good = follow_k >= threshold * (1 - rtol)
+    kept = follow_k.size if good.all() else int(np.argmax(~good))
+    kept_radius = float(outer_edges[kept - 1]) if kept > 0 else float(d0)
+    span = (float(outer_edges[-1]) - d0) if annulus is not None else 0.0
+    kept_fraction = float(np.clip((kept_radius - d0) / span, 0, 1)) if span > 0 else 0.0
+    return kept, kept_radius, kept_fraction
+
+
 def radial_path(
     curve,
     regions: FTRegions | None = None,
@@ -154,90 +289,32 @@ def radial_path(
         entry = catalog.get(curve.name)
         if entry is not None and entry.design_q is not None and entry.robot.describe() == robot.describe():
             design_q = entry.design_q
-    edges = curve.bin_edges
-    first = int(np.clip(np.searchsorted(edges, d0, side="right") - 1, 0, curve.bins - 1))
-    annulus = regions.design_annulus
-    if annulus is None:
-        last = first  # the design point is outside W: nothing to cross
-    else:
-        last = int(np.clip(np.searchsorted(edges, annulus[1], side="left") - 1, first, curve.bins - 1))
-    bins = np.arange(first, last + 1)
-    if not np.all(np.isfinite(curve.max_k[bins])):
-        raise ValueError("the curve has empty bins along the path; refine it (refine=True) first")
-    tau = regions.threshold
-
+    # The bins to cross, then the walk that stays at max K (jumping where it
+    # must), then the continuous alternative and how far it keeps K.
+    bins = _path_bins(curve, d0, regions.design_annulus)
     max_k = np.asarray(curve.max_k[bins], np.float64)
-    lo, hi = edges[bins], edges[bins + 1]
     maxima = _on_ray(robot, curve.argmax_q[bins])  # the curve's maximizing configurations
-    start = _on_ray(robot, np.asarray(design_q, np.float64)[None]) if design_q is not None else maxima[:1]
-
-    def follow(i, q_i):
-        """Follow the local maximum from configuration q_i at path bin i through the bins after it."""
-        fq, fk, fd = follow_branch(
-            robot, curve.failures, q_i[0], lo[i + 1 :], hi[i + 1 :], grid=curve.grid, pad_to=curve.bins
-        )  # one compilation per bin count
-        fq = _on_ray(robot, fq)
-        previous = q_i
-        for j in range(fq.shape[0]):
-            fq[j : j + 1] = previous = _closest_mirror(robot, fq[j : j + 1], previous)
-        return fq, fk, fd
-
-    # Stay at max K: follow the branch while it attains max K; where it falls
-    # short, jump to the curve's maximizing configuration and follow from there.
-    q = np.empty_like(maxima)
-    dist = np.empty(bins.size)
-    continued = max_k.copy()
-    jumps = []
-    i, q_i, d_i = 0, _closest_mirror(robot, maxima[:1], start), float(curve.argmax_distance[bins[0]])
-    alternative = None
-    while True:
-        q[i], dist[i] = q_i[0], d_i
-        if i == bins.size - 1:
-            break
-        fq, fk, fd = follow(i, q_i)
-        if alternative is None:
-            alternative = (fq, fk, fd)
-        short = fk < max_k[i + 1 :] - jump_rtol * np.abs(max_k[i + 1 :])
-        stop = int(np.argmax(short)) if short.any() else fk.size
-        q[i + 1 : i + 1 + stop], dist[i + 1 : i + 1 + stop] = fq[:stop], fd[:stop]
-        continued[i + 1 : i + 1 + stop] = fk[:stop]
-        if stop == fk.size:
-            break
-        i += stop + 1
-        continued[i] = fk[stop]
-        q_i = _closest_mirror(robot, maxima[i : i + 1], fq[stop : stop + 1])
-        d_i = float(curve.argmax_distance[bins[i]])
-        # A maximum within jump_angle of where the branch got to is that branch,
-        # which the follower did not quite reach: catch up, no reconfiguration.
-        if np.max(np.abs(_wrap(q_i[0] - fq[stop]))) > jump_angle:
-            jumps.append(i)
-    jumps = np.asarray(jumps, int)
-    steps = joint_motion(q)
-
-    # The continuous alternative: the first branch, followed on past the first jump.
-    if alternative is not None:
-        fq = np.concatenate([q[:1], alternative[0]])
-        fk = np.concatenate([max_k[:1], alternative[1]])
-        fd = np.concatenate([dist[:1], alternative[2]])
-    else:
-        fq, fk, fd = q.copy(), max_k.copy(), dist.copy()
-    good = fk >= tau * (1 - regions.rtol)
-    kept = bins.size if good.all() else int(np.argmax(~good))
-    kept_radius = float(hi[kept - 1]) if kept > 0 else float(d0)
-    span = (float(hi[-1]) - d0) if annulus is not None else 0.0
-    kept_fraction = float(np.clip((kept_radius - d0) / span, 0, 1)) if span > 0 else 0.0
-    follow_motion = float(np.degrees(np.sum(joint_motion(fq[: max(kept, 1)]))))
+    walk = _stay_at_max_k(
+        curve, bins, max_k, maxima, _start_configuration(robot, maxima, design_q), jump_rtol, jump_angle
+    )
+    steps = joint_motion(walk.q)
+    fq, fk, fd = _continuous_alternative(walk, max_k)
+    outer_edges = curve.bin_edges[bins + 1]
+    kept, kept_radius, kept_fraction = _kept_extent(
+        fk, outer_edges, regions.threshold, regions.rtol, d0, regions.design_annulus
+    )
+    jumps = walk.jumps
     return RadialPath(
-        threshold=tau,
+        threshold=regions.threshold,
         design_distance=float(d0),
-        annulus=annulus,
+        annulus=regions.design_annulus,
         bins=bins,
-        distance=dist,
-        q=q,
+        distance=walk.distance,
+        q=walk.q,
         max_k=max_k,
-        continued_k=continued,
+        continued_k=walk.continued_k,
         jumps=jumps,
-        jump_distances=edges[bins[jumps]],
+        jump_distances=curve.bin_edges[bins[jumps]],
         joint_motion_deg=float(np.degrees(steps.sum())),
         reconfiguration_deg=float(np.degrees(steps[jumps - 1].sum())) if jumps.size else 0.0,
         follow_q=fq,
@@ -245,5 +322,5 @@ def radial_path(
         follow_distance=fd,
         follow_kept_radius=kept_radius,
         follow_kept_fraction=kept_fraction,
-        follow_joint_motion_deg=follow_motion,
+        follow_joint_motion_deg=float(np.degrees(np.sum(joint_motion(fq[: max(kept, 1)])))),
     )
