@@ -14,6 +14,7 @@ from helpers import numpy_reduced_sigmas
 
 import ftws
 from ftws.maps import refine as _refine
+from ftws.maps.refine import discovery as _discovery
 
 SQRT_2_3 = math.sqrt(2 / 3)
 BINS = 40  # one bin count (one compiled shape) for every curve here
@@ -105,6 +106,37 @@ def test_gradient_is_finite_where_a_reduced_jacobian_is_isotropic():
     sig, grad = (np.asarray(a) for a in _refine.sigmas_and_gradients(robot, space, q[1:], 1))
     assert np.all(np.isfinite(grad))
     np.testing.assert_allclose(sig[0], reduced[1], rtol=1e-12)
+
+
+# ------------------------------------------------------- branch bookkeeping
+def test_branches_keep_distinct_maxima_best_first_and_identify_mirror_images():
+    # A planar arm at q and at -q (its mirror image), or at q + 2 pi, has the
+    # same K and |p|: one local maximum, not three.
+    robot = ftws.Planar([1.0, 1.0, 1.0])
+    branches = _discovery.Branches(robot, joints=[1, 2], bins=2, keep=2)
+    a, b, c = np.array([0.0, 0.4, -1.0]), np.array([0.0, 1.2, 0.7]), np.array([0.0, 2.0, 0.1])
+    q = np.stack([a, -a, a + [0, 2 * np.pi, 0], b, c])
+    k = np.array([0.5, 0.5, 0.5, 0.7, 0.1])
+    assert branches.merge(np.zeros(5, int), q, k) == 1
+    np.testing.assert_array_equal(branches.k[0], [0.7, 0.5])  # c, the third distinct one, does not fit
+    np.testing.assert_array_equal(branches.q[0, 0], b)
+    assert branches.fresh[0].all() and not np.isfinite(branches.k[1]).any()
+    # The same maxima again, within the tolerance: nothing new, nothing raised.
+    assert branches.merge(np.zeros(2, int), np.stack([b + 1e-5, a]), np.array([0.7, 0.5])) == 0
+    assert not branches.fresh.any()
+    # A better maximum 0.05 rad from b (beyond the tolerance) is a new branch and pushes a out.
+    d = b + [0, 0, 0.05]
+    assert branches.merge(np.array([0]), d[None], np.array([0.9])) == 1
+    np.testing.assert_array_equal(branches.k[0], [0.9, 0.7])
+    np.testing.assert_array_equal(branches.fresh[0], [True, False])
+
+
+def test_wrap_angle_maps_into_minus_pi_to_pi():
+    angles = np.array([-3 * np.pi, -np.pi, 0.0, np.pi, 2.5 * np.pi, 7.0])
+    wrapped = _discovery.wrap_angle(angles)
+    assert np.all((wrapped >= -np.pi) & (wrapped < np.pi))
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
+    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
 
 
 # ------------------------------------------------- reported values are exact

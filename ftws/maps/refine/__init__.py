@@ -14,8 +14,8 @@ The pieces, one module per concept:
   (sub)gradients, the moving joints (:class:`JointSpace`);
 - :mod:`~ftws.maps.refine.qp`: the small dense QP of each step, by a
   primal-dual interior point method (a fixed number of steps, so it vmaps);
-- :mod:`~ftws.maps.refine.sqp`: one SQP maximization from a start
-  (:func:`maximize_k`);
+- :mod:`~ftws.maps.refine.sqp`: one SQP maximization from a start, vmapped
+  over many (:func:`~ftws.maps.refine.sqp.maximize_k`);
 - :mod:`~ftws.maps.refine.discovery`: where searches start (a fixed
   discovery grid, hops into neighbouring basins) and which distinct local
   maxima a bin keeps;
@@ -27,6 +27,5 @@ The pieces, one module per concept:
 
 from ftws.maps.refine.continuation import follow_branch, max_k_at, refine_curve
 from ftws.maps.refine.model import JointSpace, sigmas_and_gradients
-from ftws.maps.refine.sqp import maximize_k
 
-__all__ = ["JointSpace", "follow_branch", "max_k_at", "maximize_k", "refine_curve", "sigmas_and_gradients"]
+__all__ = ["JointSpace", "follow_branch", "max_k_at", "refine_curve", "sigmas_and_gradients"]
