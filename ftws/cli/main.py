@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     except UsageError as exc:
-        print(f"ftws: error: {one_line(exc)}", file=sys.stderr)
+        print(f"ftws: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("ftws: interrupted", file=sys.stderr)

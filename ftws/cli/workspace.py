@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
@@ -139,6 +142,9 @@ def run(args) -> int:
     check_output_file("workspace", "-o", output, inputs=[entry.source])
     if not args.no_plot:
         check_output_file("workspace", "-o", output.with_suffix(".png"), inputs=[entry.source])
+    result: Any  # a SpatialFTWS or a LockedJointFTWS, and summary and draw the functions for it
+    summary: Callable[[Any], list]
+    draw: Callable[..., Figure]
     if spatial:
         bins = tuple(args.bins)
         check_result_size("workspace", "--bins", " ".join(map(str, bins)), spatial_file_bytes(request.robot, bins))

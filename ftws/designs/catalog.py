@@ -20,6 +20,7 @@ import math
 import os
 import pathlib
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -273,7 +274,7 @@ def _entry_from_table(doc, default_name: str) -> CatalogEntry:
     design_q = doc.get("design_q")
     if design_q is not None:
         design_q = tuple(_numbers("design_q", design_q, robot.n_joints))
-    optional = {key: _number(key, doc[key]) for key in ("k_opt", "design_distance") if key in doc}
+    optional: dict[str, Any] = {key: _number(key, doc[key]) for key in ("k_opt", "design_distance") if key in doc}
     return CatalogEntry(
         name=_text("name", doc.get("name", default_name)),
         robot=robot,

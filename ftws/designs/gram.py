@@ -272,7 +272,7 @@ def _cluster(values, tol) -> np.ndarray:
     merged = np.empty(len(order), dtype=np.intp)
     n_labels = 0
     for b in range(len(order)):
-        earlier = np.flatnonzero(np.max(np.abs(reps[:b] - reps[b]), axis=1) <= tol) if b else []
+        earlier = np.flatnonzero(np.max(np.abs(reps[:b] - reps[b]), axis=1) <= tol) if b else np.zeros(0, np.intp)
         if len(earlier):
             merged[b] = merged[earlier[0]]
         else:

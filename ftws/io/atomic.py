@@ -155,7 +155,7 @@ def _is_stale(pid: int, written: float) -> bool:
 def remove_stale_temporaries(target: Path) -> list[Path]:
     """Remove the temporaries that killed writes of ``target`` left beside it; returns them."""
     pattern = re.compile(rf"^\.{re.escape(target.name)}\.(\d+)\.[0-9a-f]+(\.[^.]*)?$")
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(target.parent))
     except FileNotFoundError:

@@ -55,9 +55,9 @@ def _keep_masks(n: int, k: int, size: int) -> np.ndarray:
     subsets = list(itertools.combinations(range(n), size))
     mask = np.zeros((len(sets), len(subsets)))
     for i, failed in enumerate(sets):
-        failed = set(failed)
+        locked = set(failed)
         for j, sub in enumerate(subsets):
-            mask[i, j] = not failed.intersection(sub)
+            mask[i, j] = not locked.intersection(sub)
     return mask
 
 

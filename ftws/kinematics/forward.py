@@ -7,6 +7,7 @@ batched over any leading axes with ``jax.vmap`` by :func:`batched`.
 from __future__ import annotations
 
 import functools
+from typing import cast
 
 import jax
 import jax.numpy as jnp
@@ -61,7 +62,7 @@ def planar_columns(robot: Planar, q):
     for lx, ly in links[-2::-1]:
         tails.append((lx + tails[-1][0], ly + tails[-1][1]))
     tails = tails[::-1]
-    columns = [(-ty, tx) for tx, ty in tails]  # R90 (p - p_i)
+    columns: list[tuple] = [(-ty, tx) for tx, ty in tails]  # R90 (p - p_i)
     if robot.task == "pose":
         columns = [col + (robot.length_scale,) for col in columns]
     return columns, tails[0]
@@ -82,7 +83,10 @@ def dh_frames_columns(robot: DH, q):
     dtype = jnp.result_type(*q)
     d_, a_, alpha, offset = (jnp.asarray(v, dtype) for v in (robot.d, robot.a, robot.alpha, robot.offset))
     one, zero = 1.0, 0.0
-    x, y, z, o = (one, zero, zero), (zero, one, zero), (zero, zero, one), (zero, zero, zero)
+    x: tuple = (one, zero, zero)
+    y: tuple = (zero, one, zero)
+    z: tuple = (zero, zero, one)
+    o: tuple = (zero, zero, zero)
     origins, axes = [o], []
     for i in range(n):
         theta = offset[i] if robot.prismatic[i] else q[i] + offset[i]
@@ -110,7 +114,8 @@ def dh_columns(robot: DH, q):
         else:
             linear, angular = _cross(zi, tuple(pr - orr for pr, orr in zip(p, oi))), zi
         if robot.task == "full":
-            linear = linear + tuple(robot.length_scale * w for w in angular)
+            scale = cast(float, robot.length_scale)  # set for every full-pose arm (checked when it is built)
+            linear = linear + tuple(scale * w for w in angular)
         columns.append(linear)
     return columns, p
 

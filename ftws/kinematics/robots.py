@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any, cast
 
 import jax
 import numpy as np
+from numpy.typing import ArrayLike
 
 _PLANAR_TASKS = ("position", "pose")
 _DH_TASKS = ("position", "full")
@@ -79,7 +81,7 @@ class Planar:
         ftws.position(arm, np.zeros(3))  # [2.3, 0.0]
     """
 
-    lengths: np.ndarray  # (n,)
+    lengths: ArrayLike  # (n,)
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
     length_scale: float = dataclasses.field(default=1.0, metadata=dict(static=True))
 
@@ -158,11 +160,12 @@ class DH:
         arm = ftws.DH(d=[0, 0, 0, 0, 0], a=[1, 1, 1, 1, 1], alpha=[np.pi / 2, 0, np.pi / 2, 0, 0])
     """
 
-    d: np.ndarray  # (n,)
-    a: np.ndarray  # (n,)
-    alpha: np.ndarray  # (n,) radians
-    offset: np.ndarray | None = None  # (n,)
-    prismatic: tuple = dataclasses.field(default=None, metadata=dict(static=True))
+    d: ArrayLike  # (n,)
+    a: ArrayLike  # (n,)
+    alpha: ArrayLike  # (n,) radians
+    offset: ArrayLike | None = None  # (n,)
+    # n bools once constructed; given as None (all revolute) or any sequence of n bools.
+    prismatic: Any = dataclasses.field(default=None, metadata=dict(static=True))
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
     length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
     # Ranges of prismatic joints for grids: static, they are grid structure.
@@ -227,7 +230,7 @@ class DH:
         total = 0.0
         for i, is_prismatic in enumerate(self.prismatic):
             if is_prismatic:
-                lo, hi = self.prismatic_range
+                lo, hi = cast(tuple, self.prismatic_range)  # required with any prismatic joint
                 total += a[i] + max(abs(d[i] + lo), abs(d[i] + hi))
             else:
                 total += math.hypot(a[i], d[i])

@@ -21,7 +21,7 @@ from ftws.io.provenance import provenance
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.measures import failure_label
-from ftws.kinematics.robots import robot_from_description
+from ftws.kinematics.robots import DH, Planar, robot_from_description
 from ftws.maps.curve_grid import evaluate_at, scan_grid
 from ftws.maps.refine import refine_curve
 from ftws.maps.regions import write_regions
@@ -52,7 +52,7 @@ class MaxKCurve:
     ``metadata["cache"]``: ``"hit"``, ``"miss"`` or ``"overwrite"``.
     """
 
-    robot: object
+    robot: Planar | DH
     failures: int
     bin_edges: np.ndarray  # (B + 1,)
     max_k: np.ndarray  # (B,)

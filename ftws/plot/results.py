@@ -9,6 +9,8 @@ for a result's type from :data:`PLOTTERS`; ``ftws plot FILE`` calls it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from matplotlib.figure import Figure
 
 from ftws.maps.curve import MaxKCurve
@@ -17,7 +19,7 @@ from ftws.maps.spatial import SpatialFTWS
 from ftws.plot.curve import plot_curve
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
-PLOTTERS: dict[type, object] = {
+PLOTTERS: dict[type, Callable[..., Figure]] = {
     MaxKCurve: plot_curve,
     LockedJointFTWS: plot_locked_ftws,
     SpatialFTWS: plot_spatial_ftws,

@@ -8,6 +8,7 @@ are left alone.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -17,7 +18,7 @@ from ftws.io.atomic import atomic_write
 
 # Paper-quality defaults: fonts readable at column width, TrueType fonts in
 # PDF (editable, no Type 3), text kept as text in SVG.
-STYLE = {
+STYLE: dict[Any, Any] = {  # matplotlib rcParams
     "font.size": 9.0,
     "axes.titlesize": 9.0,
     "axes.labelsize": 9.0,
@@ -61,7 +62,8 @@ def save_figure(fig: Figure, path, dpi: float | None = None) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     # The temporary name keeps the suffix: matplotlib and readers go by it.
     with atomic_write(path, suffix=path.suffix) as tmp, matplotlib.rc_context(STYLE):
-        fig.savefig(tmp, format=fmt, **({} if dpi is None else {"dpi": dpi}))
+        options: dict[str, Any] = {} if dpi is None else {"dpi": dpi}
+        fig.savefig(tmp, format=fmt, **options)
     return path
 
 

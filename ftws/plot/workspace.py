@@ -137,7 +137,9 @@ def plot_spatial_ftws(result: SpatialFTWS, path=None, ax=None, *, show_joints: b
         fig, ax = new_figure(ax, figsize=(4.2, 5.2))
         extent = (result.rho_edges[0], result.rho_edges[-1], result.z_edges[0], result.z_edges[-1])
         shade = np.where(result.ftws, 2.0, np.where(result.reachable, 1.0, np.nan))
-        cmap = matplotlib.colors.ListedColormap([WORKSPACE_COLOUR, matplotlib.colors.to_rgba(FTWS_COLOUR, 0.6)])
+        cmap = matplotlib.colors.ListedColormap(
+            np.array([matplotlib.colors.to_rgba(WORKSPACE_COLOUR), matplotlib.colors.to_rgba(FTWS_COLOUR, 0.6)])
+        )
         ax.imshow(
             shade.T,
             origin="lower",

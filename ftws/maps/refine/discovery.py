@@ -112,7 +112,7 @@ class Branches:
             pool_k = np.concatenate([self.k[b][old], ks])
             pool_new = np.r_[np.zeros(old.sum(), bool), np.ones(ks.size, bool)]
             canon = _canonical(self.robot, pool_q[:, self.joints])
-            chosen = []
+            chosen: list[int] = []
             # Hysteresis: a newcomer must beat a kept maximum by more than
             # rounding, or points of one plateau would displace each other forever.
             margin = 1e-12 * max(np.max(np.abs(pool_k)), 1e-300)
