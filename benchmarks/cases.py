@@ -55,7 +55,7 @@ CURVES = [
     CurveCase("spatial 7-DOF position k=1", DH7_POSITION, 1, 10, 8, 1 << 14, 1 << 16),
 ]
 
-# Targets of issue 5 (float32, end to end, ratio to batched numpy SVD in the same run).
+# Targets of the kernel benchmarks (float32, end to end, ratio to batched numpy SVD in the same run).
 TARGETS = {"planar 3R k=1": 100.0, "planar 4R k=2": 100.0, "spatial 7-DOF position k=1": 30.0}
 
 # Grid resolutions of the scaling sweep (planar 3R, k = 1, float32): 2^14 .. 2^26 points.

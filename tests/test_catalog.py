@@ -1,4 +1,4 @@
-"""The robot catalog (issue 2, part 8) and robot files read by ``resolve``."""
+"""The robot catalog and the robot files read by ``resolve``."""
 
 import json
 import math
