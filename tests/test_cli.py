@@ -377,3 +377,14 @@ def test_python_m_ftws_error(tmp_path):
     assert proc.returncode == 1 and not proc.stdout
     assert proc.stderr.startswith("ftws: error: ") and proc.stderr.count("\n") == 1, proc.stderr
     assert str(path) in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_damaged_cache_file_is_recomputed_with_a_one_line_warning(capsys, tmp_path):
+    h5 = tmp_path / "c.h5"
+    assert run(capsys, "curve", ROBOT, *SMALL, "--no-refine", "-o", str(h5), "--no-plot")[0] == 0
+    with h5py.File(h5, "r+") as f:  # one value changed behind the checksum's back: K no longer min of sigmas
+        f["max_k"][3] = f["max_k"][3] * 1.5
+    code, out, err = run(capsys, "curve", ROBOT, *SMALL, "--no-refine", "-o", str(h5), "--no-plot")
+    assert code == 0 and "loaded from cache" not in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ftws: warning: ") and str(h5) in lines[0], err

@@ -16,10 +16,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
 from ftws._version import __version__
 from ftws.cli import curve, info, paper, plot, robots, workspace
-from ftws.cli.common import ROBOT_HELP, Command, Parser, UsageError, one_line
+from ftws.cli.common import ROBOT_HELP, Command, Parser, UsageError, one_line, warn
 
 COMMANDS: list[Command] = [curve.COMMAND, workspace.COMMAND, paper.COMMAND, plot.COMMAND, info.COMMAND, robots.COMMAND]
 
@@ -48,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    warn(str(message))
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     debug = bool(os.environ.get("FTWS_DEBUG"))
@@ -56,7 +61,11 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         if args.command is None:
             raise UsageError("choose a command: " + ", ".join(c.name for c in COMMANDS) + " (see `ftws --help`)")
-        return int(args.run(args) or 0)
+        with warnings.catch_warnings():
+            # A library warning (a damaged cache file recomputed, say) is one line like our own.
+            warnings.simplefilter("default")
+            warnings.showwarning = _warning_line
+            return int(args.run(args) or 0)
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
     except UsageError as exc:
