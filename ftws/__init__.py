@@ -11,9 +11,14 @@ module named after it, in a subpackage by layer:
 * ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
 * ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
 
-Each layer imports only the ones before it in this list.
+Each layer imports only the ones before it in this list.  ``ftws.kernel.devices`` comes first:
+it gives JAX one CPU device per core before JAX starts its backends.
 """
 
+# isort: off
+from ftws.kernel import devices as _devices  # noqa: F401  (first: it must run before JAX starts)
+
+# isort: on
 from ftws._version import __version__
 from ftws.designs.catalog import CatalogEntry, catalog, load_robot_file, resolve, write_robot_file
 from ftws.designs.gram import (

@@ -1,4 +1,4 @@
-"""What produced a result: versions, devices, dtype, wall time (stored in every result file)."""
+"""What produced a result: versions, devices (and how many CPU devices ftws chose), dtype, wall time."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import jax
 import numpy as np
 
 from ftws._version import __version__
+from ftws.kernel import devices
 
 
 def provenance(dtype, wall_time: float) -> dict:
@@ -19,6 +20,9 @@ def provenance(dtype, wall_time: float) -> dict:
         "devices": [str(d) for d in jax.devices()],
         "backend": jax.default_backend(),
         "processes": jax.process_count(),
+        # How many CPU devices ftws asked JAX for, and why (ftws.kernel.devices); None: left to JAX.
+        "cpu_devices": devices.CHOICE["cpu_devices"],
+        "cpu_devices_reason": devices.CHOICE["cpu_devices_reason"],
         "dtype": str(np.dtype(dtype)),
         "wall_time_s": wall_time,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
