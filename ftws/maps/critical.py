@@ -25,12 +25,10 @@ import numpy as np
 
 from ftws.designs.catalog import CatalogEntry
 from ftws.io.provenance import provenance
-from ftws.kernel import measures
+from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, joint_grid
-from ftws.kernel.progress import progress_bar
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH, Planar
-from ftws.maps.curve_grid import fold_chunk
 
 DEFAULT_CHUNK = 1 << 14
 
@@ -112,15 +110,29 @@ def cell_index(coords, bounds, bins):
     return index
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "bounds", "bins", "chunk_size"), donate_argnums=(3, 4))
-def _singular_step(robot, base_digits, n_valid, best, best_q, *, grid, bounds, bins, chunk_size):
-    measures.TRACES["singular_step"] += 1
-    q = grid.points(base_digits, chunk_size, best_q.dtype)
+def _singular_kernel(replicated, chunk, *, bounds, bins):
+    """sigma_min(J) and cross-section cell of every point of a chunk (a kernel of :func:`ftws.kernel.engine.scan`)."""
+    robot, reach = replicated
+    q = chunk.points(reach.dtype)
     sigma = jax.vmap(lambda qi: sigma_min_single(robot, qi))(q)
     cells = jax.vmap(lambda qi: cell_index(section_coordinates_single(robot, qi), bounds, bins))(q)
-    valid = jnp.arange(chunk_size) < n_valid
-    # fold_chunk keeps per-cell maxima: the smallest sigma is the largest -sigma.
-    return fold_chunk(best, best_q, -sigma, q, cells, valid, math.prod(bins))
+    return {"sigma": engine.Contribution(sigma, cells, lambda point: chunk.points_at(point, reach.dtype))}
+
+
+def scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress):
+    """Per cross-section cell, the smallest sigma_min(J) on the grid (+inf where no point lands) and its q."""
+    best = engine.scan(
+        _singular_kernel,
+        {"sigma": engine.Min((math.prod(bins),), np.dtype(dtype), payload=(robot.n_joints,))},
+        grid,
+        chunk_size,
+        (robot, np.asarray(robot.reach(), dtype)),
+        statics=dict(bounds=bounds, bins=bins),
+        progress=progress,
+        desc="singular image",
+        name="singular_step",
+    )["sigma"]
+    return best.value, best.payload
 
 
 def _minor_residual(robot, q, scale):
@@ -249,16 +261,8 @@ def singular_image(
     chunk_size = int(min(chunk_size, grid.size))
     start = time.perf_counter()
     with measures.precision(dtype):
-        best = jnp.full((math.prod(bins),), -jnp.inf, dtype)
-        best_q = jnp.zeros((math.prod(bins), robot.n_joints), dtype)
-
-        with progress_bar(math.ceil(grid.size / chunk_size), progress, "singular image") as bar:
-            for base, n_valid in grid.chunks(chunk_size):
-                best, best_q = _singular_step(
-                    robot, base, n_valid, best, best_q, grid=grid, bounds=bounds, bins=bins, chunk_size=chunk_size
-                )
-                bar.update()
-        grid_sigma = -np.asarray(best, dtype=np.float64)
+        grid_sigma, best_q = scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress)
+        grid_sigma = np.asarray(grid_sigma, dtype=np.float64)
         seeds = np.asarray(best_q)[grid_sigma <= threshold]
         if seeds.shape[0]:
             # Padded to a power of two so that calls share compiled shapes.

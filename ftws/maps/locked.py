@@ -53,10 +53,9 @@ from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
 from ftws.io.provenance import provenance
-from ftws.kernel import measures
+from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid
 from ftws.kernel.measures import failure_label
-from ftws.kernel.progress import progress_bar
 from ftws.kinematics.robots import DH, Planar, check_failures, robot_from_description
 from ftws.maps.critical import critical_radii, signed_sums
 
@@ -228,54 +227,61 @@ def reach_terms_single(lengths, locks, radii, failed, member, based):
     return rho_max - base, rho_min, hole
 
 
-def _fold_min(best, best_locks, values, locks, valid):
-    """Running minimum over lock grid chunks, with the locks attaining it.
-
-    Strict <: ties keep the earlier chunk, so the result does not depend on
-    the chunk size.
-    """
-    values = jnp.where(valid.reshape((-1,) + (1,) * (values.ndim - 1)), values, jnp.inf)
-    chunk_best = jnp.min(values, axis=0)
-    chunk_locks = locks[jnp.argmin(values, axis=0)]
-    better = chunk_best < best
-    return jnp.where(better, chunk_best, best), jnp.where(better[..., None], chunk_locks, best_locks)
-
-
 def based_sets(n: int, k: int) -> np.ndarray:
     """Indices into ``failure_sets(n, k)`` of the sets that lock joint 1."""
     return np.asarray([c for c, fs in enumerate(measures.failure_sets(n, k)) if 0 in fs], dtype=np.int32)
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "chunk_size"), donate_argnums=(4,))
-def _lock_step(lengths, radii, base_digits, n_valid, state, *, grid, chunk_size):
-    """Fold one chunk of the lock grid into the running extremes (see :func:`reach_terms_single`)."""
-    measures.TRACES["lock_step"] += 1
-    n, k = lengths.shape[0], len(grid.joints)
+def _lock_kernel(replicated, chunk):
+    """The reach terms of every failure set at every lock of a chunk (a kernel of :func:`ftws.kernel.engine.scan`).
+
+    Every lock reaches every bin (failure set, or failure set and radius):
+    the carry keeps, per bin, the smallest term and the lock attaining it.
+    """
+    lengths, radii = replicated
+    n, k = lengths.shape[0], len(chunk.grid.joints)
     failed, member = segment_structure(n, k)
     based = based_sets(n, k)
-    locks = grid.points(base_digits, chunk_size, radii.dtype)  # (chunk, k)
+    locks = chunk.points(radii.dtype)  # (chunk, k)
     outer, inner, hole = jax.vmap(lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based))(locks)
-    assert hole.shape == (chunk_size, based.size, radii.shape[0]), hole.shape
-    valid = jnp.arange(chunk_size) < n_valid
-    out = {}
-    out["outer"], out["outer_locks"] = _fold_min(state["outer"], state["outer_locks"], outer, locks, valid)
-    # The annulus' inner radius is the largest rho_min: a minimum of -rho_min.
-    out["inner"], out["inner_locks"] = _fold_min(state["inner"], state["inner_locks"], -inner, locks, valid)
-    out["hole"], out["hole_locks"] = _fold_min(state["hole"], state["hole_locks"], hole, locks, valid)
-    return out
-
-
-def _initial_state(n_sets, n_based, n_radii, k, dtype):
-    inf = functools.partial(jnp.full, fill_value=jnp.inf, dtype=dtype)
-    zeros = functools.partial(jnp.zeros, dtype=dtype)
+    assert hole.shape == chunk.shape + (based.size, radii.shape[0]), hole.shape
+    at = lambda point: chunk.points_at(point, radii.dtype)
     return {
-        "outer": inf((n_sets,)),
-        "outer_locks": zeros((n_sets, k)),
-        "inner": inf((n_sets,)),
-        "inner_locks": zeros((n_sets, k)),
-        "hole": inf((n_based, n_radii)),
-        "hole_locks": zeros((n_based, n_radii, k)),
+        "outer": engine.Contribution(outer, payload=at),
+        # The annulus' inner radius is the largest rho_min: a minimum of -rho_min.
+        "inner": engine.Contribution(-inner, payload=at),
+        "hole": engine.Contribution(hole, payload=at),
     }
+
+
+def scan_locks(lengths, radii, grid: JointGrid, chunk_size: int, dtype, progress: bool) -> dict:
+    """Stream the lock grid: per failure set the smallest reach terms and their locks.
+
+    The carry is three per-bin minima with their locks, the state :func:`margins_from_state` reads.
+    """
+    n, k = lengths.size, len(grid.joints)
+    n_sets, n_based = math.comb(n, k), math.comb(n - 1, k - 1)
+    dtype = np.dtype(dtype)
+    folds = {
+        "outer": engine.Min((n_sets,), dtype, payload=(k,)),
+        "inner": engine.Min((n_sets,), dtype, payload=(k,)),
+        "hole": engine.Min((n_based, radii.size), dtype, payload=(k,)),
+    }
+    out = engine.scan(
+        _lock_kernel,
+        folds,
+        grid,
+        chunk_size,
+        (np.asarray(lengths, dtype), np.asarray(radii, dtype)),
+        cost=n_sets + n_based * radii.size,
+        progress=progress,
+        desc=f"FTWS k={k}",
+        name="lock_step",
+    )
+    state = {}
+    for key, best in out.items():
+        state[key], state[key + "_locks"] = best.value, best.payload
+    return state
 
 
 def margins_from_state(state, radii, n, k):
@@ -565,19 +571,13 @@ def _compute(robot, k, resolution, n_radii, snap_tol, dtype, chunk_size, progres
     pad = np.full(max(slots - critical.size - closure.size, 0), reach)
     radii = np.sort(np.concatenate([np.linspace(0.0, reach, n_radii), critical, closure, pad]))
     grid = _lock_grid(k, resolution)
-    n_sets = math.comb(n, k)
     n_based = math.comb(n - 1, k - 1)
     if chunk_size is None:
         chunk_size = max(1, _BLOCK // (n_based * radii.size))
     chunk_size = int(min(chunk_size, grid.size))
     start = time.perf_counter()
     with measures.precision(dtype):
-        state = _initial_state(n_sets, n_based, radii.size, k, dtype)
-        lengths_j, radii_j = jnp.asarray(lengths, dtype), jnp.asarray(radii, dtype)
-        with progress_bar(math.ceil(grid.size / chunk_size), progress, f"FTWS k={k}") as bar:
-            for base, n_valid in grid.chunks(chunk_size):
-                state = _lock_step(lengths_j, radii_j, base, n_valid, state, grid=grid, chunk_size=chunk_size)
-                bar.update()
+        state = scan_locks(lengths, radii, grid, chunk_size, dtype, progress)
         margin, binding = margins_from_state(state, radii, n, k)
     radii, first = np.unique(radii, return_index=True)
     margin, binding = margin[:, first], binding[:, first]

@@ -21,7 +21,7 @@ points thin out like rho, by one more cell): the FTWS found contains the
 exact one's cells and its boundary is within about dilation + 1 cells of the
 exact boundary.  The critical-value curves come from
 :func:`ftws.singular_image`.  The grid is split across every device and
-process as for :func:`ftws.max_k_curve` (:mod:`ftws.kernel.sharding`).
+process as for :func:`ftws.max_k_curve` (:mod:`ftws.kernel.engine`).
 """
 
 from __future__ import annotations
@@ -40,9 +40,8 @@ from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
 from ftws.io.provenance import provenance
-from ftws.kernel import measures, sharding
+from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
-from ftws.kernel.progress import progress_bar
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH, check_failures, robot_from_description
 from ftws.maps.critical import cell_index, singular_image
@@ -163,48 +162,32 @@ def cells_single(robot, q, grid, reach, bins, phi_bins):
     return cell2, cell3, cell2_previous, digits
 
 
-def _occupancy_chunks(
-    replicated, first_chunk, end_chunk, base_digits, occupied, *, grid, bins, phi_bins, chunk_size, last_valid, chunks
-):
-    """Mark the cells hit by chunks first_chunk .. first_chunk + chunks - 1 (those below end_chunk).
+def _occupancy_kernel(replicated, chunk, *, bins, phi_bins):
+    """The cells hit along the chords of every point of a chunk (a kernel of :func:`ftws.kernel.engine.scan`).
 
-    ``base_digits`` are the grid digits of chunk first_chunk's first point;
-    chunk j's points follow it by j * chunk_size + 0 .. chunk_size - 1.
-    The last chunk of the grid holds ``last_valid`` points.  A body for
-    :func:`ftws.kernel.sharding.scan_chunks`: each device marks its own chunks,
-    and the devices' cell sets are OR-ed afterwards.
+    Three cell sets, each an OR over the grid: the intact arm's (rho, z) cells,
+    the (rho, phi, z) cells of joint 1 locked at 0, and per gridded joint and
+    grid value of it the (rho, z) cells with that joint locked there.
     """
-    measures.TRACES["occupancy_step"] += 1
-    robot, reach, n_chunks = replicated
+    robot, reach = replicated
+    grid = chunk.grid
     n_cells = bins[0] * bins[1]
     n_grid = len(grid.joints)
-    offsets = jnp.arange(chunk_size, dtype=jnp.int32)
-
-    def one_chunk(j, occupied):
-        chunk = first_chunk + j
-        q = grid.points(base_digits, chunk_size, reach.dtype, offset=j * chunk_size)
-        cell2, cell3, cell2_previous, lock_digits = jax.vmap(
-            lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins)
-        )(q)  # (chunk, S) x 3, (chunk, J)
-        valid = (chunk < end_chunk) & ((chunk < n_chunks - 1) | (offsets < last_valid))
-        valid = valid[:, None]
-        # Invalid points (past the grid's or this worker's end) go to a spare cell, dropped afterwards.
-        cell2 = jnp.where(valid, cell2, n_cells)
-        cell2_previous = jnp.where(valid, cell2_previous, n_cells)
-        cell3 = jnp.where(valid, cell3, n_cells * phi_bins)
-        # A slice with joint j locked must not move joint j: the last joint's slice takes the
-        # chords along the joint before it.
-        is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
-        slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
-        joint_index = jnp.broadcast_to(jnp.arange(n_grid)[None, :, None], slice_cells.shape)
-        lock_digit = jnp.broadcast_to(lock_digits[:, :, None], slice_cells.shape)
-        return {
-            "reachable": occupied["reachable"].at[cell2.ravel()].set(True),
-            "base": occupied["base"].at[cell3.ravel()].set(True),
-            "locked": occupied["locked"].at[joint_index, lock_digit, slice_cells].set(True),
-        }
-
-    return jax.lax.fori_loop(0, chunks, one_chunk, occupied)
+    q = chunk.points(reach.dtype)
+    cell2, cell3, cell2_previous, lock_digits = jax.vmap(
+        lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins)
+    )(q)  # (chunk, S) x 3, (chunk, J)
+    # A slice with joint j locked must not move joint j: the last joint's slice takes the
+    # chords along the joint before it.
+    is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
+    slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
+    joint_index = jnp.arange(n_grid, dtype=jnp.int32)[None, :, None]
+    locked = (joint_index * max(grid.resolution) + lock_digits[:, :, None]) * n_cells + slice_cells
+    return {
+        "reachable": engine.Contribution(bins=cell2),
+        "base": engine.Contribution(bins=cell3),
+        "locked": engine.Contribution(bins=locked),
+    }
 
 
 # ---------------------------------------------------------- dilation
@@ -352,40 +335,30 @@ def spatial_ftws(
 def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
     """Stream the grid: (reachable (B_rho, B_z), base (B_rho, B_phi, B_z), locked (J, G, B_rho, B_z)) cells hit.
 
-    Split across every device and process (:mod:`ftws.kernel.sharding`); a cell
+    Split across every device and process (:mod:`ftws.kernel.engine`); a cell
     set is the union of the workers' sets, so it does not depend on how.
     """
     chunk_size = int(min(chunk_size, grid.size))
-    n_chunks = math.ceil(grid.size / chunk_size)
     n_cells = bins[0] * bins[1]
-    occupied = {
-        "reachable": np.zeros(n_cells + 1, bool),
-        "base": np.zeros(n_cells * phi_bins + 1, bool),
-        "locked": np.zeros((len(grid.joints), max(grid.resolution), n_cells + 1), bool),
+    folds = {
+        "reachable": engine.Or((n_cells,)),
+        "base": engine.Or((bins[0], phi_bins, bins[1])),
+        "locked": engine.Or((len(grid.joints), max(grid.resolution)) + tuple(bins)),
     }
-    statics = dict(
-        grid=grid,
-        bins=bins,
-        phi_bins=phi_bins,
-        chunk_size=chunk_size,
-        last_valid=grid.size - (n_chunks - 1) * chunk_size,
-    )
-    with measures.precision(dtype), progress_bar(n_chunks, progress, "cross-section") as bar:
-        replicated = (robot, np.asarray(robot.reach(), dtype), np.int32(n_chunks))
-        per_worker = sharding.scan_chunks(
-            _occupancy_chunks,
-            statics,
-            replicated,
-            occupied,
-            n_chunks,
+    with measures.precision(dtype):
+        cells = engine.scan(
+            _occupancy_kernel,
+            folds,
+            grid,
             chunk_size,
-            lambda first: (grid.digits(first * chunk_size),),
-            progress=bar,
+            (robot, np.asarray(robot.reach(), dtype)),
+            statics=dict(bins=bins, phi_bins=phi_bins),
+            cost=CHORD_SAMPLES * (len(grid.joints) + 2),
+            progress=progress,
+            desc="cross-section",
+            name="occupancy_step",
         )
-    occupied = {key: value.any(axis=0) for key, value in per_worker.items()}
-    reachable = occupied["reachable"][:-1].reshape(bins)
-    base = occupied["base"][:-1].reshape(bins[0], phi_bins, bins[1])
-    locked = occupied["locked"][:, :, :-1].reshape(len(grid.joints), -1, *bins)
+    reachable, base, locked = cells["reachable"].reshape(bins), cells["base"], cells["locked"]
     return reachable, base, locked, chunk_size
 
 
@@ -414,7 +387,7 @@ def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolutio
         )
         points = image.points
     meta = provenance(dtype, time.perf_counter() - start)
-    meta.update(chunk_size=chunk_size, grid_size=grid.size, devices_used=len(jax.devices()), **sharding.describe())
+    meta.update(chunk_size=chunk_size, grid_size=grid.size, devices_used=len(jax.devices()), **engine.describe())
     if image is not None:
         meta["critical_grid"] = image.grid.describe()
     return SpatialFTWS(
