@@ -2,8 +2,8 @@
 
     python -m benchmarks.probe CASE RESOLUTION [--dtype float32] [--chunk N]
 
-prints one JSON line.  Run with XLA_FLAGS=--xla_force_host_platform_device_count=N
-to split the grid over N CPU devices.  Peak memory is the resident-set
+prints one JSON line.  Run with FTWS_CPU_DEVICES=N to split the grid over N CPU
+devices (by default ftws makes one per core).  Peak memory is the resident-set
 high-water mark (``getrusage``), once after a tiny grid of the same robot
 (imports, JIT, buffers: the floor) and once after the measured grid.
 """

@@ -183,9 +183,8 @@ def curve_case(case, dtype, quick: bool) -> dict:
 
 # ------------------------------------------------ fresh-process probes
 def probe(case: str, resolution: int, *, dtype="float32", chunk=None, devices=1, repeats=2) -> dict:
-    env = dict(os.environ)
-    if devices > 1:
-        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}").strip()
+    # ftws would otherwise give the probe one CPU device per core: say how many.
+    env = dict(os.environ, FTWS_CPU_DEVICES=str(devices))
     cmd = [sys.executable, "-m", "benchmarks.probe", case, str(resolution), "--dtype", dtype, "--repeats", str(repeats)]
     if chunk:
         cmd += ["--chunk", str(chunk)]
@@ -210,7 +209,7 @@ def chunk_lever(quick: bool) -> list[dict]:
 
 
 def devices_run(quick: bool) -> list[dict]:
-    """One and two (forced host) CPU devices on the same grid."""
+    """One and two CPU devices (FTWS_CPU_DEVICES) on the same grid."""
     out = []
     for case in cases.CURVES[:1] if quick else cases.CURVES:
         res = case.quick_resolution if quick else case.resolution

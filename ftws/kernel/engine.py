@@ -21,11 +21,14 @@ rows of the inner joints, so a kernel written on broadcastable per-joint arrays 
 terms once per value).  Chunk c holds the points c P .. c P + P - 1 (P points a chunk); the engine
 masks the points past the grid's end, so kernels never see a partial chunk.
 
-**Pipelining.**  Step j of the loop evaluates chunk j and folds chunk j - 1, which reaches it
-through the loop state.  Evaluated and folded in one step, XLA fuses the kernel into the scatter
-of the fold and then runs the whole kernel serially, point by point, inside the scatter's loop.
-The payload of a winner is computed at fold time by calling the kernel again on chunk j - 1 and
-using only its ``payload``: XLA drops the rest of that second call as dead code.
+**Pipelining.**  Step j of the loop evaluates chunk j and folds the scatters (contributions with
+``bins``) of chunk j - 1, which reach it through the loop state.  Evaluated and folded in one
+step, XLA fuses the kernel into the scatter of the fold and then runs the whole kernel serially,
+point by point, inside the scatter's loop.  The payload of a scatter's winner is computed at fold
+time by calling the kernel again on chunk j - 1 and using only its ``payload``: XLA drops the
+rest of that second call as dead code.  Reductions (contributions without ``bins``) are folded in
+the step that evaluates them: a reduction fused with the kernel is what one wants, and it spares
+writing the chunk's values out to the loop state.
 
 **Folds and ties.**  Per chunk, a bin's extreme value is found by a scatter-max (-min) over the
 chunk, and its payload is that of the *first* point attaining it; across chunks, a strictly
@@ -287,33 +290,48 @@ def _device_step(replicated, digits, first, end, carry, *, kernel, statics, fold
     def chunk_at(j):
         return Chunk(layout, digits, j * layout.rows, first + j)
 
-    def evaluate(j):
-        out = kernel(replicated, chunk_at(j), **statics)
-        if set(out) != set(folds):
-            raise ValueError(f"the kernel gives {sorted(out)}, the carry spec has {sorted(folds)}")
-        return {name: (c.values, c.bins) for name, c in out.items()}
-
-    def fold(j, carry, evaluated):
-        chunk = chunk_at(j)
+    def valid_points(chunk):
         # Points past the grid's end (in its last chunk) or past this worker's slab are masked here.
         count = jnp.where(chunk.number < n_chunks - 1, layout.points, last_valid)
         count = jnp.where(chunk.number < end, count, 0)
-        valid = (jnp.arange(layout.points, dtype=jnp.int32) < count).reshape(layout.shape)
+        return (jnp.arange(layout.points, dtype=jnp.int32) < count).reshape(layout.shape)
+
+    def evaluate(j, carry):
+        """Evaluate chunk j: fold its reductions now, return its scatters for the next step."""
+        chunk = chunk_at(j)
+        out = kernel(replicated, chunk, **statics)
+        if set(out) != set(folds):
+            raise ValueError(f"the kernel gives {sorted(out)}, the carry spec has {sorted(folds)}")
+        carry = dict(carry)
+        deferred = {}
+        for name, c in out.items():
+            if c.bins is None:  # a reduction over the points: fused with the kernel, as it should be
+                carry[name] = _fold(
+                    folds[name], carry[name], c.values, None, valid_points(chunk), c.payload, chunk.number
+                )
+            else:
+                deferred[name] = (c.values, c.bins)
+        return carry, deferred
+
+    def fold(j, carry, deferred):
+        """Fold chunk j's scatters (evaluated in the step before)."""
+        if not deferred:
+            return carry
+        chunk = chunk_at(j)
         # Called again only for its payloads: XLA drops its values as dead code.
-        wanted = any(getattr(spec, "payload", None) is not None for spec in folds.values())
+        wanted = any(getattr(folds[name], "payload", None) is not None for name in deferred)
         again = kernel(replicated, chunk, **statics) if wanted else {}
-        return {
-            name: _fold(
-                spec, carry[name], *evaluated[name], valid, getattr(again.get(name), "payload", None), chunk.number
-            )
-            for name, spec in folds.items()
-        }
+        carry = dict(carry)
+        for name, (values, bins) in deferred.items():
+            payload = getattr(again.get(name), "payload", None)
+            carry[name] = _fold(folds[name], carry[name], values, bins, valid_points(chunk), payload, chunk.number)
+        return carry
 
     def step(j, state):
-        carry, previous = state
-        return fold(j - 1, carry, previous), evaluate(j)
+        carry, deferred = state
+        return evaluate(j, fold(j - 1, carry, deferred))
 
-    carry, last = jax.lax.fori_loop(1, chunks, step, (carry, evaluate(0)))
+    carry, last = jax.lax.fori_loop(1, chunks, step, evaluate(0, carry))
     return fold(chunks - 1, carry, last)
 
 
