@@ -37,9 +37,9 @@ def _choose() -> dict:
         reason = f"{ENV}={count}"
     elif "--xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return {"cpu_devices": None, "cpu_devices_reason": "left to XLA_FLAGS (user's choice)"}
-    elif jax.config.jax_num_cpu_devices != -1:
+    elif _user_cpu_devices() != -1:
         return {
-            "cpu_devices": int(jax.config.jax_num_cpu_devices),
+            "cpu_devices": _user_cpu_devices(),
             "cpu_devices_reason": "jax_num_cpu_devices (user's choice)",
         }
     else:
@@ -54,3 +54,8 @@ def _choose() -> dict:
 
 
 CHOICE: dict = _choose()
+
+
+def _user_cpu_devices() -> int:
+    """JAX's own ``jax_num_cpu_devices`` setting (-1: not set); not in JAX's type stubs."""
+    return int(jax.config.jax_num_cpu_devices)  # type: ignore[attr-defined]

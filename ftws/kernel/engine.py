@@ -400,7 +400,7 @@ def scan(
     :class:`Extreme` (``Max``/``Min``) or a bool array (``Or``), shaped by its bins, the same on
     every process.  Call it inside the map's ``measures.precision``.
     """
-    statics = tuple(sorted((statics or {}).items()))
+    static_items = tuple(sorted((statics or {}).items()))
     folds_key = tuple(folds.items())
     name = kernel.__name__ if name is None else name
     layout = Layout.of(grid, int(chunk_size), blocks)
@@ -411,7 +411,7 @@ def scan(
     n_dev = len(devices)
     lo, hi = process_slab(n_chunks)
     per_call = max(1, min(math.ceil(max(hi - lo, 1) / n_dev), CALL_WORK // max(layout.points * cost, 1)))
-    step, mesh = _sharded_step(kernel, statics, folds_key, layout, per_call, devices, name)
+    step, mesh = _sharded_step(kernel, static_items, folds_key, layout, per_call, devices, name)
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
     carry = {key: _initial(spec) for key, spec in folds.items()}
     carry = jax.device_put(

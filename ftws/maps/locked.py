@@ -42,6 +42,7 @@ import functools
 import itertools
 import math
 import time
+from typing import cast
 
 import h5py
 import jax
@@ -684,7 +685,7 @@ def _locked_from_h5(root: h5py.Group, metadata: dict) -> LockedJointFTWS:
     array = dataset_reader(root)
 
     return LockedJointFTWS(
-        robot=robot_from_description(inputs["robot"]),
+        robot=cast(Planar, robot_from_description(inputs["robot"])),
         failures=int(inputs["failures"]),
         annuli=array("annuli").reshape(-1, 2),
         raw_annuli=array("raw_annuli").reshape(-1, 2),

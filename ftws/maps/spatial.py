@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import cast
 
 import h5py
 import jax
@@ -459,7 +460,7 @@ def _spatial_from_h5(root: h5py.Group, metadata: dict) -> SpatialFTWS:
     array = dataset_reader(root)
 
     return SpatialFTWS(
-        robot=robot_from_description(inputs["robot"]),
+        robot=cast(DH, robot_from_description(inputs["robot"])),
         failures=int(inputs["failures"]),
         rho_edges=array("rho_edges"),
         z_edges=array("z_edges"),
