@@ -25,6 +25,11 @@ from jax._src import xla_bridge
 ENV = "FTWS_CPU_DEVICES"
 
 
+def _user_cpu_devices() -> int:
+    """JAX's own ``jax_num_cpu_devices`` setting (-1: not set); not in JAX's type stubs."""
+    return int(jax.config.jax_num_cpu_devices)  # type: ignore[attr-defined]
+
+
 def _choose() -> dict:
     requested = os.environ.get(ENV)
     if requested is not None:
@@ -54,8 +59,3 @@ def _choose() -> dict:
 
 
 CHOICE: dict = _choose()
-
-
-def _user_cpu_devices() -> int:
-    """JAX's own ``jax_num_cpu_devices`` setting (-1: not set); not in JAX's type stubs."""
-    return int(jax.config.jax_num_cpu_devices)  # type: ignore[attr-defined]
