@@ -12,6 +12,7 @@ from test_refine import BINS, numpy_k, planar_fk
 import ftws
 from ftws.cli import main as cli
 from ftws.maps.regions import read_regions
+from ftws.study.planar import run_study
 
 DESIGNS = ["bg2014-3r-1", "bg2014-3r-4"]
 
@@ -119,3 +120,11 @@ def test_plot_path_needs_a_threshold(capsys, tmp_path):
     code = cli.main(["plot", str(h5), "--path"])
     _, err = capsys.readouterr()
     assert code == 2 and "threshold" in err and err.count("\n") == 1
+
+
+def test_study_of_one_design_draws_its_regions(tmp_path):
+    """One 3R design gives a one-panel regions figure (matplotlib returns a bare Axes, not an array, then)."""
+    study = run_study(tmp_path, resolution_3r=16, bins=16, designs=["bg2014-3r-1"], progress=False)
+    figures = [p for p in study.files if p.suffix == ".png"]
+    assert any("regions" in p.name for p in figures)
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in figures)

@@ -217,7 +217,7 @@ def _curves_figure(curves, regions, names, path, *, panels: bool, title: str):
 def _regions_figure(regions, names, path):
     with matplotlib.rc_context(STYLE):
         fig = Figure(figsize=(10.0, 2.9), layout="constrained")
-        for ax, name in zip(fig.subplots(1, len(names)), names):
+        for ax, name in zip(fig.subplots(1, len(names), squeeze=False)[0], names):
             plot_regions(regions[name], ax=ax, title=f"{name}: {regions[name].area_fraction:.1%}")
     _save(fig, path)
 
