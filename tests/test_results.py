@@ -11,6 +11,7 @@ import itertools
 import json
 import math
 import re
+from pathlib import Path
 
 import h5py
 import jax
@@ -436,3 +437,11 @@ class TestCache:
             return
         ftws.max_k_curve(ftws.Planar(ARM4), failures=1, cache=path, overwrite=True, progress=False, **BASE)
         assert ftws.load(path).failures == 1 and len(compute_calls) == 1
+
+
+def test_a_home_relative_path_is_expanded(curve64, tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    written = ftws.save(curve64, "~/sub/c.h5")
+    assert written == tmp_path / "sub" / "c.h5" and written.is_file()
+    assert_same_curve(ftws.load("~/sub/c.h5"), curve64)
+    assert not (Path.cwd() / "~").exists()

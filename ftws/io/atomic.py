@@ -46,7 +46,7 @@ _HELD_GUARD = threading.Lock()
 
 def resolve_target(path) -> Path:
     """The file a write to ``path`` should replace: a symlink's target, not the link."""
-    path = Path(path)
+    path = Path(path).expanduser()
     return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 

@@ -99,7 +99,7 @@ def cached(path, request: dict, compute: Callable[[], Any], kind: hdf5.ResultKin
     on the same file is refused (:class:`ftws.io.atomic.ConcurrentWriteError`)
     rather than racing this one.
     """
-    path = Path(path)
+    path = Path(path).expanduser()
     with target_lock(path):
         hdf5.refuse_non_hdf5(path)  # before computing: not even overwrite=True replaces a robot file
         if path.exists() and not overwrite:

@@ -163,7 +163,7 @@ def write_result(result, path, entry: ResultKind) -> Path:
     half-written, whatever happens during the write.  An existing file that
     is not HDF5 (a robot file, notes) is never replaced.
     """
-    path = Path(path)
+    path = Path(path).expanduser()
     path.parent.mkdir(parents=True, exist_ok=True)
     refuse_non_hdf5(path)
     metadata = entry.metadata(result)
@@ -202,11 +202,13 @@ def refuse_non_hdf5(path: Path) -> None:
 
 
 def _open(path) -> h5py.File:
-    path = Path(path)
+    path = Path(path).expanduser()
     if not path.exists():
         raise ValueError(f"{path}: no such file")
     if path.is_dir():
         raise ValueError(f"{path} is a directory, not an ftws result file")
+    if not os.access(path, os.R_OK):  # else h5py's OSError would read as "not an HDF5 file"
+        raise PermissionError(f"{path}: permission denied (it cannot be read)")
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -235,7 +237,7 @@ def _corrupt(path, exc) -> CorruptResultError:
 
 def read_header(path) -> Header:
     """The kind, request, inputs, provenance and dataset shapes of a result file."""
-    path = Path(path)
+    path = Path(path).expanduser()
     with _open(path) as f:
         try:
             request = json.loads(f.attrs["request"])
@@ -266,7 +268,7 @@ def read_header(path) -> Header:
 def read_result(path, kinds: dict[str, ResultKind]):
     """The result stored in ``path``, read by its entry in ``kinds`` (a ValueError naming the path if it is
     not an ftws result or of a kind not in ``kinds``)."""
-    path = Path(path)
+    path = Path(path).expanduser()
     with _open(path) as f:
         kind = f.attrs.get("kind")
         if kind not in kinds:
