@@ -16,7 +16,7 @@ import numpy as np
 
 from ftws.io import hdf5
 from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
@@ -216,12 +216,10 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
 
 def _curve_to_h5(curve: MaxKCurve, root: h5py.Group) -> None:
     robot = curve.robot
-    write_attrs(
-        root.create_group("inputs"),
+    write_inputs(
+        root,
+        robot,
         {
-            "robot": robot.describe(),
-            "robot_type": type(robot).__name__,
-            "n_joints": robot.n_joints,
             "task_dim": robot.task_dim,
             "failures": curve.failures,
             "grid": curve.grid.describe(),

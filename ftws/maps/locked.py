@@ -51,7 +51,7 @@ import numpy as np
 
 from ftws.io import hdf5
 from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid
@@ -617,12 +617,10 @@ def _compute(robot, k, resolution, n_radii, snap_tol, dtype, chunk_size, progres
 # --------------------------------------------------------- planar FTWS
 def _locked_to_h5(result: LockedJointFTWS, root: h5py.Group) -> None:
     robot = result.robot
-    write_attrs(
-        root.create_group("inputs"),
+    write_inputs(
+        root,
+        robot,
         {
-            "robot": robot.describe(),
-            "robot_type": type(robot).__name__,
-            "n_joints": robot.n_joints,
             "failures": result.failures,
             "lock_resolution": result.lock_resolution,
             "snap_tol": result.snap_tol,

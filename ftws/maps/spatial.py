@@ -38,7 +38,7 @@ import numpy as np
 
 from ftws.io import hdf5
 from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_attrs, write_dataset
+from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, grid_from_description
@@ -420,12 +420,10 @@ def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolutio
 # -------------------------------------------------------- spatial FTWS
 def _spatial_to_h5(result: SpatialFTWS, root: h5py.Group) -> None:
     robot = result.robot
-    write_attrs(
-        root.create_group("inputs"),
+    write_inputs(
+        root,
+        robot,
         {
-            "robot": robot.describe(),
-            "robot_type": type(robot).__name__,
-            "n_joints": robot.n_joints,
             "failures": result.failures,
             "grid": result.grid.describe(),
             "grid_size": result.grid.size,
