@@ -17,6 +17,7 @@ it gives JAX one CPU device per core before JAX starts its backends.
 
 # isort: off
 from ftws.kernel import devices as _devices  # noqa: F401  (first: it must run before JAX starts)
+from ftws.kernel import compile_cache as _compile_cache  # noqa: F401  (JAX's on-disk cache)
 
 # isort: on
 from ftws._version import __version__

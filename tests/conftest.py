@@ -1,6 +1,15 @@
-"""Tests run in float64: results are compared with numpy to 1e-9."""
+"""Tests run in float64: results are compared with numpy to 1e-9.
 
-import jax
+JAX's on-disk compilation cache is off for the suite (and the processes it starts), so that no test
+depends on what an earlier run left in the user's cache folder; tests/test_compile_cache.py turns it on
+in its own processes.
+"""
+
+import os
+
+os.environ.setdefault("FTWS_COMPILE_CACHE", "0")
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

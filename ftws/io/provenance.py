@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from ftws._version import __version__
-from ftws.kernel import devices
+from ftws.kernel import compile_cache, devices
 
 
 def provenance(dtype, wall_time: float) -> dict:
@@ -23,6 +23,8 @@ def provenance(dtype, wall_time: float) -> dict:
         # How many CPU devices ftws asked JAX for, and why (ftws.kernel.devices); None: left to JAX.
         "cpu_devices": devices.CHOICE["cpu_devices"],
         "cpu_devices_reason": devices.CHOICE["cpu_devices_reason"],
+        # Where compiled programs are kept between processes (ftws.kernel.compile_cache); None: off.
+        "compile_cache": compile_cache.CHOICE["compile_cache"],
         "dtype": str(np.dtype(dtype)),
         "wall_time_s": wall_time,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -1,0 +1,68 @@
+"""JAX's persistent compilation cache: a second process loads the grid step instead of compiling it."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+SCRIPT = """
+import json, sys
+import jax.monitoring
+hits = []
+jax.monitoring.register_event_listener(lambda event, **kw: hits.append(event))
+import numpy as np
+import ftws
+from ftws.kernel import compile_cache
+robot = ftws.DH(d=[0.3, 0, 0.4, 0], a=[0, 0.4, 0, 0.3], alpha=[np.pi / 2, 0, np.pi / 2, 0])
+curve = ftws.max_k_curve(robot, failures=1, resolution=12, bins=10, progress=False)
+print(json.dumps({"choice": compile_cache.CHOICE, "hits": hits.count("/jax/compilation_cache/cache_hits"),
+                  "max_k": np.nan_to_num(curve.max_k).tolist(), "provenance": curve.metadata["compile_cache"]}))
+"""
+
+
+def run(env):
+    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    import json
+
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture
+def env():
+    env = dict(os.environ)
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env["FTWS_CPU_DEVICES"] = "1"
+    return env
+
+
+def test_a_second_process_loads_the_compiled_step(env, tmp_path):
+    env["FTWS_COMPILE_CACHE"] = str(tmp_path / "jax")
+    first, second = run(env), run(env)
+    assert first["choice"]["compile_cache"] == str(tmp_path / "jax") == first["provenance"]
+    assert first["hits"] == 0 and second["hits"] >= 1  # the grid step came from the disk
+    assert any((tmp_path / "jax").iterdir())
+    assert second["max_k"] == first["max_k"]  # the same program, the same numbers
+
+
+@pytest.mark.parametrize("value", ["0", "off"])
+def test_it_can_be_switched_off(env, tmp_path, value):
+    env["FTWS_COMPILE_CACHE"] = value
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    result = run(env)
+    assert result["choice"]["compile_cache"] is None and result["hits"] == 0
+    assert not (tmp_path / "ftws").exists()
+
+
+def test_default_is_the_users_cache_folder(env, tmp_path):
+    env.pop("FTWS_COMPILE_CACHE", None)
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    assert run(env)["choice"]["compile_cache"] == str(tmp_path / "ftws" / "jax")
+
+
+def test_the_users_own_jax_setting_is_left_alone(env, tmp_path):
+    env.pop("FTWS_COMPILE_CACHE", None)
+    env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "mine")
+    choice = run(env)["choice"]
+    assert choice["compile_cache"] == str(tmp_path / "mine") and "user" in choice["compile_cache_reason"]
