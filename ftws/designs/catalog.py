@@ -135,13 +135,34 @@ def _entries() -> dict[str, CatalogEntry]:
             description="5-DOF spatial arm, single-fault tolerant (DH rows d, a, alpha), a = b = 0",
         )
     )
+    # The Franka Emika Panda: Franka publishes its kinematics as a modified (Craig) DH table, with the
+    # flange 0.107 m along the last z axis.  Read as a standard table the same numbers are another arm.
+    add(
+        CatalogEntry(
+            "franka-panda",
+            DH(
+                a=[0, 0, 0, 0.0825, -0.0825, 0, 0.088],
+                d=[0.333, 0, 0.316, 0, 0.384, 0, 0],
+                alpha=[0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2],
+                convention="modified",
+                tool=(0.0, 0.0, 0.107),
+            ),
+            failures=1,
+            reference=(
+                "Franka Emika, 'Robot and interface specifications' (Franka Control Interface documentation, "
+                "frankaemika.github.io/docs/control_parameters.html): modified DH parameters and joint limits"
+            ),
+            description="Franka Emika Panda, 7R (modified DH, flange d = 0.107 m), metres; position task",
+        )
+    )
     return out
 
 
 catalog: dict[str, CatalogEntry] = _entries()
 """The named robots, name -> :class:`CatalogEntry`: ``bg2014-3r-1..4`` and ``bg2014-4r-1..14``
 (the designs of Ben-Gharbia, Maciejewski & Roberts 2014, enumerated at import), ``equal-3r`` ..
-``equal-8r`` (unit links) and ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996).
+``equal-8r`` (unit links), ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996) and
+``franka-panda`` (the Franka Emika Panda, a modified DH table).
 ``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
 
 
@@ -160,7 +181,18 @@ _TOP_KEYS = (
     "dh",
     "planar",
 )
-_DH_KEYS = ("d", "a", "alpha", "alpha_deg", "offset", "offset_deg", "prismatic", "prismatic_range")
+_DH_KEYS = (
+    "convention",
+    "d",
+    "a",
+    "alpha",
+    "alpha_deg",
+    "offset",
+    "offset_deg",
+    "prismatic",
+    "prismatic_range",
+    "tool",
+)
 _PLANAR_KEYS = ("lengths",)
 
 
@@ -244,6 +276,10 @@ def _robot_from_table(doc: dict) -> Robot:
     prismatic_range = table.get("prismatic_range")
     if prismatic_range is not None:
         prismatic_range = tuple(_numbers("dh.prismatic_range", prismatic_range, 2))
+    convention = _text("dh.convention", table.get("convention", "standard"))
+    tool = table.get("tool")
+    if tool is not None:
+        tool = _numbers("dh.tool", tool, 3)
     try:
         return DH(
             d=d,
@@ -254,6 +290,8 @@ def _robot_from_table(doc: dict) -> Robot:
             task=task,
             length_scale=scale,
             prismatic_range=prismatic_range,
+            convention=convention,
+            tool=tool,
         )
     except (ValueError, TypeError) as exc:
         raise ValueError(f"dh: {exc}") from None
@@ -296,11 +334,13 @@ def load_robot_file(path) -> CatalogEntry:
          "failures": 1,                     # optional, default 1
          "task": "position",                # optional: "position" | "full" (DH), "position" | "pose" (planar)
          "length_scale": 1.0,               # DH task "full": length per radian; planar "pose": orientation row
-         "dh": {"d": [...], "a": [...],
+         "dh": {"convention": "standard",                   # optional: "standard" | "modified" (Craig)
+                "d": [...], "a": [...],
                 "alpha": [...] or "alpha_deg": [...],
                 "offset": [...] or "offset_deg": [...],         # optional
                 "prismatic": [false, ...],                      # optional
-                "prismatic_range": [lo, hi]},                   # needed with a prismatic joint
+                "prismatic_range": [lo, hi],                    # needed with a prismatic joint
+                "tool": [x, y, z]},                             # optional: end effector in the last frame
          "k_opt": ..., "design_distance": ..., "design_q": [...],  # optional, what is known
          "reference": "...", "description": "..."}
 
@@ -340,10 +380,13 @@ def robot_file_dict(entry: CatalogEntry) -> dict:
     else:
         if robot.length_scale is not None:
             doc["length_scale"] = robot.length_scale
-        dh = {key: np.asarray(getattr(robot, key)).tolist() for key in ("d", "a", "alpha", "offset")}
+        dh: dict = {"convention": robot.convention} if robot.convention != "standard" else {}
+        dh.update({key: np.asarray(getattr(robot, key)).tolist() for key in ("d", "a", "alpha", "offset")})
         dh["prismatic"] = list(robot.prismatic)
         if robot.prismatic_range is not None:
             dh["prismatic_range"] = list(robot.prismatic_range)
+        if robot.tool is not None:
+            dh["tool"] = np.asarray(robot.tool).tolist()
         doc["dh"] = dh
     for key in ("k_opt", "design_distance"):
         if getattr(entry, key) is not None:

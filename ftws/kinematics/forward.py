@@ -73,42 +73,60 @@ def _cross(u, v):
 
 
 def dh_frames_columns(robot: DH, q):
-    """Origins o_0..o_n and joint axes z_0..z_{n-1} (tuples of 3 arrays) for a list of n joint values.
+    """Joint axes and the end effector (tuples of 3 arrays) for a list of n joint values.
 
-    Frame i = frame i-1 moved by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i),
-    written on the frame's axes so that each step is a few products.
+    Returns ``(origins, axes, p)``: ``origins[i]`` a point on joint i+1's
+    axis (the origin of frame i in the standard convention, of frame i+1
+    in the modified one), ``axes[i]`` that axis's unit vector, ``p`` the
+    end effector (frame n's origin plus the tool in frame n's axes).  Each
+    elementary move is written on the frame's axes so that it is a few
+    products: standard rows Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), modified
+    rows Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i).
     """
     n = robot.n_joints
     assert len(q) == n, (len(q), n)
     dtype = jnp.result_type(*q)
     d_, a_, alpha, offset = (jnp.asarray(v, dtype) for v in (robot.d, robot.a, robot.alpha, robot.offset))
+    modified = robot.convention == "modified"
     one, zero = 1.0, 0.0
     x: tuple = (one, zero, zero)
     y: tuple = (zero, one, zero)
     z: tuple = (zero, zero, one)
     o: tuple = (zero, zero, zero)
-    origins, axes = [o], []
+    origins, axes = [], []
     for i in range(n):
         theta = offset[i] if robot.prismatic[i] else q[i] + offset[i]
         d = d_[i] + q[i] if robot.prismatic[i] else d_[i]
         ct, st = jnp.cos(theta), jnp.sin(theta)
         ca, sa = jnp.cos(alpha[i]), jnp.sin(alpha[i])
+        if modified:
+            # Rx(alpha_{i-1}) Tx(a_{i-1}): the new z is joint i's axis.
+            y, z = tuple(ca * yr + sa * zr for yr, zr in zip(y, z)), tuple(ca * zr - sa * yr for yr, zr in zip(y, z))
+            o = tuple(orr + a_[i] * xr for orr, xr in zip(o, x))
+            axes.append(z)
+            # Rz(theta_i) Tz(d_i)
+            x, y = tuple(ct * xr + st * yr for xr, yr in zip(x, y)), tuple(ct * yr - st * xr for xr, yr in zip(x, y))
+            o = tuple(orr + d * zr for orr, zr in zip(o, z))
+            origins.append(o)
+            continue
         axes.append(z)
+        origins.append(o)
         x_new = tuple(ct * xr + st * yr for xr, yr in zip(x, y))
         u = tuple(ct * yr - st * xr for xr, yr in zip(x, y))  # y turned by theta
         o = tuple(orr + d * zr + a_[i] * xn for orr, zr, xn in zip(o, z, x_new))
         y, z = tuple(ca * ur + sa * zr for ur, zr in zip(u, z)), tuple(ca * zr - sa * ur for ur, zr in zip(u, z))
         x = x_new
-        origins.append(o)
-    return origins, axes
+    if robot.tool is not None:
+        t = jnp.asarray(robot.tool, dtype)
+        o = tuple(orr + t[0] * xr + t[1] * yr + t[2] * zr for orr, xr, yr, zr in zip(o, x, y, z))
+    return origins, axes, o
 
 
 def dh_columns(robot: DH, q):
     """Jacobian columns and end-effector position of a DH arm, q a list of n joint values."""
-    origins, axes = dh_frames_columns(robot, q)
-    p = origins[-1]
+    origins, axes, p = dh_frames_columns(robot, q)
     columns = []
-    for i, (zi, oi) in enumerate(zip(axes, origins[:-1])):
+    for i, (zi, oi) in enumerate(zip(axes, origins)):
         if robot.prismatic[i]:
             linear, angular = zi, (0.0, 0.0, 0.0)
         else:
@@ -146,6 +164,9 @@ def _split(q):
 def joint_positions_single(robot, q):
     """Positions of joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 (planar) or 3 (DH).
 
+    A DH joint's position is the origin of the frame on its axis: frame i-1
+    for joint i in the standard convention, frame i in the modified one.
+
     ``ftws.joint_positions(robot, q)`` takes q of shape (..., n) (radians)
     and returns (..., n + 1, dim), in the robot's length unit.
     """
@@ -154,8 +175,9 @@ def joint_positions_single(robot, q):
         columns, (px, py) = planar_columns(robot, _split(q))
         points = [(px - col[1], py + col[0]) for col in columns] + [(px, py)]
         return jnp.stack([jnp.stack(jnp.broadcast_arrays(*pt)) for pt in points]).astype(q.dtype)
-    origins, _ = dh_frames_columns(robot, _split(q))
-    return jnp.stack([jnp.stack([jnp.asarray(c, q.dtype) for c in jnp.broadcast_arrays(*o)]) for o in origins])
+    origins, _, p = dh_frames_columns(robot, _split(q))
+    points = origins + [p]
+    return jnp.stack([jnp.stack([jnp.asarray(c, q.dtype) for c in jnp.broadcast_arrays(*o)]) for o in points])
 
 
 def position_single(robot, q):

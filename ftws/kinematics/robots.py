@@ -1,4 +1,4 @@
-"""Robot models: planar nR arms and standard Denavit-Hartenberg arms.
+"""Robot models: planar nR arms and Denavit-Hartenberg arms (standard or modified convention).
 
 Both are JAX pytrees (``jax.tree_util.register_dataclass``): the kinematic
 parameters are array leaves, so a jitted kernel is traced once per robot
@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 _PLANAR_TASKS = ("position", "pose")
 _DH_TASKS = ("position", "full")
+_DH_CONVENTIONS = ("standard", "modified")
 
 
 def _is_concrete(x) -> bool:
@@ -141,19 +142,37 @@ class Planar:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class DH:
-    """A serial arm in standard Denavit-Hartenberg convention.
+    """A serial arm given by a Denavit-Hartenberg table, standard (default) or modified (Craig) convention.
 
     ``d``, ``a`` (n,) in any length unit; ``alpha``, ``offset`` (n,) radians
     (``offset`` default 0); ``prismatic`` n bools (default all revolute),
     and for a prismatic joint ``prismatic_range`` = (lo, hi), the range its
-    grids run over.
+    grids run over.  Joint i's value q_i enters as theta_i = q_i + offset_i
+    (revolute) or d_i + q_i (prismatic).
 
-    Link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), where
-    theta_i = q_i + offset_i for a revolute joint and d_i = d_i + q_i for a
-    prismatic one.  ``task="position"`` gives the 3 x n positional Jacobian;
-    ``task="full"`` the 6 x n geometric Jacobian whose angular rows are
-    multiplied by ``length_scale`` (length per radian), so that both halves
-    share one unit and singular values mean something (required there).
+    ``convention="standard"``: row i holds (d_i, a_i, alpha_i, offset_i) and
+    link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); joint i
+    turns about the z axis of frame i-1 (joint 1 about the base z axis) and
+    the end effector is the origin of frame n.
+
+    ``convention="modified"`` (Craig): row i holds (a_{i-1}, alpha_{i-1},
+    d_i, offset_i), as Craig's table prints them on one line, and link i
+    transforms by Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i); joint i
+    turns about the z axis of frame i itself, and the end effector is again
+    the origin of frame n.  So ``a[0]`` and ``alpha[0]`` place joint 1
+    relative to the base, and the last row's a, alpha only move joint n's
+    axis; nothing after joint n is part of the table.
+
+    ``tool`` (3,), optional, in the length unit: a fixed translation of the
+    end effector in frame n's axes (after the last row), for either
+    convention; e.g. the Franka Panda's flange is ``tool=(0, 0, 0.107)``.
+    Default None (the end effector is frame n's origin).
+
+    ``task="position"`` gives the 3 x n positional Jacobian;
+    ``task="full"`` the 6 x n geometric Jacobian (column i from joint i's
+    axis and a point on it) whose angular rows are multiplied by
+    ``length_scale`` (length per radian), so that both halves share one
+    unit and singular values mean something (required there).
 
     Example (the 5-DOF arm of Paredis & Khosla)::
 
@@ -170,10 +189,14 @@ class DH:
     length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
     # Ranges of prismatic joints for grids: static, they are grid structure.
     prismatic_range: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
+    convention: str = dataclasses.field(default="standard", metadata=dict(static=True))
+    tool: ArrayLike | None = None  # (3,), or None for none
 
     def __post_init__(self):
         if not _is_concrete(self.d):
             return
+        if self.convention not in _DH_CONVENTIONS:
+            raise ValueError(f"unknown DH convention {self.convention!r}; expected one of {_DH_CONVENTIONS}")
         if self.task not in _DH_TASKS:
             raise ValueError(f"unknown task {self.task!r} for a DH arm; expected one of {_DH_TASKS}")
         d = _as_vector("d", self.d)
@@ -203,6 +226,11 @@ class DH:
             object.__setattr__(self, "prismatic_range", (lo, hi))
         elif any(prismatic):
             raise ValueError("a DH arm with prismatic joints needs prismatic_range=(lo, hi) for its grids")
+        tool = None if self.tool is None else _as_vector("tool", self.tool)
+        if tool is not None and tool.shape[0] != 3:
+            raise ValueError(f"tool must be a translation (x, y, z) in the last frame, got {self.tool!r}")
+        # A zero tool is no tool: one description (and cache key) for one arm.
+        object.__setattr__(self, "tool", None if tool is None or not tool.any() else tool)
         for name, value in (("d", d), ("a", a), ("alpha", alpha), ("offset", offset)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "prismatic", prismatic)
@@ -220,8 +248,16 @@ class DH:
 
     @property
     def free_first_joint(self) -> bool:
-        """Joint 1 turns about the base z axis, so |p| and K do not depend on it."""
-        return not self.prismatic[0]
+        """Joint 1 is revolute about the base z axis, so |p| and K do not depend on it.
+
+        In the modified convention that takes a[0] = alpha[0] = 0 (otherwise
+        joint 1's axis is not the base z axis, and |p| can change with q_1).
+        """
+        if self.prismatic[0]:
+            return False
+        if self.convention == "modified":
+            return bool(np.asarray(self.a)[0] == 0 and np.asarray(self.alpha)[0] == 0)
+        return True
 
     def reach(self) -> float:
         """An upper bound of |p| over all configurations (exact for many arms)."""
@@ -234,10 +270,12 @@ class DH:
                 total += a[i] + max(abs(d[i] + lo), abs(d[i] + hi))
             else:
                 total += math.hypot(a[i], d[i])
+        if self.tool is not None:
+            total += float(np.linalg.norm(np.asarray(self.tool, dtype=float)))
         return float(total)
 
     def scaled(self, factor: float) -> DH:
-        """This arm with every length times ``factor`` (``d``, ``a``, ``length_scale``, ``prismatic_range``).
+        """This arm with every length times ``factor`` (``d``, ``a``, ``tool``, ``length_scale``, ``prismatic_range``).
 
         Revolute columns of J scale by ``factor``; prismatic ones (unit joint axes) do not.
         """
@@ -245,12 +283,14 @@ class DH:
             self,
             d=np.asarray(self.d) * factor,
             a=np.asarray(self.a) * factor,
+            tool=None if self.tool is None else np.asarray(self.tool) * factor,
             length_scale=None if self.length_scale is None else self.length_scale * factor,
             prismatic_range=None if self.prismatic_range is None else tuple(v * factor for v in self.prismatic_range),
         )
 
     def describe(self) -> dict:
-        return {
+        """Plain parameters, for result files and cache keys; ``convention`` and ``tool`` only when not the default."""
+        desc = {
             "type": "DH",
             "d": np.asarray(self.d).tolist(),
             "a": np.asarray(self.a).tolist(),
@@ -261,9 +301,16 @@ class DH:
             "length_scale": self.length_scale,
             "prismatic_range": None if self.prismatic_range is None else list(self.prismatic_range),
         }
+        # Absent for a standard arm without a tool, so its description (and cache key) is as before.
+        if self.convention != "standard":
+            desc["convention"] = self.convention
+        if self.tool is not None:
+            desc["tool"] = np.asarray(self.tool).tolist()
+        return desc
 
     def __repr__(self) -> str:
-        return f"DH(n={self.n_joints}, task={self.task!r})"
+        extra = "" if self.convention == "standard" else f", convention={self.convention!r}"
+        return f"DH(n={self.n_joints}, task={self.task!r}{extra})"
 
 
 Robot = Planar | DH
@@ -312,6 +359,8 @@ def robot_from_description(desc: dict) -> Robot:
             task=desc.get("task", "position"),
             length_scale=desc.get("length_scale"),
             prismatic_range=None if pr is None else tuple(pr),
+            convention=desc.get("convention", "standard"),
+            tool=desc.get("tool"),
         )
     raise ValueError(f"unknown robot type {kind!r} in description")
 

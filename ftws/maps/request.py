@@ -241,14 +241,8 @@ def positional(robot: Robot) -> Robot:
     """The same arm with the position task: a workspace is a set of positions, whatever the task."""
     if isinstance(robot, Planar):
         return Planar(robot.lengths)
-    return DH(
-        d=robot.d,
-        a=robot.a,
-        alpha=robot.alpha,
-        offset=robot.offset,
-        prismatic=robot.prismatic,
-        prismatic_range=robot.prismatic_range,
-    )
+    # Everything but the task (convention, tool, ...) carries over.
+    return dataclasses.replace(robot, task="position", length_scale=None)
 
 
 def robot_entry(robot) -> CatalogEntry | None:
