@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import math
 import re
 import sys
 import tempfile
@@ -79,6 +80,27 @@ def resolution(text: str):
         raise argparse.ArgumentTypeError(f"expected a positive integer or a list like 64,32,32, got {text!r}")
     values = tuple(positive_int(p.strip()) for p in parts)
     return values[0] if len(values) == 1 and "," not in text else values
+
+
+def joint_ranges(text: str) -> tuple:
+    """One entry per joint, ``lo:hi`` or ``none`` (a full turn): -1.5:1.5,none,0:3.14."""
+    entries: list = []
+    for j, part in enumerate(text.split(",")):
+        part = part.strip()
+        if part.lower() == "none":
+            entries.append(None)
+            continue
+        bounds = part.split(":")
+        try:
+            lo, hi = (float(b) for b in bounds)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"joint {j + 1}: expected lo:hi or none, got {part!r} (in {text!r}, e.g. -1.5:1.5,none,0:3.14)"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise argparse.ArgumentTypeError(f"joint {j + 1}: expected finite lo < hi, got {part!r} (in {text!r})")
+        entries.append((lo, hi))
+    return tuple(entries)
 
 
 def robot(text: str):

@@ -17,6 +17,7 @@ from ftws.cli.common import (
     check_output_file,
     check_result_size,
     file_stem,
+    joint_ranges,
     out,
     out_rows,
     positive_int,
@@ -27,7 +28,7 @@ from ftws.cli.common import (
 )
 from ftws.maps.curve import DEFAULT_CHUNK, curve_summary, default_resolution, max_k_curve
 from ftws.maps.regions import ft_regions
-from ftws.maps.request import grid_for, map_request
+from ftws.maps.request import RequestError, grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
 
 # The Python parameters of max_k_curve that an option sets.
@@ -66,6 +67,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="R",
         help="grid points per gridded joint, or one per joint: 64,32,32 (default 256 for up "
         "to three gridded joints, fewer beyond: about 2^24 points)",
+    )
+    p.add_argument(
+        "--ranges",
+        type=joint_ranges,
+        default=None,
+        metavar="RANGES",
+        help="the joint ranges the grid runs over, one per joint, lo:hi (radians; length for a prismatic joint) "
+        "or none (a full turn): --ranges=-1.5:1.5,none,0:3.14 (write it with '=' when it starts with '-'; "
+        "default the robot's joint limits, else full turns)",
     )
     p.add_argument(
         "--bins", "-b", type=positive_int, default=400, metavar="B", help="distance bins on [0, reach] (default 400)"
@@ -108,11 +118,20 @@ def run(args) -> int:
     dtype = None if args.dtype is None else np.dtype(args.dtype)
     with usage_errors("curve", OPTIONS):
         request = map_request(entry, args.failures, dtype=dtype)
-        grid = grid_for(
-            request.robot,
-            default_resolution(request.robot) if args.resolution is None else args.resolution,
-            chunk_size=DEFAULT_CHUNK,
-        )
+        n = request.robot.n_joints
+        if args.ranges is not None and len(args.ranges) != n:
+            raise UsageError(f"curve: --ranges needs one entry per joint ({n}), got {len(args.ranges)}")
+        try:
+            grid = grid_for(
+                request.robot,
+                default_resolution(request.robot) if args.resolution is None else args.resolution,
+                args.ranges,
+                chunk_size=DEFAULT_CHUNK,
+            )
+        except ValueError as exc:
+            if args.ranges is None or isinstance(exc, RequestError):
+                raise  # the front door's own errors, which usage_errors words
+            raise UsageError(f"curve: --ranges: {exc}") from None
     failures = request.failures
     output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5"
     if output.suffix.lower() in FIGURE_SUFFIXES:
@@ -133,6 +152,7 @@ def run(args) -> int:
         failures=failures,
         resolution=args.resolution,
         bins=args.bins,
+        ranges=args.ranges,
         dtype=dtype,
         refine=args.refine,
         progress=not args.quiet,

@@ -146,6 +146,15 @@ def _entries() -> dict[str, CatalogEntry]:
                 alpha=[0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2],
                 convention="modified",
                 tool=(0.0, 0.0, 0.107),
+                limits=(
+                    (-2.8973, 2.8973),
+                    (-1.7628, 1.7628),
+                    (-2.8973, 2.8973),
+                    (-3.0718, -0.0698),
+                    (-2.8973, 2.8973),
+                    (-0.0175, 3.7525),
+                    (-2.8973, 2.8973),
+                ),
             ),
             failures=1,
             reference=(
@@ -173,6 +182,7 @@ _TOP_KEYS = (
     "failures",
     "task",
     "length_scale",
+    "limits",
     "k_opt",
     "design_distance",
     "design_q",
@@ -241,6 +251,22 @@ def _angles(table: dict, key: str, n: int | None):
     return None
 
 
+def _limits(doc: dict) -> tuple | None:
+    """``limits``: one [lo, hi] or "none" (JSON: also null) per joint; None when absent."""
+    if "limits" not in doc:
+        return None
+    value = doc["limits"]
+    if not isinstance(value, list):
+        raise ValueError(f'limits must be a list of [lo, hi] or "none", one per joint, got {value!r}')
+    out: list = []
+    for j, entry in enumerate(value):
+        if entry is None or (isinstance(entry, str) and entry.lower() == "none"):
+            out.append(None)
+        else:
+            out.append(tuple(_numbers(f"limits[{j}] (joint {j + 1})", entry, 2)))
+    return tuple(out)
+
+
 def _robot_from_table(doc: dict) -> Robot:
     if ("dh" in doc) == ("planar" in doc):
         raise ValueError(
@@ -248,13 +274,14 @@ def _robot_from_table(doc: dict) -> Robot:
         )
     task = _text("task", doc.get("task", "position"))
     scale = _number("length_scale", doc["length_scale"], positive=True) if "length_scale" in doc else None
+    limits = _limits(doc)
     if "planar" in doc:
         table = _table("planar", doc["planar"], _PLANAR_KEYS)
         if "lengths" not in table:
             raise ValueError("planar.lengths (the link lengths a_1..a_n) is missing")
         lengths = _numbers("planar.lengths", table["lengths"])
         try:
-            return Planar(lengths, task=task, length_scale=1.0 if scale is None else scale)
+            return Planar(lengths, task=task, length_scale=1.0 if scale is None else scale, limits=limits)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"planar: {exc}") from None
     table = _table("dh", doc["dh"], _DH_KEYS)
@@ -292,6 +319,7 @@ def _robot_from_table(doc: dict) -> Robot:
             prismatic_range=prismatic_range,
             convention=convention,
             tool=tool,
+            limits=limits,
         )
     except (ValueError, TypeError) as exc:
         raise ValueError(f"dh: {exc}") from None
@@ -334,6 +362,7 @@ def load_robot_file(path) -> CatalogEntry:
          "failures": 1,                     # optional, default 1
          "task": "position",                # optional: "position" | "full" (DH), "position" | "pose" (planar)
          "length_scale": 1.0,               # DH task "full": length per radian; planar "pose": orientation row
+         "limits": [[lo, hi], "none", ...], # optional: joint limits (rad; length if prismatic), "none": full turn
          "dh": {"convention": "standard",                   # optional: "standard" | "modified" (Craig)
                 "d": [...], "a": [...],
                 "alpha": [...] or "alpha_deg": [...],
@@ -373,6 +402,9 @@ def robot_file_dict(entry: CatalogEntry) -> dict:
     """The robot-file document of an entry (angles in radians); :func:`load_robot_file` inverts it."""
     robot = entry.robot
     doc: dict = {"name": entry.name, "failures": entry.failures, "task": robot.task}
+    if robot.limits is not None:
+        # "none" rather than null: TOML has no null.
+        doc["limits"] = ["none" if lim is None else list(lim) for lim in robot.limits]
     if isinstance(robot, Planar):
         if robot.task != "position":
             doc["length_scale"] = robot.length_scale

@@ -188,8 +188,11 @@ def joint_grid(robot, resolution, ranges: Sequence | None = None) -> JointGrid:
     ``resolution`` is an int (all gridded joints) or one int per gridded
     joint.  ``ranges`` has one entry per joint of the arm, each ``None``
     (a full turn for a revolute joint, ``robot.prismatic_range`` for a
-    prismatic one) or ``(lo, hi)``; the entry of a dropped first joint is
-    ignored, since K and |p| do not depend on it.
+    prismatic one) or ``(lo, hi)``; default the robot's ``limits`` (all
+    None when it has none).  A free first joint is dropped whatever its range,
+    since K and |p| do not depend on it; it is held at 0, or at the end of
+    its range nearest 0 when 0 is outside it, so that every configuration
+    of the grid lies within the ranges.
     """
     n = robot.n_joints
     joints = tuple(range(1, n)) if robot.free_first_joint else tuple(range(n))
@@ -212,10 +215,20 @@ def joint_grid(robot, resolution, ranges: Sequence | None = None) -> JointGrid:
             raise ValueError(f"resolution entries must be integers >= 1, got {r!r}")
     resolution = tuple(int(r) for r in resolution)
     if ranges is None:
-        ranges = [None] * n
+        ranges = getattr(robot, "limits", None) or [None] * n
     ranges = list(ranges)
     if len(ranges) != n:
         raise ValueError(f"ranges needs one entry per joint ({n}), got {len(ranges)}: {ranges!r}")
+    fixed = [0.0] * n
+    if joints[0] == 1 and ranges[0] is not None:
+        try:
+            lo, hi = (float(v) for v in ranges[0])
+        except (TypeError, ValueError):
+            raise ValueError(f"range of joint 1 must be None or (lo, hi), got {ranges[0]!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"range of joint 1 must have finite lo <= hi, got {ranges[0]!r}")
+        # 0 stays 0 (and today's grids keep their descriptions) whenever the range holds it.
+        fixed[0] = min(max(0.0, lo), hi)
     prismatic = getattr(robot, "prismatic", None) or (False,) * n
     lower, upper, periodic = [], [], []
     for j in joints:
@@ -236,7 +249,7 @@ def joint_grid(robot, resolution, ranges: Sequence | None = None) -> JointGrid:
         lower.append(lo)
         upper.append(hi)
         periodic.append(False)
-    return JointGrid(n, joints, resolution, tuple(lower), tuple(upper), tuple(periodic), (0.0,) * n)
+    return JointGrid(n, joints, resolution, tuple(lower), tuple(upper), tuple(periodic), tuple(fixed))
 
 
 # ------------------------------------------------------- kind: MaxKCurve

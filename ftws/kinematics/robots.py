@@ -58,6 +58,32 @@ def _as_vector(name: str, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
+def _joint_limits(limits, n: int) -> tuple | None:
+    """``limits`` as n entries None or (lo, hi) floats, or None when none is given (all None)."""
+    if limits is None:
+        return None
+    try:
+        entries = list(limits)
+    except TypeError:
+        raise TypeError(f"limits must be one None or (lo, hi) per joint, got {limits!r}") from None
+    if len(entries) != n:
+        raise ValueError(f"limits must have {n} entries (one per joint), got {len(entries)}: {limits!r}")
+    out: list = []
+    for j, entry in enumerate(entries):
+        if entry is None:
+            out.append(None)
+            continue
+        try:
+            lo, hi = (float(v) for v in entry)
+        except (TypeError, ValueError):
+            raise ValueError(f"limits of joint {j + 1} must be None or (lo, hi), got {entry!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"limits of joint {j + 1} must be finite with lo < hi, got {entry!r}")
+        out.append((lo, hi))
+    # No limit anywhere is no limits: one description (and cache key) for one arm.
+    return None if all(e is None for e in out) else tuple(out)
+
+
 def _check_length_scale(task: str, length_scale) -> None:
     if not (isinstance(length_scale, (int, float, np.floating, np.integer)) and not isinstance(length_scale, bool)):
         raise TypeError(f"length_scale must be a number, got {length_scale!r}")
@@ -74,7 +100,10 @@ class Planar:
     angles q_i are relative, in radians.  ``task="position"`` (default) uses
     the 2 x n positional Jacobian (m = 2); ``task="pose"`` adds the
     orientation row (``length_scale`` times a row of ones, m = 3;
-    ``length_scale`` default 1.0, length per radian).
+    ``length_scale`` default 1.0, length per radian).  ``limits``: joint
+    limits, one ``(lo, hi)`` (radians) or None (a full turn) per joint,
+    default None (every joint turns fully); the grids of the maps run over
+    them unless given other ``ranges``.
 
     Example::
 
@@ -85,6 +114,8 @@ class Planar:
     lengths: ArrayLike  # (n,)
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
     length_scale: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+    # Joint limits shape the grids (static, like their resolution), not the kinematics.
+    limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
         if not _is_concrete(self.lengths):
@@ -101,6 +132,7 @@ class Planar:
         _check_length_scale(self.task, self.length_scale)
         object.__setattr__(self, "lengths", lengths)
         object.__setattr__(self, "length_scale", float(self.length_scale))
+        object.__setattr__(self, "limits", _joint_limits(self.limits, lengths.shape[0]))
         _check_reach(self, f"link lengths {lengths.tolist()}")
 
     @property
@@ -113,7 +145,7 @@ class Planar:
 
     @property
     def free_first_joint(self) -> bool:
-        """K and |p| are invariant under theta_1 (a rotation of the whole arm)."""
+        """K and |p| are invariant under theta_1 (a rotation of the whole arm), whatever its limits."""
         return True
 
     def reach(self) -> float:
@@ -122,16 +154,24 @@ class Planar:
 
     def scaled(self, factor: float) -> Planar:
         """This arm with every length (and ``length_scale``) times ``factor``: J and K scale by ``factor``."""
-        return Planar(np.asarray(self.lengths) * factor, task=self.task, length_scale=self.length_scale * factor)
+        return Planar(
+            np.asarray(self.lengths) * factor,
+            task=self.task,
+            length_scale=self.length_scale * factor,
+            limits=self.limits,
+        )
 
     def describe(self) -> dict:
-        """Plain parameters, for result files and cache keys."""
-        return {
+        """Plain parameters, for result files and cache keys; ``limits`` only when given."""
+        desc = {
             "type": "Planar",
             "lengths": np.asarray(self.lengths).tolist(),
             "task": self.task,
             "length_scale": self.length_scale,
         }
+        if self.limits is not None:
+            desc["limits"] = _describe_limits(self.limits)
+        return desc
 
     def __repr__(self) -> str:
         lengths = ", ".join(f"{x:.6g}" for x in np.asarray(self.lengths))
@@ -168,6 +208,11 @@ class DH:
     convention; e.g. the Franka Panda's flange is ``tool=(0, 0, 0.107)``.
     Default None (the end effector is frame n's origin).
 
+    ``limits``: joint limits, one ``(lo, hi)`` (radians; length for a
+    prismatic joint) or None (a full turn; ``prismatic_range`` for a
+    prismatic joint) per joint, default None; the grids of the maps run
+    over them unless given other ``ranges``.
+
     ``task="position"`` gives the 3 x n positional Jacobian;
     ``task="full"`` the 6 x n geometric Jacobian (column i from joint i's
     axis and a point on it) whose angular rows are multiplied by
@@ -191,6 +236,7 @@ class DH:
     prismatic_range: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
     convention: str = dataclasses.field(default="standard", metadata=dict(static=True))
     tool: ArrayLike | None = None  # (3,), or None for none
+    limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
         if not _is_concrete(self.d):
@@ -234,6 +280,7 @@ class DH:
         for name, value in (("d", d), ("a", a), ("alpha", alpha), ("offset", offset)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "prismatic", prismatic)
+        object.__setattr__(self, "limits", _joint_limits(self.limits, n))
         if self.length_scale is not None:
             object.__setattr__(self, "length_scale", float(self.length_scale))
         _check_reach(self, f"d = {d.tolist()}, a = {a.tolist()}, prismatic_range = {self.prismatic_range}")
@@ -275,7 +322,8 @@ class DH:
         return float(total)
 
     def scaled(self, factor: float) -> DH:
-        """This arm with every length times ``factor`` (``d``, ``a``, ``tool``, ``length_scale``, ``prismatic_range``).
+        """This arm with every length times ``factor`` (``d``, ``a``, ``tool``, ``length_scale``, ``prismatic_range``,
+        a prismatic joint's limits).
 
         Revolute columns of J scale by ``factor``; prismatic ones (unit joint axes) do not.
         """
@@ -286,6 +334,12 @@ class DH:
             tool=None if self.tool is None else np.asarray(self.tool) * factor,
             length_scale=None if self.length_scale is None else self.length_scale * factor,
             prismatic_range=None if self.prismatic_range is None else tuple(v * factor for v in self.prismatic_range),
+            limits=None
+            if self.limits is None
+            else tuple(
+                (lim[0] * factor, lim[1] * factor) if lim is not None and pr else lim
+                for lim, pr in zip(self.limits, self.prismatic)
+            ),
         )
 
     def describe(self) -> dict:
@@ -306,6 +360,8 @@ class DH:
             desc["convention"] = self.convention
         if self.tool is not None:
             desc["tool"] = np.asarray(self.tool).tolist()
+        if self.limits is not None:
+            desc["limits"] = _describe_limits(self.limits)
         return desc
 
     def __repr__(self) -> str:
@@ -314,6 +370,14 @@ class DH:
 
 
 Robot = Planar | DH
+
+
+def _describe_limits(limits: tuple) -> list:
+    return [None if e is None else list(e) for e in limits]
+
+
+def _limits_from_description(limits) -> tuple | None:
+    return None if limits is None else tuple(None if e is None else tuple(e) for e in limits)
 
 
 def _check_reach(robot, values: str) -> None:
@@ -347,7 +411,12 @@ def robot_from_description(desc: dict) -> Robot:
     desc = dict(desc)
     kind = desc.pop("type", None)
     if kind == "Planar":
-        return Planar(desc["lengths"], task=desc.get("task", "position"), length_scale=desc.get("length_scale", 1.0))
+        return Planar(
+            desc["lengths"],
+            task=desc.get("task", "position"),
+            length_scale=desc.get("length_scale", 1.0),
+            limits=_limits_from_description(desc.get("limits")),
+        )
     if kind == "DH":
         pr = desc.get("prismatic_range")
         return DH(
@@ -361,6 +430,7 @@ def robot_from_description(desc: dict) -> Robot:
             prismatic_range=None if pr is None else tuple(pr),
             convention=desc.get("convention", "standard"),
             tool=desc.get("tool"),
+            limits=_limits_from_description(desc.get("limits")),
         )
     raise ValueError(f"unknown robot type {kind!r} in description")
 
