@@ -48,6 +48,7 @@ nav:
       - Spatial cross-sections: spatial.md
       - Critical values: critical.md
       - Designs, catalog, robot files: designs.md
+      - 'Real arms: DH conventions, joint limits': real-arms.md
       - Raw measures: measures.md
   - Command line: cli.md
   - Result files (HDF5): hdf5.md
