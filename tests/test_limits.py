@@ -181,3 +181,25 @@ def test_cli_bad_ranges_exit_2_naming_the_option(tmp_path, capsys, ranges, fragm
     code = cli.main([*argv, f"--ranges={ranges}"])
     _, err = capsys.readouterr()
     assert code == 2 and "--ranges" in err and fragment in err, err
+
+
+def test_cache_round_trip_of_a_modified_limited_arm(tmp_path):
+    arm = ftws.DH(
+        a=[0, 0.3, 0.6, 0.5],
+        d=[0.4, 0, 0, 0.1],
+        alpha=[0, math.pi / 2, 0, -math.pi / 2],
+        convention="modified",
+        tool=(0, 0, 0.2),
+        limits=[(-2, 2), (-1, 1), None, (0.1, 2.0)],
+    )
+    path = tmp_path / "c.h5"
+    first = ftws.max_k_curve(arm, 1, resolution=8, bins=10, dtype=np.float64, progress=False, cache=path)
+    again = ftws.max_k_curve(arm, 1, resolution=8, bins=10, dtype=np.float64, progress=False, cache=path)
+    assert first.metadata["cache"] == "miss" and again.metadata["cache"] == "hit"
+    loaded = ftws.load(path)
+    assert loaded.robot.describe() == arm.describe()
+    np.testing.assert_array_equal(np.asarray(loaded.max_k), np.asarray(first.max_k))
+    # Without the limits it is another request: the grid (and the robot) differ.
+    free = ftws.DH(a=arm.a, d=arm.d, alpha=arm.alpha, convention="modified", tool=arm.tool)
+    other = ftws.max_k_curve(free, 1, resolution=8, bins=10, dtype=np.float64, progress=False, cache=tmp_path / "f.h5")
+    assert other.metadata["cache"] == "miss" and other.grid.lower[0] == -math.pi
