@@ -121,8 +121,9 @@ def max_k_curve(
     gridded joint (default :func:`default_resolution`: 256 for up to three
     gridded joints and fewer beyond, so that the grid stays near 2**24
     points); the first joint is not gridded when K and |p| do not depend on
-    it.  ``ranges``: joint limits, one ``None`` or ``(lo, hi)`` per joint
-    (radians, or length for a prismatic joint; see :func:`ftws.joint_grid`).
+    it.  ``ranges``: the grid's joint ranges, one ``None`` or ``(lo, hi)``
+    per joint (radians, or length for a prismatic joint; see
+    :func:`ftws.joint_grid`); default the robot's ``limits``, else full turns.
     ``bins`` (default 400): distance bins of equal width on [0, reach].
     ``dtype``: float32 (default) or float64.  ``chunk_size`` (default 2**15):
     grid points per compiled step.
