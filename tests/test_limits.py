@@ -11,6 +11,7 @@ import ftws
 from ftws.cli import main as cli
 from ftws.designs.catalog import load_robot_file, write_robot_file
 from ftws.kinematics.robots import robot_from_description
+from ftws.maps.request import positional
 
 LIMITS_3R = ((0.5, 1.0), (-1.5, 1.5), (0.2, 2.5))
 
@@ -203,3 +204,13 @@ def test_cache_round_trip_of_a_modified_limited_arm(tmp_path):
     free = ftws.DH(a=arm.a, d=arm.d, alpha=arm.alpha, convention="modified", tool=arm.tool)
     other = ftws.max_k_curve(free, 1, resolution=8, bins=10, dtype=np.float64, progress=False, cache=tmp_path / "f.h5")
     assert other.metadata["cache"] == "miss" and other.grid.lower[0] == -math.pi
+
+
+def test_workspace_maps_take_the_arm_without_limits():
+    # locked_joint_ftws and spatial_ftws do not handle limits: the robot they map (and store) has none,
+    # and keeps everything else.
+    panda = ftws.catalog["franka-panda"].robot
+    mapped = positional(panda)
+    assert mapped.limits is None and mapped.convention == "modified" and mapped.tool is not None
+    assert mapped.describe() == {k: v for k, v in panda.describe().items() if k != "limits"}
+    assert positional(limited_3r()).limits is None

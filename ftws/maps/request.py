@@ -238,11 +238,13 @@ class MapRequest:
 
 
 def positional(robot: Robot) -> Robot:
-    """The same arm with the position task: a workspace is a set of positions, whatever the task."""
+    """The same arm with the position task and no joint limits: a workspace is a set of positions, whatever the task."""
     if isinstance(robot, Planar):
         return Planar(robot.lengths)
-    # Everything but the task (convention, tool, ...) carries over.
-    return dataclasses.replace(robot, task="position", length_scale=None)
+    # Everything but the task (convention, tool, ...) carries over, except joint limits: the maps that
+    # ask for this (locked_joint_ftws, spatial_ftws) do not handle them yet, so they map the arm without
+    # limits and say so in the robot they store.
+    return dataclasses.replace(robot, task="position", length_scale=None, limits=None)
 
 
 def robot_entry(robot) -> CatalogEntry | None:
