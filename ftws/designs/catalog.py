@@ -135,13 +135,43 @@ def _entries() -> dict[str, CatalogEntry]:
             description="5-DOF spatial arm, single-fault tolerant (DH rows d, a, alpha), a = b = 0",
         )
     )
+    # The Franka Emika Panda: Franka publishes its kinematics as a modified (Craig) DH table, with the
+    # flange 0.107 m along the last z axis.  Read as a standard table the same numbers are another arm.
+    add(
+        CatalogEntry(
+            "franka-panda",
+            DH(
+                a=[0, 0, 0, 0.0825, -0.0825, 0, 0.088],
+                d=[0.333, 0, 0.316, 0, 0.384, 0, 0],
+                alpha=[0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2],
+                convention="modified",
+                tool=(0.0, 0.0, 0.107),
+                limits=(
+                    (-2.8973, 2.8973),
+                    (-1.7628, 1.7628),
+                    (-2.8973, 2.8973),
+                    (-3.0718, -0.0698),
+                    (-2.8973, 2.8973),
+                    (-0.0175, 3.7525),
+                    (-2.8973, 2.8973),
+                ),
+            ),
+            failures=1,
+            reference=(
+                "Franka Emika, 'Robot and interface specifications' (Franka Control Interface documentation, "
+                "frankaemika.github.io/docs/control_parameters.html): modified DH parameters and joint limits"
+            ),
+            description="Franka Emika Panda, 7R (modified DH, flange d = 0.107 m), metres; position task",
+        )
+    )
     return out
 
 
 catalog: dict[str, CatalogEntry] = _entries()
 """The named robots, name -> :class:`CatalogEntry`: ``bg2014-3r-1..4`` and ``bg2014-4r-1..14``
 (the designs of Ben-Gharbia, Maciejewski & Roberts 2014, enumerated at import), ``equal-3r`` ..
-``equal-8r`` (unit links) and ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996).
+``equal-8r`` (unit links), ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996) and
+``franka-panda`` (the Franka Emika Panda, a modified DH table).
 ``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
 
 
@@ -152,6 +182,7 @@ _TOP_KEYS = (
     "failures",
     "task",
     "length_scale",
+    "limits",
     "k_opt",
     "design_distance",
     "design_q",
@@ -160,7 +191,18 @@ _TOP_KEYS = (
     "dh",
     "planar",
 )
-_DH_KEYS = ("d", "a", "alpha", "alpha_deg", "offset", "offset_deg", "prismatic", "prismatic_range")
+_DH_KEYS = (
+    "convention",
+    "d",
+    "a",
+    "alpha",
+    "alpha_deg",
+    "offset",
+    "offset_deg",
+    "prismatic",
+    "prismatic_range",
+    "tool",
+)
 _PLANAR_KEYS = ("lengths",)
 
 
@@ -209,6 +251,22 @@ def _angles(table: dict, key: str, n: int | None):
     return None
 
 
+def _limits(doc: dict) -> tuple | None:
+    """``limits``: one [lo, hi] or "none" (JSON: also null) per joint; None when absent."""
+    if "limits" not in doc:
+        return None
+    value = doc["limits"]
+    if not isinstance(value, list):
+        raise ValueError(f'limits must be a list of [lo, hi] or "none", one per joint, got {value!r}')
+    out: list = []
+    for j, entry in enumerate(value):
+        if entry is None or (isinstance(entry, str) and entry.lower() == "none"):
+            out.append(None)
+        else:
+            out.append(tuple(_numbers(f"limits[{j}] (joint {j + 1})", entry, 2)))
+    return tuple(out)
+
+
 def _robot_from_table(doc: dict) -> Robot:
     if ("dh" in doc) == ("planar" in doc):
         raise ValueError(
@@ -216,13 +274,14 @@ def _robot_from_table(doc: dict) -> Robot:
         )
     task = _text("task", doc.get("task", "position"))
     scale = _number("length_scale", doc["length_scale"], positive=True) if "length_scale" in doc else None
+    limits = _limits(doc)
     if "planar" in doc:
         table = _table("planar", doc["planar"], _PLANAR_KEYS)
         if "lengths" not in table:
             raise ValueError("planar.lengths (the link lengths a_1..a_n) is missing")
         lengths = _numbers("planar.lengths", table["lengths"])
         try:
-            return Planar(lengths, task=task, length_scale=1.0 if scale is None else scale)
+            return Planar(lengths, task=task, length_scale=1.0 if scale is None else scale, limits=limits)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"planar: {exc}") from None
     table = _table("dh", doc["dh"], _DH_KEYS)
@@ -244,6 +303,10 @@ def _robot_from_table(doc: dict) -> Robot:
     prismatic_range = table.get("prismatic_range")
     if prismatic_range is not None:
         prismatic_range = tuple(_numbers("dh.prismatic_range", prismatic_range, 2))
+    convention = _text("dh.convention", table.get("convention", "standard"))
+    tool = table.get("tool")
+    if tool is not None:
+        tool = _numbers("dh.tool", tool, 3)
     try:
         return DH(
             d=d,
@@ -254,6 +317,9 @@ def _robot_from_table(doc: dict) -> Robot:
             task=task,
             length_scale=scale,
             prismatic_range=prismatic_range,
+            convention=convention,
+            tool=tool,
+            limits=limits,
         )
     except (ValueError, TypeError) as exc:
         raise ValueError(f"dh: {exc}") from None
@@ -296,11 +362,14 @@ def load_robot_file(path) -> CatalogEntry:
          "failures": 1,                     # optional, default 1
          "task": "position",                # optional: "position" | "full" (DH), "position" | "pose" (planar)
          "length_scale": 1.0,               # DH task "full": length per radian; planar "pose": orientation row
-         "dh": {"d": [...], "a": [...],
+         "limits": [[lo, hi], "none", ...], # optional: joint limits (rad; length if prismatic), "none": full turn
+         "dh": {"convention": "standard",                   # optional: "standard" | "modified" (Craig)
+                "d": [...], "a": [...],
                 "alpha": [...] or "alpha_deg": [...],
                 "offset": [...] or "offset_deg": [...],         # optional
                 "prismatic": [false, ...],                      # optional
-                "prismatic_range": [lo, hi]},                   # needed with a prismatic joint
+                "prismatic_range": [lo, hi],                    # needed with a prismatic joint
+                "tool": [x, y, z]},                             # optional: end effector in the last frame
          "k_opt": ..., "design_distance": ..., "design_q": [...],  # optional, what is known
          "reference": "...", "description": "..."}
 
@@ -333,6 +402,9 @@ def robot_file_dict(entry: CatalogEntry) -> dict:
     """The robot-file document of an entry (angles in radians); :func:`load_robot_file` inverts it."""
     robot = entry.robot
     doc: dict = {"name": entry.name, "failures": entry.failures, "task": robot.task}
+    if robot.limits is not None:
+        # "none" rather than null: TOML has no null.
+        doc["limits"] = ["none" if lim is None else list(lim) for lim in robot.limits]
     if isinstance(robot, Planar):
         if robot.task != "position":
             doc["length_scale"] = robot.length_scale
@@ -340,10 +412,13 @@ def robot_file_dict(entry: CatalogEntry) -> dict:
     else:
         if robot.length_scale is not None:
             doc["length_scale"] = robot.length_scale
-        dh = {key: np.asarray(getattr(robot, key)).tolist() for key in ("d", "a", "alpha", "offset")}
+        dh: dict = {"convention": robot.convention} if robot.convention != "standard" else {}
+        dh.update({key: np.asarray(getattr(robot, key)).tolist() for key in ("d", "a", "alpha", "offset")})
         dh["prismatic"] = list(robot.prismatic)
         if robot.prismatic_range is not None:
             dh["prismatic_range"] = list(robot.prismatic_range)
+        if robot.tool is not None:
+            dh["tool"] = np.asarray(robot.tool).tolist()
         doc["dh"] = dh
     for key in ("k_opt", "design_distance"):
         if getattr(entry, key) is not None:

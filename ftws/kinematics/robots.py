@@ -1,4 +1,4 @@
-"""Robot models: planar nR arms and standard Denavit-Hartenberg arms.
+"""Robot models: planar nR arms and Denavit-Hartenberg arms (standard or modified convention).
 
 Both are JAX pytrees (``jax.tree_util.register_dataclass``): the kinematic
 parameters are array leaves, so a jitted kernel is traced once per robot
@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 _PLANAR_TASKS = ("position", "pose")
 _DH_TASKS = ("position", "full")
+_DH_CONVENTIONS = ("standard", "modified")
 
 
 def _is_concrete(x) -> bool:
@@ -57,6 +58,32 @@ def _as_vector(name: str, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
+def _joint_limits(limits, n: int) -> tuple | None:
+    """``limits`` as n entries None or (lo, hi) floats, or None when none is given (all None)."""
+    if limits is None:
+        return None
+    try:
+        entries = list(limits)
+    except TypeError:
+        raise TypeError(f"limits must be one None or (lo, hi) per joint, got {limits!r}") from None
+    if len(entries) != n:
+        raise ValueError(f"limits must have {n} entries (one per joint), got {len(entries)}: {limits!r}")
+    out: list = []
+    for j, entry in enumerate(entries):
+        if entry is None:
+            out.append(None)
+            continue
+        try:
+            lo, hi = (float(v) for v in entry)
+        except (TypeError, ValueError):
+            raise ValueError(f"limits of joint {j + 1} must be None or (lo, hi), got {entry!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"limits of joint {j + 1} must be finite with lo < hi, got {entry!r}")
+        out.append((lo, hi))
+    # No limit anywhere is no limits: one description (and cache key) for one arm.
+    return None if all(e is None for e in out) else tuple(out)
+
+
 def _check_length_scale(task: str, length_scale) -> None:
     if not (isinstance(length_scale, (int, float, np.floating, np.integer)) and not isinstance(length_scale, bool)):
         raise TypeError(f"length_scale must be a number, got {length_scale!r}")
@@ -73,7 +100,10 @@ class Planar:
     angles q_i are relative, in radians.  ``task="position"`` (default) uses
     the 2 x n positional Jacobian (m = 2); ``task="pose"`` adds the
     orientation row (``length_scale`` times a row of ones, m = 3;
-    ``length_scale`` default 1.0, length per radian).
+    ``length_scale`` default 1.0, length per radian).  ``limits``: joint
+    limits, one ``(lo, hi)`` (radians) or None (a full turn) per joint,
+    default None (every joint turns fully); the grids of the maps run over
+    them unless given other ``ranges``.
 
     Example::
 
@@ -84,6 +114,8 @@ class Planar:
     lengths: ArrayLike  # (n,)
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
     length_scale: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+    # Joint limits shape the grids (static, like their resolution), not the kinematics.
+    limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
         if not _is_concrete(self.lengths):
@@ -100,6 +132,7 @@ class Planar:
         _check_length_scale(self.task, self.length_scale)
         object.__setattr__(self, "lengths", lengths)
         object.__setattr__(self, "length_scale", float(self.length_scale))
+        object.__setattr__(self, "limits", _joint_limits(self.limits, lengths.shape[0]))
         _check_reach(self, f"link lengths {lengths.tolist()}")
 
     @property
@@ -112,7 +145,7 @@ class Planar:
 
     @property
     def free_first_joint(self) -> bool:
-        """K and |p| are invariant under theta_1 (a rotation of the whole arm)."""
+        """K and |p| are invariant under theta_1 (a rotation of the whole arm), whatever its limits."""
         return True
 
     def reach(self) -> float:
@@ -121,16 +154,24 @@ class Planar:
 
     def scaled(self, factor: float) -> Planar:
         """This arm with every length (and ``length_scale``) times ``factor``: J and K scale by ``factor``."""
-        return Planar(np.asarray(self.lengths) * factor, task=self.task, length_scale=self.length_scale * factor)
+        return Planar(
+            np.asarray(self.lengths) * factor,
+            task=self.task,
+            length_scale=self.length_scale * factor,
+            limits=self.limits,
+        )
 
     def describe(self) -> dict:
-        """Plain parameters, for result files and cache keys."""
-        return {
+        """Plain parameters, for result files and cache keys; ``limits`` only when given."""
+        desc = {
             "type": "Planar",
             "lengths": np.asarray(self.lengths).tolist(),
             "task": self.task,
             "length_scale": self.length_scale,
         }
+        if self.limits is not None:
+            desc["limits"] = _describe_limits(self.limits)
+        return desc
 
     def __repr__(self) -> str:
         lengths = ", ".join(f"{x:.6g}" for x in np.asarray(self.lengths))
@@ -141,19 +182,42 @@ class Planar:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class DH:
-    """A serial arm in standard Denavit-Hartenberg convention.
+    """A serial arm given by a Denavit-Hartenberg table, standard (default) or modified (Craig) convention.
 
     ``d``, ``a`` (n,) in any length unit; ``alpha``, ``offset`` (n,) radians
     (``offset`` default 0); ``prismatic`` n bools (default all revolute),
     and for a prismatic joint ``prismatic_range`` = (lo, hi), the range its
-    grids run over.
+    grids run over.  Joint i's value q_i enters as theta_i = q_i + offset_i
+    (revolute) or d_i + q_i (prismatic).
 
-    Link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), where
-    theta_i = q_i + offset_i for a revolute joint and d_i = d_i + q_i for a
-    prismatic one.  ``task="position"`` gives the 3 x n positional Jacobian;
-    ``task="full"`` the 6 x n geometric Jacobian whose angular rows are
-    multiplied by ``length_scale`` (length per radian), so that both halves
-    share one unit and singular values mean something (required there).
+    ``convention="standard"``: row i holds (d_i, a_i, alpha_i, offset_i) and
+    link i transforms by Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); joint i
+    turns about the z axis of frame i-1 (joint 1 about the base z axis) and
+    the end effector is the origin of frame n.
+
+    ``convention="modified"`` (Craig): row i holds (a_{i-1}, alpha_{i-1},
+    d_i, offset_i), as Craig's table prints them on one line, and link i
+    transforms by Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i); joint i
+    turns about the z axis of frame i itself, and the end effector is again
+    the origin of frame n.  So ``a[0]`` and ``alpha[0]`` place joint 1
+    relative to the base, and the last row's a, alpha only move joint n's
+    axis; nothing after joint n is part of the table.
+
+    ``tool`` (3,), optional, in the length unit: a fixed translation of the
+    end effector in frame n's axes (after the last row), for either
+    convention; e.g. the Franka Panda's flange is ``tool=(0, 0, 0.107)``.
+    Default None (the end effector is frame n's origin).
+
+    ``limits``: joint limits, one ``(lo, hi)`` (radians; length for a
+    prismatic joint) or None (a full turn; ``prismatic_range`` for a
+    prismatic joint) per joint, default None; the grids of the maps run
+    over them unless given other ``ranges``.
+
+    ``task="position"`` gives the 3 x n positional Jacobian;
+    ``task="full"`` the 6 x n geometric Jacobian (column i from joint i's
+    axis and a point on it) whose angular rows are multiplied by
+    ``length_scale`` (length per radian), so that both halves share one
+    unit and singular values mean something (required there).
 
     Example (the 5-DOF arm of Paredis & Khosla)::
 
@@ -170,10 +234,15 @@ class DH:
     length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
     # Ranges of prismatic joints for grids: static, they are grid structure.
     prismatic_range: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
+    convention: str = dataclasses.field(default="standard", metadata=dict(static=True))
+    tool: ArrayLike | None = None  # (3,), or None for none
+    limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
         if not _is_concrete(self.d):
             return
+        if self.convention not in _DH_CONVENTIONS:
+            raise ValueError(f"unknown DH convention {self.convention!r}; expected one of {_DH_CONVENTIONS}")
         if self.task not in _DH_TASKS:
             raise ValueError(f"unknown task {self.task!r} for a DH arm; expected one of {_DH_TASKS}")
         d = _as_vector("d", self.d)
@@ -203,9 +272,15 @@ class DH:
             object.__setattr__(self, "prismatic_range", (lo, hi))
         elif any(prismatic):
             raise ValueError("a DH arm with prismatic joints needs prismatic_range=(lo, hi) for its grids")
+        tool = None if self.tool is None else _as_vector("tool", self.tool)
+        if tool is not None and tool.shape[0] != 3:
+            raise ValueError(f"tool must be a translation (x, y, z) in the last frame, got {self.tool!r}")
+        # A zero tool is no tool: one description (and cache key) for one arm.
+        object.__setattr__(self, "tool", None if tool is None or not tool.any() else tool)
         for name, value in (("d", d), ("a", a), ("alpha", alpha), ("offset", offset)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "prismatic", prismatic)
+        object.__setattr__(self, "limits", _joint_limits(self.limits, n))
         if self.length_scale is not None:
             object.__setattr__(self, "length_scale", float(self.length_scale))
         _check_reach(self, f"d = {d.tolist()}, a = {a.tolist()}, prismatic_range = {self.prismatic_range}")
@@ -220,8 +295,16 @@ class DH:
 
     @property
     def free_first_joint(self) -> bool:
-        """Joint 1 turns about the base z axis, so |p| and K do not depend on it."""
-        return not self.prismatic[0]
+        """Joint 1 is revolute about the base z axis, so |p| and K do not depend on it.
+
+        In the modified convention that takes a[0] = alpha[0] = 0 (otherwise
+        joint 1's axis is not the base z axis, and |p| can change with q_1).
+        """
+        if self.prismatic[0]:
+            return False
+        if self.convention == "modified":
+            return bool(np.asarray(self.a)[0] == 0 and np.asarray(self.alpha)[0] == 0)
+        return True
 
     def reach(self) -> float:
         """An upper bound of |p| over all configurations (exact for many arms)."""
@@ -234,10 +317,13 @@ class DH:
                 total += a[i] + max(abs(d[i] + lo), abs(d[i] + hi))
             else:
                 total += math.hypot(a[i], d[i])
+        if self.tool is not None:
+            total += float(np.linalg.norm(np.asarray(self.tool, dtype=float)))
         return float(total)
 
     def scaled(self, factor: float) -> DH:
-        """This arm with every length times ``factor`` (``d``, ``a``, ``length_scale``, ``prismatic_range``).
+        """This arm with every length times ``factor`` (``d``, ``a``, ``tool``, ``length_scale``, ``prismatic_range``,
+        a prismatic joint's limits).
 
         Revolute columns of J scale by ``factor``; prismatic ones (unit joint axes) do not.
         """
@@ -245,12 +331,20 @@ class DH:
             self,
             d=np.asarray(self.d) * factor,
             a=np.asarray(self.a) * factor,
+            tool=None if self.tool is None else np.asarray(self.tool) * factor,
             length_scale=None if self.length_scale is None else self.length_scale * factor,
             prismatic_range=None if self.prismatic_range is None else tuple(v * factor for v in self.prismatic_range),
+            limits=None
+            if self.limits is None
+            else tuple(
+                (lim[0] * factor, lim[1] * factor) if lim is not None and pr else lim
+                for lim, pr in zip(self.limits, self.prismatic)
+            ),
         )
 
     def describe(self) -> dict:
-        return {
+        """Plain parameters, for result files and cache keys; ``convention`` and ``tool`` only when not the default."""
+        desc = {
             "type": "DH",
             "d": np.asarray(self.d).tolist(),
             "a": np.asarray(self.a).tolist(),
@@ -261,12 +355,29 @@ class DH:
             "length_scale": self.length_scale,
             "prismatic_range": None if self.prismatic_range is None else list(self.prismatic_range),
         }
+        # Absent for a standard arm without a tool, so its description (and cache key) is as before.
+        if self.convention != "standard":
+            desc["convention"] = self.convention
+        if self.tool is not None:
+            desc["tool"] = np.asarray(self.tool).tolist()
+        if self.limits is not None:
+            desc["limits"] = _describe_limits(self.limits)
+        return desc
 
     def __repr__(self) -> str:
-        return f"DH(n={self.n_joints}, task={self.task!r})"
+        extra = "" if self.convention == "standard" else f", convention={self.convention!r}"
+        return f"DH(n={self.n_joints}, task={self.task!r}{extra})"
 
 
 Robot = Planar | DH
+
+
+def _describe_limits(limits: tuple) -> list:
+    return [None if e is None else list(e) for e in limits]
+
+
+def _limits_from_description(limits) -> tuple | None:
+    return None if limits is None else tuple(None if e is None else tuple(e) for e in limits)
 
 
 def _check_reach(robot, values: str) -> None:
@@ -300,7 +411,12 @@ def robot_from_description(desc: dict) -> Robot:
     desc = dict(desc)
     kind = desc.pop("type", None)
     if kind == "Planar":
-        return Planar(desc["lengths"], task=desc.get("task", "position"), length_scale=desc.get("length_scale", 1.0))
+        return Planar(
+            desc["lengths"],
+            task=desc.get("task", "position"),
+            length_scale=desc.get("length_scale", 1.0),
+            limits=_limits_from_description(desc.get("limits")),
+        )
     if kind == "DH":
         pr = desc.get("prismatic_range")
         return DH(
@@ -312,6 +428,9 @@ def robot_from_description(desc: dict) -> Robot:
             task=desc.get("task", "position"),
             length_scale=desc.get("length_scale"),
             prismatic_range=None if pr is None else tuple(pr),
+            convention=desc.get("convention", "standard"),
+            tool=desc.get("tool"),
+            limits=_limits_from_description(desc.get("limits")),
         )
     raise ValueError(f"unknown robot type {kind!r} in description")
 
