@@ -315,3 +315,25 @@ def test_process_slabs_cover_every_chunk_once(n_chunks, processes):
     covered = [c for lo, hi in slabs for c in range(lo, hi)]
     assert covered == list(range(n_chunks))
     assert all(hi - lo <= math.ceil(n_chunks / processes) for lo, hi in slabs)  # balanced
+
+
+FULL_POSE = """
+import json
+import numpy as np
+import ftws
+robot = ftws.DH(d=[0.34, 0, 0.4, 0, 0.4, 0, 0.126], a=[0.05] * 7, alpha=[-np.pi / 2, np.pi / 2] * 3 + [0.0],
+                task="full", length_scale=0.5)
+curve = ftws.max_k_curve(robot, failures=1, resolution=3, bins=10, dtype=np.float64, progress=False)
+print(json.dumps(np.nan_to_num(curve.max_k, nan=-1.0).tolist()))
+"""
+
+
+def test_full_pose_scans_finish_on_several_cpu_devices():
+    """A full-pose kernel batches LAPACK SVDs, which deadlocked XLA's CPU runtime on two devices: it runs on one."""
+    results = []
+    for devices in ("1", "2"):
+        env = dict(os.environ, FTWS_CPU_DEVICES=devices)
+        out = subprocess.run([sys.executable, "-c", FULL_POSE], env=env, capture_output=True, text=True, timeout=240)
+        assert out.returncode == 0, out.stderr
+        results.append(out.stdout.strip().splitlines()[-1])
+    assert results[0] == results[1]

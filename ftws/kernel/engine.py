@@ -391,6 +391,7 @@ def scan(
     progress: bool = False,
     desc: str = "grid",
     name: str | None = None,
+    lapack: bool = False,
 ) -> dict:
     """Stream ``grid`` through ``kernel`` and fold it into the carry spec ``folds`` (module doc).
 
@@ -399,6 +400,11 @@ def scan(
     compiled step in ``measures.TRACES`` (default: the kernel's name).  Returns per carry entry an
     :class:`Extreme` (``Max``/``Min``) or a bool array (``Or``), shaped by its bins, the same on
     every process.  Call it inside the map's ``measures.precision``.
+
+    ``lapack``: the kernel calls LAPACK (the batched SVD of reduced Jacobians with more than three
+    rows).  XLA's CPU runtime can deadlock running such calls on several CPU devices of one process
+    at once (seen with JAX 0.10.2: two CPU devices, a loop over batches of ~40k 6 x 6 SVDs never
+    returns), so such a scan runs on one CPU device per process; processes still split the grid.
     """
     static_items = tuple(sorted((statics or {}).items()))
     folds_key = tuple(folds.items())
@@ -408,6 +414,8 @@ def scan(
     if n_chunks >= 2**31:
         raise ValueError(f"a grid of {n_chunks} chunks is too many; use a larger chunk_size")
     devices = tuple(jax.local_devices())
+    if lapack and devices[0].platform == "cpu":
+        devices = devices[:1]
     n_dev = len(devices)
     lo, hi = process_slab(n_chunks)
     per_call = max(1, min(math.ceil(max(hi - lo, 1) / n_dev), CALL_WORK // max(layout.points * cost, 1)))

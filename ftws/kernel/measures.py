@@ -301,6 +301,11 @@ def _masked_sum(mask, terms):
     return jnp.tensordot(jnp.asarray(mask, stacked.dtype), stacked, axes=1, precision=jax.lax.Precision.HIGHEST)
 
 
+def uses_lapack(m: int) -> bool:
+    """Whether the sigma_min of an m-row Jacobian goes through LAPACK (a batched SVD) rather than a closed form."""
+    return m > 3
+
+
 def _sigma_min_generic(jac, k):
     n = jac.shape[1]
     kept = np.asarray([_kept(n, f) for f in failure_sets(n, k)], dtype=np.int32)

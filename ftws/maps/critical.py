@@ -137,6 +137,7 @@ def scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress):
         progress=progress,
         desc="singular image",
         name="singular_step",
+        lapack=measures.uses_lapack(robot.task_dim),
     )["sigma"]
     return best.value, best.payload
 

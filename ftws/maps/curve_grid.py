@@ -63,6 +63,7 @@ def scan_grid(
         progress=progress,
         desc=f"max-K k={failures}",
         name="grid_step",
+        lapack=measures.uses_lapack(robot.task_dim),
     )["k"]
     return best.value, best.payload
 
