@@ -48,6 +48,7 @@ from ftws.kinematics.robots import DH, Planar
 from ftws.maps.critical import SingularImage, critical_radii, singular_image
 from ftws.maps.curve import MaxKCurve, max_k_curve
 from ftws.maps.locked import LockedJointFTWS, closure_values, locked_joint_ftws
+from ftws.maps.max_k_map import MaxKMap, max_k_map
 from ftws.maps.paths import RadialPath, radial_path
 from ftws.maps.refine import max_k_at, refine_curve
 from ftws.maps.regions import FTRegions, ft_regions
@@ -62,6 +63,7 @@ __all__ = [
     "JointGrid",
     "LockedJointFTWS",
     "MaxKCurve",
+    "MaxKMap",
     "Planar",
     "PlanarDesign",
     "RadialPath",
@@ -86,6 +88,7 @@ __all__ = [
     "locked_joint_ftws",
     "max_k_at",
     "max_k_curve",
+    "max_k_map",
     "optimal_jacobian_3r",
     "optimal_jacobian_4r",
     "planar_design",
