@@ -54,6 +54,7 @@ from ftws.maps.refine import max_k_at, refine_curve
 from ftws.maps.regions import FTRegions, ft_regions
 from ftws.maps.spatial import SpatialFTWS, spatial_ftws
 from ftws.plot.curve import plot_curve
+from ftws.plot.max_k_map import plot_max_k_map
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
 __all__ = [
@@ -94,6 +95,7 @@ __all__ = [
     "planar_design",
     "plot_curve",
     "plot_locked_ftws",
+    "plot_max_k_map",
     "plot_spatial_ftws",
     "position",
     "radial_path",

@@ -1,0 +1,185 @@
+"""The (rho, z) max-K map against the planar max-K curve, brute force over the grid, and across devices."""
+
+import itertools
+import os
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import matplotlib.image
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+import ftws
+from ftws.maps.max_k_map import tip_rho_z
+from ftws.plot.results import plot
+
+F64 = np.float64
+
+
+def grid_points(grid):
+    """The grid materialized: (points, n), last gridded joint fastest (joint 1 at its fixed value)."""
+    axes = [grid.axis(i) for i in range(len(grid.joints))]
+    q = np.tile(np.asarray(grid.fixed, dtype=F64), (grid.size, 1))
+    for i, values in enumerate(itertools.product(*axes)):
+        q[i, list(grid.joints)] = values
+    return q
+
+
+def brute_force_map(robot, failures, grid, cells):
+    """Per (rho, z) cell the largest K over the grid, by numpy binning of ftws.fault_tolerance and ftws.position."""
+    q = grid_points(grid)
+    k = ftws.fault_tolerance(robot, q, failures, dtype=F64)
+    p = np.asarray(ftws.position(robot, q), dtype=F64)
+    rho, z = np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2), p[:, 2]
+    reach = robot.reach()
+    i = np.clip(np.floor(rho * (cells[0] / reach)).astype(int), 0, cells[0] - 1)
+    j = np.clip(np.floor((z + reach) * (cells[1] / (2 * reach))).astype(int), 0, cells[1] - 1)
+    best = np.full(cells, -np.inf)
+    np.maximum.at(best, (i, j), k)
+    # Distance of each point to its nearest cell edge, in cells: points on an edge may go either way.
+    edge = np.minimum.reduce(
+        [np.abs(x - np.round(x)) for x in (rho * (cells[0] / reach), (z + reach) * (cells[1] / (2 * reach)))]
+    )
+    return np.where(np.isfinite(best), best, np.nan), edge
+
+
+ARMS = {
+    # A generic 4-joint position arm (offsets and d break every symmetry that puts points on cell edges).
+    "dh4": (
+        ftws.DH(d=[0.3, 0.1, -0.2, 0.15], a=[0.2, 1.0, 0.8, 0.6], alpha=[1.5, -0.7, 1.2, 0.0], offset=[0, 0.1, 0.2, 0]),
+        1,
+        14,
+        (9, 15),
+    ),
+}
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_each_cell_holds_the_brute_force_maximum_and_its_configuration(arm):
+    robot, failures, resolution, cells = ARMS[arm]
+    result = ftws.max_k_map(robot, failures, resolution, cells, dtype=F64, chunk_size=500, progress=False)
+    expected, edge = brute_force_map(robot, failures, result.grid, cells)
+    assert edge.min() > 1e-9  # no grid point on a cell edge: the binning is unambiguous
+    assert result.max_k.shape == cells and result.argmax_q.shape == cells + (robot.n_joints,)
+    assert result.rho_edges.shape == (cells[0] + 1,) and result.z_edges.shape == (cells[1] + 1,)
+    np.testing.assert_allclose(result.rho_edges[[0, -1]], [0, robot.reach()])
+    np.testing.assert_allclose(result.z_edges[[0, -1]], [-robot.reach(), robot.reach()])
+    np.testing.assert_array_equal(result.reachable, np.isfinite(expected))
+    assert 3 < result.reachable.sum() < result.reachable.size
+    np.testing.assert_allclose(result.max_k, expected, rtol=1e-12, atol=1e-14)  # NaN where both empty
+    assert np.isnan(result.argmax_q[~result.reachable]).all()
+
+    q = result.argmax_q[result.reachable]
+    np.testing.assert_allclose(ftws.fault_tolerance(robot, q, failures, dtype=F64), result.max_k[result.reachable])
+    np.testing.assert_allclose(
+        result.sigmas[result.reachable], ftws.reduced_sigmas(robot, q, failures, dtype=F64), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        result.sigma_min[result.reachable], np.linalg.svd(ftws.jacobian(robot, q), compute_uv=False)[:, -1], rtol=1e-9
+    )
+    p = np.asarray(ftws.position(robot, q))
+    rho, z = np.hypot(p[:, 0], p[:, 1]), p[:, 2]
+    i, j = np.nonzero(result.reachable)
+    assert np.all((result.rho_edges[i] <= rho) & (rho <= result.rho_edges[i + 1]))
+    assert np.all((result.z_edges[j] <= z) & (z <= result.z_edges[j + 1]))
+    np.testing.assert_allclose(tip_rho_z(robot, q), np.stack([rho, z], axis=-1), atol=1e-12)
+
+
+def test_save_and_load_round_trip_with_named_axes(tmp_path):
+    robot, failures, resolution, cells = ARMS["dh4"]
+    result = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False, cache=tmp_path / "m.h5")
+    assert result.metadata["cache"] == "miss"
+    again = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False, cache=tmp_path / "m.h5")
+    assert again.metadata["cache"] == "hit"
+    path = ftws.save(result, tmp_path / "copy.h5")
+    loaded = ftws.load(path)
+    assert isinstance(loaded, ftws.MaxKMap)
+    for field in ("rho_edges", "z_edges", "max_k", "argmax_q", "sigmas", "sigma_min", "reachable"):
+        np.testing.assert_array_equal(getattr(loaded, field), getattr(result, field), err_msg=field)
+    assert loaded.robot.describe() == robot.describe() and loaded.grid == result.grid
+    assert loaded.failures == failures and loaded.dtype == "float64"
+    with h5py.File(path) as f:
+        assert [dim.label for dim in f["max_k"].dims] == ["rho", "z"]
+        np.testing.assert_allclose(f["max_k"].dims[0][0][()], result.centres[0])
+        for name in ("max_k", "argmax_q", "sigmas", "sigma_min", "rho_edges", "z_edges"):
+            assert f[name].attrs["description"] and f[name].attrs["units"]
+
+
+RUNNER = textwrap.dedent("""
+    import sys, jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    import ftws
+    m = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, 8, (12, 20), dtype=np.float64, chunk_size=100, progress=False)
+    np.savez(sys.argv[1], devices=len(jax.devices()), max_k=m.max_k, argmax_q=m.argmax_q, sigmas=m.sigmas)
+""")
+
+
+def test_two_cpu_devices_give_the_one_device_map_bit_for_bit(tmp_path):
+    def env(count):
+        out = dict(os.environ, JAX_PLATFORMS="cpu", FTWS_CPU_DEVICES=str(count))
+        out.pop("JAX_NUM_CPU_DEVICES", None)
+        flags = out.get("XLA_FLAGS", "").replace("--xla_force_host_platform_device_count", "--ignored")
+        out["XLA_FLAGS"] = flags
+        return out
+
+    procs = {
+        count: subprocess.Popen(
+            [sys.executable, "-c", RUNNER, str(tmp_path / f"{count}.npz")],
+            env=env(count),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        for count in (1, 2)
+    }
+    logs = {count: p.communicate(timeout=300)[0].decode(errors="replace") for count, p in procs.items()}
+    for count, p in procs.items():
+        assert p.returncode == 0, logs[count][-3000:]
+    one, two = (dict(np.load(tmp_path / f"{count}.npz")) for count in (1, 2))
+    assert one["devices"] == 1 and two["devices"] == 2
+    assert np.isfinite(one["max_k"]).sum() > 20
+    for field in ("max_k", "argmax_q", "sigmas"):
+        np.testing.assert_array_equal(two[field], one[field], err_msg=field)
+
+
+def test_bad_input_is_an_error_naming_it():
+    with pytest.raises(ValueError, match="planar arm.*max_k_curve"):
+        ftws.max_k_map(ftws.Planar([1.0, 1.0, 1.0]), 1, 8)
+    with pytest.raises(ValueError, match="planar arm"):
+        ftws.max_k_map("equal-3r", 1, 8)
+    prismatic = ftws.DH(
+        d=[0, 0, 0, 0], a=[0, 1, 1, 1], alpha=[1.5, 0, 0, 0], prismatic=[True, False, False, False],
+        prismatic_range=(0.0, 1.0),
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="prismatic joint 1"):
+        ftws.max_k_map(prismatic, 1, 8)
+    arm = ftws.catalog["pk1996-5dof"]
+    for cells in [(8,), (8, 0), (8, 2.5), "ab"]:
+        with pytest.raises((ValueError, TypeError), match="cells"):
+            ftws.max_k_map(arm, 1, 8, cells)
+    with pytest.raises(ValueError, match="failures"):
+        ftws.max_k_map(arm, 3, 8)
+    with pytest.raises(ValueError, match="resolution"):
+        ftws.max_k_map(arm, 1, 0)
+    with pytest.raises(ValueError, match="dtype"):
+        ftws.max_k_map(arm, 1, 8, dtype=np.int32)
+    with pytest.raises((ValueError, TypeError), match="chunk_size"):
+        ftws.max_k_map(arm, 1, 8, chunk_size=0)
+
+
+def test_the_plot_writes_a_png_of_the_map_with_the_tau_contour(tmp_path):
+    result = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, 8, (12, 20), dtype=F64, progress=False)
+    tau = 0.8 * np.nanmax(result.max_k)
+    fig = ftws.plot_max_k_map(result, tmp_path / "map.png", threshold=tau)
+    image = matplotlib.image.imread(tmp_path / "map.png")
+    assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+    ax = fig.axes[0]
+    drawn = ax.get_images()[0].get_array()
+    np.testing.assert_array_equal(np.ma.filled(drawn, np.nan).T, result.max_k)  # the heat map is the map
+    assert ax.collections  # the contour M_k = tau
+    assert len(fig.axes) == 2  # the colour bar
+    assert isinstance(plot(result), Figure)  # `ftws plot FILE` finds it
+    with pytest.raises(ValueError, match="threshold"):
+        ftws.plot_max_k_map(result, threshold=-1.0)
