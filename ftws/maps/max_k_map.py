@@ -131,6 +131,7 @@ def scan_cells(robot, grid: JointGrid, failures: int, cells, reach: float, *, dt
         progress=progress,
         desc=f"max-K map k={failures}",
         name="rho_z_step",
+        lapack=measures.uses_lapack(robot.task_dim),
     )["k"]
     return best.value, best.payload
 
