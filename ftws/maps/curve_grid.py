@@ -20,14 +20,18 @@ from ftws.kinematics import forward as kinematics
 
 
 # ------------------------------------------------------------- the kernel
-def k_and_distance_block(robot, values, failures: int, dtype):
-    """(K, |p|) on per-joint value arrays of broadcastable shapes (a grid block)."""
+def k_and_tip_block(robot, values, failures: int, dtype):
+    """(K, tip position as a list of coordinate arrays) on per-joint value arrays of broadcastable shapes."""
     columns, p = kinematics.jacobian_columns(robot, values)
     if robot.task_dim == 3:
         columns = measures.materialized(columns, dtype)
-    k = measures.fault_tolerance_columns(columns, failures, dtype)
-    dist = jnp.sqrt(functools.reduce(jnp.add, [c * c for c in p]))
-    return k, dist
+    return measures.fault_tolerance_columns(columns, failures, dtype), p
+
+
+def k_and_distance_block(robot, values, failures: int, dtype):
+    """(K, |p|) on per-joint value arrays of broadcastable shapes (a grid block)."""
+    k, p = k_and_tip_block(robot, values, failures, dtype)
+    return k, jnp.sqrt(functools.reduce(jnp.add, [c * c for c in p]))
 
 
 def bin_index(distance, reach, bins: int):
@@ -72,14 +76,20 @@ def scan_grid(
 _distance = jax.jit(kinematics.distance)
 
 
-def evaluate_at(robot, q, failures, dtype):
-    """sigmas (B, C), K (B,) and |p| (B,) at configurations (B, n); NaN rows stay NaN."""
+def sigmas_at(robot, q, failures, dtype):
+    """^F sigma_m (B, C) in ``dtype`` at configurations (B, n), as float64; NaN rows (empty bins) stay NaN."""
     finite = np.all(np.isfinite(q), axis=-1)
     safe = np.where(finite[:, None], q, 0.0)
     sigmas = np.array(measures.reduced_sigmas(robot, safe, failures, dtype=dtype), dtype=np.float64)
+    sigmas[~finite] = np.nan
+    return sigmas, finite, safe
+
+
+def evaluate_at(robot, q, failures, dtype):
+    """sigmas (B, C), K (B,) and |p| (B,) at configurations (B, n); NaN rows stay NaN."""
+    sigmas, finite, safe = sigmas_at(robot, q, failures, dtype)
     with measures.precision(dtype):
         dist = np.array(_distance(robot, jnp.asarray(safe, dtype)), dtype=np.float64)
-    sigmas[~finite] = np.nan
     dist[~finite] = np.nan
     k = sigmas.min(axis=-1)  # NaN rows (empty bins) stay NaN
     return sigmas, k, dist

@@ -32,6 +32,7 @@ from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH, Planar, robot_from_description
 from ftws.maps.critical import cell_index
 from ftws.maps.curve import default_resolution
+from ftws.maps.curve_grid import k_and_tip_block, sigmas_at
 from ftws.maps.request import InvalidValue, grid_for, integers, map_request, positive_int
 
 DEFAULT_CHUNK = 1 << 15
@@ -108,10 +109,7 @@ def _rho_z_kernel(replicated, chunk, *, failures, cells):
     """K_k and the (rho, z) cell of every point of a grid block (a kernel of :func:`ftws.kernel.engine.scan`)."""
     robot, reach = replicated
     dtype = reach.dtype
-    columns, p = kinematics.jacobian_columns(robot, chunk.block(dtype))
-    if robot.task_dim == 3:
-        columns = measures.materialized(columns, dtype)
-    k = measures.fault_tolerance_columns(columns, failures, dtype)
+    k, p = k_and_tip_block(robot, chunk.block(dtype), failures, dtype)
     rho, z = jnp.hypot(p[0], p[1]), p[2]
     k, rho, z = (jnp.broadcast_to(x, chunk.shape) for x in (k, rho, z))
     cell = cell_index((rho, z), ((0.0, reach), (-reach, reach)), cells)
@@ -235,12 +233,9 @@ def _compute(robot: DH, failures, grid, cells, dtype, chunk_size, progress, k_op
         )
     empty = ~np.isfinite(best_k)
     argmax_q = np.where(empty[..., None], np.nan, best_q.astype(np.float64))
-    flat = argmax_q.reshape(-1, robot.n_joints)
-    safe = np.where(empty.reshape(-1, 1), 0.0, flat).astype(dtype)
-    sigmas = np.array(measures.reduced_sigmas(robot, safe, failures, dtype=dtype), dtype=np.float64)
+    sigmas, finite, safe = sigmas_at(robot, argmax_q.reshape(-1, robot.n_joints).astype(dtype), failures, dtype)
     sigma_min = np.array(measures.singular_values(robot, safe, dtype=dtype), dtype=np.float64)[:, -1]
-    sigmas[empty.reshape(-1)] = np.nan
-    sigma_min[empty.reshape(-1)] = np.nan
+    sigma_min[~finite] = np.nan
     meta = provenance(dtype, time.perf_counter() - start)
     meta.update(chunk_size=chunk_size, grid_size=grid.size, refined=False, **engine.describe())
     return MaxKMap(
