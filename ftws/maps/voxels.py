@@ -16,42 +16,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
 from typing import cast
 
 import h5py
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ftws.io import hdf5
-from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_inputs
-from ftws.io.provenance import provenance
-from ftws.kernel import engine, measures
-from ftws.kernel.grid import JointGrid, grid_from_description, joint_grid
-from ftws.kernel.measures import failure_label
-from ftws.kinematics import forward as kinematics
-from ftws.kinematics.robots import DH, Planar, robot_from_description
-from ftws.maps.critical import cell_index
-from ftws.maps.curve_grid import k_and_tip_block, sigmas_at
-from ftws.maps.max_k_map import (
-    GRID_CHECK_TOL,
-    LENGTH,
-    SIGMA,
-    Region,
-    failure_scales,
-    optional_array,
-    raise_cells,
-    refine_lines,
-    region_lines,
-    region_of,
-    with_grid_check,
-    write_failure_sets,
-    write_labelled,
-    write_scales,
-)
-from ftws.maps.refine.cells import ROUNDS, refine_boxes
+from ftws.kernel import measures
+from ftws.kernel.grid import JointGrid, joint_grid
+from ftws.kinematics.robots import DH, Planar
+from ftws.maps import binned
+from ftws.maps.refine.cells import ROUNDS
 from ftws.maps.refine.sqp import ITERATIONS
 from ftws.maps.request import MAX_CHUNKS, InvalidType, InvalidValue, integers, map_request, positive_int
 
@@ -119,10 +94,7 @@ class MaxKVoxels:
     @property
     def critical_failure(self) -> np.ndarray:
         """Index into ``failure_sets`` of the set attaining K per voxel (-1 where empty)."""
-        out = np.full(self.bins, -1)
-        valid = self.reachable
-        out[valid] = np.argmin(self.sigmas[valid], axis=-1)
-        return out
+        return binned.critical_failure(self.sigmas, self.reachable)
 
     @property
     def cell_volumes(self) -> np.ndarray:
@@ -130,9 +102,9 @@ class MaxKVoxels:
         dx, dy, dz = (np.diff(e) for e in self.edges)
         return dx[:, None, None] * dy[None, :, None] * dz[None, None, :]
 
-    def region(self, tau: float) -> Region:
+    def region(self, tau: float) -> binned.Region:
         """W(tau): the voxels with M_k >= tau, their volume and share of the reachable voxels' volume."""
-        return region_of(self.max_k, self.cell_volumes, tau)
+        return binned.region_of(self.max_k, self.cell_volumes, tau)
 
 
 # ------------------------------------------------------------ the grid
@@ -179,33 +151,10 @@ def default_voxel_resolution(robot, target_points: int = 1 << 24, cap: int = 256
     return max(2, min(cap, int(round(target_points ** (1 / robot.n_joints)))))
 
 
-# ------------------------------------------------------------ the kernel
-def _voxel_kernel(replicated, chunk, *, failures, voxels):
-    """K_k and the voxel of every point of a grid block (a kernel of :func:`ftws.kernel.engine.scan`)."""
-    robot, reach = replicated
-    dtype = reach.dtype
-    k, p = k_and_tip_block(robot, chunk.block(dtype), failures, dtype)
-    k, *p = (jnp.broadcast_to(v, chunk.shape) for v in (k, *p))
-    cell = cell_index(tuple(p), ((-reach, reach),) * 3, voxels)
-    return {"k": engine.Contribution(k, cell, lambda point: chunk.points_at(point, dtype))}
-
-
-def scan_voxels(robot, grid: JointGrid, failures: int, voxels, reach: float, *, dtype, chunk_size: int, progress):
-    """Per voxel the best K on the grid (-inf where empty) and its configuration: (B_x, B_y, B_z), (..., n)."""
-    best = engine.scan(
-        _voxel_kernel,
-        {"k": engine.Max(tuple(voxels), np.dtype(dtype), payload=(robot.n_joints,))},
-        grid,
-        chunk_size,
-        (robot, np.asarray(reach, dtype)),
-        statics=dict(failures=failures, voxels=tuple(voxels)),
-        blocks=True,
-        progress=progress,
-        desc=f"max-K voxels k={failures}",
-        name="voxel_step",
-        lapack=measures.uses_lapack(robot.task_dim),
-    )["k"]
-    return best.value, best.payload
+# ------------------------------------------------------------ the scan
+def xyz(p, reach):
+    """The tips' (x, y, z), binned on [-R, R]^3: the ``coordinates`` of :func:`ftws.maps.binned.scan_bins`."""
+    return tuple(p), ((-reach, reach),) * 3
 
 
 # ------------------------------------------------------------------ public
@@ -263,59 +212,19 @@ def max_k_voxels(
     grid = full_grid(robot, resolution, chunk_size)
     extra = dict(refine=True, grid_check=bool(grid_check)) if refine else {}
     key = request.key("max_k_voxels", grid=grid.describe(), voxels=list(voxels), **extra)
-    dh = cast(DH, robot)
-
-    def compute() -> MaxKVoxels:
-        result = _compute(dh, failures, grid, voxels, dtype, chunk_size, progress, request.k_opt, name)
-        if refine:
-            result = refine_voxels(result)
-            if grid_check:
-                coarse = dataclasses.replace(grid, resolution=tuple(max(2, r // 2) for r in grid.resolution))
-                rough = _compute(dh, failures, coarse, voxels, dtype, chunk_size, False, request.k_opt, name)
-                result = with_grid_check(result, refine_voxels(rough), GRID_CHECK_TOL)
-        result.metadata["request"] = key
-        return result
-
-    if cache is None:
-        return compute()
-    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    grid_map = functools.partial(_compute, cast(DH, robot), failures, voxels, dtype, chunk_size, request.k_opt, name)
+    return binned.computed(
+        grid_map, refine_voxels, grid, key, RESULT_KIND, refine=refine, grid_check=grid_check, progress=progress,
+        cache=cache, overwrite=overwrite,
+    )  # fmt: skip
 
 
-def _compute(robot: DH, failures, grid, voxels, dtype, chunk_size, progress, k_opt, name) -> MaxKVoxels:
-    chunk_size = int(min(chunk_size, grid.size))
+def _compute(robot: DH, failures, voxels, dtype, chunk_size, k_opt, name, grid, progress) -> MaxKVoxels:
+    desc = f"max-K voxels k={failures}"
+    best = binned.grid_maximum(robot, failures, grid, voxels, xyz, dtype, chunk_size, progress, desc, "voxel_step")
     reach = robot.reach()
-    start = time.perf_counter()
-    unit, scale = measures.unit_robot(robot, "k", dtype)
-    with measures.precision(dtype):
-        best_k, best_q = scan_voxels(
-            unit, grid, failures, voxels, reach / scale, dtype=dtype, chunk_size=chunk_size, progress=progress
-        )
-    empty = ~np.isfinite(best_k)
-    argmax_q = np.where(empty[..., None], np.nan, best_q.astype(np.float64))
-    sigmas, finite, safe = sigmas_at(robot, argmax_q.reshape(-1, robot.n_joints).astype(dtype), failures, dtype)
-    sigma_min = np.array(measures.singular_values(robot, safe, dtype=dtype), dtype=np.float64)[:, -1]
-    sigma_min[~finite] = np.nan
-    meta = provenance(dtype, time.perf_counter() - start)
-    # engine.describe()'s device count would hide the provenance's list of device names.
-    where = {key: value for key, value in engine.describe().items() if key != "devices"}
-    meta.update(chunk_size=chunk_size, grid_size=grid.size, refined=False, **where)
     x_edges, y_edges, z_edges = (np.linspace(-reach, reach, b + 1) for b in voxels)
-    return MaxKVoxels(
-        robot=robot,
-        failures=failures,
-        x_edges=x_edges,
-        y_edges=y_edges,
-        z_edges=z_edges,
-        max_k=sigmas.min(axis=-1).reshape(voxels),
-        argmax_q=argmax_q,
-        sigmas=sigmas.reshape(tuple(voxels) + (-1,)),
-        sigma_min=sigma_min.reshape(voxels),
-        grid=grid,
-        dtype=str(np.dtype(dtype)),
-        metadata=meta,
-        k_opt=k_opt,
-        name=name,
-    )
+    return MaxKVoxels(x_edges=x_edges, y_edges=y_edges, z_edges=z_edges, k_opt=k_opt, name=name, **best)
 
 
 def voxel_boxes(result: MaxKVoxels) -> tuple[np.ndarray, np.ndarray]:
@@ -327,147 +236,49 @@ def voxel_boxes(result: MaxKVoxels) -> tuple[np.ndarray, np.ndarray]:
 
 def refine_voxels(result: MaxKVoxels, *, rounds: int = ROUNDS, iterations: int = ITERATIONS) -> MaxKVoxels:
     """The voxel map with each voxel raised to the best local maximum of K with the tip in the voxel found."""
-    start = time.perf_counter()
     lower, upper = voxel_boxes(result)
-    q, k, solved, rounds = refine_boxes(
-        result.robot, result.failures, result.grid, result.argmax_q, lower, upper, coordinates="xyz",
-        rounds=rounds, iterations=iterations,
-    )  # fmt: skip
-    return raise_cells(result, q, k, solved, rounds, iterations, time.perf_counter() - start, "x, y, z")
-
-
-# Jitted: run eagerly, the vmapped DH chain dispatches op by op.
-_position = jax.jit(kinematics.position)
+    return binned.refine_bins(result, lower, upper, "xyz", "x, y, z", rounds, iterations)
 
 
 def tip_xyz(robot, q) -> np.ndarray:
     """The tip (..., 3) at configurations q (..., n), float64; NaN rows stay NaN."""
-    q = np.asarray(q, dtype=np.float64)
-    finite = np.all(np.isfinite(q), axis=-1)
-    with measures.precision(np.float64):
-        p = np.array(_position(robot, jnp.asarray(np.where(finite[..., None], q, 0.0))), dtype=np.float64)
-    p[~finite] = np.nan
-    return p
+    return binned.tip_position(robot, q, np.float64)
 
 
 # ------------------------------------------------------------------ HDF5
 def _voxels_to_h5(result: MaxKVoxels, root: h5py.Group) -> None:
-    write_inputs(
-        root,
-        result.robot,
-        {
-            "task_dim": result.robot.task_dim,
-            "failures": result.failures,
-            "grid": result.grid.describe(),
-            "grid_size": result.grid.size,
-            "voxels": list(result.bins),
-            "dtype": result.dtype,
-            "name": result.name,
-            "k_opt": result.k_opt,
-        },
-    )
     scales: dict = {}
     for axis, centres, edges in zip(AXES, result.centres, result.edges):
-        scales[axis] = (centres, f"voxel centres in {axis} (base frame), (B_{axis},)", LENGTH)
-        scales[f"{axis}_edges"] = (edges, f"voxel edges in {axis} on [-R, R], (B_{axis} + 1,)", LENGTH)
-    scales = write_scales(root, {**scales, **failure_scales(result)})
-    put = functools.partial(write_labelled, root, scales)
-    put(
-        "max_k",
-        result.max_k,
-        "M_k(x, y, z): the largest K_k = min_F sigma_min(^F J) over the configurations found whose tip lies in the "
-        "voxel, evaluated at argmax_q; NaN where none does, (B_x, B_y, B_z)",
-        SIGMA,
-        AXES,
+        scales[axis] = (centres, f"voxel centres in {axis} (base frame), (B_{axis},)", binned.LENGTH)
+        scales[f"{axis}_edges"] = (edges, f"voxel edges in {axis} on [-R, R], (B_{axis} + 1,)", binned.LENGTH)
+    text = dict(
+        bin="voxel",
+        shape="B_x, B_y, B_z",
+        joints="all n joint angles",
+        max_k="M_k(x, y, z): the largest K_k = min_F sigma_min(^F J) over the configurations found whose tip lies in "
+        "the voxel, evaluated at argmax_q; NaN where none does, (B_x, B_y, B_z)",
     )
-    put(
-        "argmax_q",
-        result.argmax_q,
-        "the configuration (all n joint angles) attaining max_k, NaN where empty, (B_x, B_y, B_z, n)",
-        "rad",
-        AXES + ("joint",),
-    )
-    put(
-        "sigmas",
-        result.sigmas,
-        "^F sigma_m at argmax_q for every failure set F (last axis in failure_sets order), (B_x, B_y, B_z, C)",
-        SIGMA,
-        AXES + ("failure_set",),
-    )
-    put("sigma_min", result.sigma_min, "sigma_m of the intact Jacobian at argmax_q, (B_x, B_y, B_z)", SIGMA, AXES)
-    put("reachable", result.reachable, "some configuration found has its tip in the voxel, (B_x, B_y, B_z)", None, AXES)
-    if result.grid_max_k is not None:
-        put("grid_max_k", result.grid_max_k, "max_k on the grid, before refinement, (B_x, B_y, B_z)", SIGMA, AXES)
-    if result.coarse_max_k is not None:
-        put(
-            "coarse_max_k",
-            result.coarse_max_k,
-            "max_k refined from the grid of half the resolution (the grid check), (B_x, B_y, B_z)",
-            SIGMA,
-            AXES,
-        )
-    write_failure_sets(root, scales, result)
+    binned.write_binned(root, result, "voxels", scales, AXES, text)
 
 
 def _voxels_from_h5(root: h5py.Group, metadata: dict) -> MaxKVoxels:
-    inputs = read_attrs(root["inputs"])
-    array = dataset_reader(root)
-    result = MaxKVoxels(
-        robot=cast(DH, robot_from_description(inputs["robot"])),
-        failures=int(inputs["failures"]),
-        x_edges=array("x_edges"),
-        y_edges=array("y_edges"),
-        z_edges=array("z_edges"),
-        max_k=array("max_k"),
-        argmax_q=array("argmax_q"),
-        sigmas=array("sigmas"),
-        sigma_min=array("sigma_min"),
-        grid=grid_from_description(inputs["grid"]),
-        dtype=str(inputs["dtype"]),
-        metadata=metadata,
-        k_opt=inputs["k_opt"],
-        name=inputs["name"],
-        grid_max_k=optional_array(root, "grid_max_k"),
-        coarse_max_k=optional_array(root, "coarse_max_k"),
-    )
-    if not np.array_equal(result.sigmas.min(axis=-1), result.max_k, equal_nan=True):
-        raise hdf5.CorruptResultError(
-            "max_k is not the minimum of sigmas: the values were changed after they were computed"
-        )
-    return result
+    return MaxKVoxels(**binned.read_binned(root, metadata, ("x_edges", "y_edges", "z_edges")))
 
 
 def voxels_summary(result: MaxKVoxels) -> list[tuple[str, str]]:
     """The best K and where, how much of the reachable volume is near it, and what refinement did."""
     reach = result.x_edges[-1]
-    lines = [
-        (
-            "voxels",
-            "x".join(str(b) for b in result.bins)
-            + f" on [{-reach:.4g}, {reach:.4g}]^3, {int(result.reachable.sum())} reached",
-        )
-    ]
-    if not result.reachable.any():
-        return lines + [("max K", "none: no voxel holds a grid point")]
-    i, j, k = np.unravel_index(int(np.nanargmax(result.max_k)), result.bins)
-    best = float(result.max_k[i, j, k])
-    tip = tip_xyz(result.robot, result.argmax_q[i, j, k])
-    lines.append(
-        (
-            "max K",
-            f"{best:.6g} at (x, y, z) = ({tip[0]:.4g}, {tip[1]:.4g}, {tip[2]:.4g}), critical "
-            f"{failure_label(result.failure_sets[result.critical_failure[i, j, k]])}",
-        )
+    voxels = (
+        "voxels",
+        "x".join(str(b) for b in result.bins)
+        + f" on [{-reach:.4g}, {reach:.4g}]^3, {int(result.reachable.sum())} reached",
     )
-    lines.append(
-        (
-            "at q (deg)",
-            np.array2string(np.degrees(result.argmax_q[i, j, k]), precision=2, separator=", ", suppress_small=True),
-        )
-    )
-    if result.k_opt is not None:
-        lines.append(("K_opt", f"{result.k_opt:.6g} (max K / K_opt = {best / result.k_opt:.6f})"))
-    return lines + region_lines(result) + refine_lines(result)
+
+    def where(index) -> str:
+        tip = tip_xyz(result.robot, result.argmax_q[index])
+        return f"(x, y, z) = ({tip[0]:.4g}, {tip[1]:.4g}, {tip[2]:.4g})"
+
+    return binned.summary_lines(result, voxels, "voxel", where)
 
 
 RESULT_KIND = hdf5.ResultKind("max_k_voxels", MaxKVoxels, _voxels_to_h5, _voxels_from_h5, summary=voxels_summary)
