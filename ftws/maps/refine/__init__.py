@@ -14,8 +14,11 @@ The pieces, one module per concept:
   (sub)gradients, the moving joints (:class:`JointSpace`);
 - :mod:`~ftws.maps.refine.qp`: the small dense QP of each step, by a
   primal-dual interior point method (a fixed number of steps, so it vmaps);
-- :mod:`~ftws.maps.refine.sqp`: one SQP maximization from a start, vmapped
-  over many (:func:`~ftws.maps.refine.sqp.maximize_k`);
+- :mod:`~ftws.maps.refine.sqp`: one SQP maximization from a start, for any
+  constraint on the tip, vmapped over many
+  (:func:`~ftws.maps.refine.sqp.maximize_k` for distance intervals);
+- :mod:`~ftws.maps.refine.cells`: the same SQP with the tip in a cell of a
+  (rho, z) or voxel map (:func:`~ftws.maps.refine.cells.refine_boxes`);
 - :mod:`~ftws.maps.refine.discovery`: where searches start (a fixed
   discovery grid, hops into neighbouring basins) and which distinct local
   maxima a bin keeps;

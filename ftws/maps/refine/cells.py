@@ -8,14 +8,14 @@ interval.  A (rho, z) map keeps the tip in a cell [rho_lo, rho_hi] x
     maximize t   subject to   sigma_F(q) >= t  (every F),   lo_i <= c_i(q) <= hi_i,   joint limits,
 
 with c = (rho^2, z) (``coordinates="rho2_z"``; rho^2 rather than rho, which
-is not differentiable on the axis) or c = (x, y, z) (``"xyz"``).  Each
-iteration solves the same prox-linear QP as the curves' SQP
-(:func:`ftws.maps.refine.qp.qp_interior_point`, curvature of the Lagrangian
-plus I / Delta, a second-order correction), the coordinate rows linearized
-at the current q.  A step is kept only when, after a Gauss-Newton pull of c
-back into the box, K (by the grid's kernel) strictly rises and the tip lies
-in the closed box and the joints within their limits: K never decreases,
-and every accepted point is one the map may report for the cell.
+is not differentiable on the axis) or c = (x, y, z) (``"xyz"``).  It is
+solved by the curves' SQP (:func:`ftws.maps.refine.sqp.maximize_subject_to`)
+with the box as its constraint (:class:`TipBox`): the coordinate rows of
+its QP linearized at the current q, a Gauss-Newton pull of c back into the
+box after each step, and a step kept only when K (by the grid's kernel)
+strictly rises with the tip in the closed box and the joints within their
+limits: K never decreases, and every accepted point is one the map may
+report for the cell.
 
 Runs in float64, vmapped over (cell, start) pairs in fixed-size chunks.
 """
@@ -31,9 +31,9 @@ import numpy as np
 
 from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
-from ftws.maps.refine.model import JointSpace, full_q, sigmas, sigmas_and_gradients
-from ftws.maps.refine.qp import cholesky, qp_interior_point, solve_spd
-from ftws.maps.refine.sqp import HESSIAN_STEP, ITERATIONS, QP_ITERATIONS, STALL
+from ftws.maps.refine.model import JointSpace, full_q
+from ftws.maps.refine.qp import solve_spd
+from ftws.maps.refine.sqp import ITERATIONS, maximize_subject_to
 
 CHUNK = 128  # starts per compiled call
 COORDINATES = ("rho2_z", "xyz")
@@ -51,115 +51,56 @@ def tip_coordinates(robot, grid, x, coordinates: str):
     return p
 
 
-def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coordinates: str, iterations: int):
-    """Maximize K from gridded angles x0 with lo <= c(q) <= hi (m,): (x, K, c, feasible)."""
-    dtype = x0.dtype
-    n_q = x0.shape[0]
-    lower = jnp.asarray(grid.lower, dtype)
-    upper = jnp.asarray(grid.upper, dtype)
-    bounded = ~jnp.asarray(grid.periodic)
-    coords = functools.partial(tip_coordinates, robot, grid, coordinates=coordinates)
-    m = lo.shape[0]
-    margin = MARGIN * (hi - lo)
-    aim_lo, aim_hi = lo + margin, hi - margin
+class TipBox:
+    """lo <= c(q) <= hi for the tip's coordinates c (:func:`tip_coordinates`): a cell of a map.
 
-    def into_box(x, steps):
-        """Gauss-Newton (least-norm steps) of c towards the box, then the joint limits."""
+    The QP's rows and the Gauss-Newton pull aim MARGIN of the box's width
+    inside it (``self.lo``, ``self.hi``); feasible is the closed box itself.
+    """
+
+    pinned = False  # a cell has width in every coordinate: inequality rows only
+
+    def __init__(self, robot, grid, lo, hi, scale, coordinates: str):
+        self.coordinates = functools.partial(tip_coordinates, robot, grid, coordinates=coordinates)
+        self.box_lo, self.box_hi, self.scale = lo, hi, scale
+        margin = MARGIN * (hi - lo)
+        self.lo, self.hi = lo + margin, hi - margin
+
+    def values(self, x):
+        return self.coordinates(x)
+
+    def linearize(self, x):
+        return self.coordinates(x), jax.jacfwd(self.coordinates)(x)  # (m,), (m, n_q)
+
+    def curvature(self, x, y):
+        return jnp.einsum("i,ijk->jk", y, jax.hessian(self.coordinates)(x))
+
+    def pull(self, x, steps):
+        """Gauss-Newton towards the box, each step the least-norm dx with dc dx = the residual.
+
+        The ridge keeps the step finite where dc loses rank (the tip at a singularity)."""
+        m = self.lo.shape[0]
 
         def newton(_, x):
-            c, dc = coords(x), jax.jacfwd(coords)(x)  # (m,), (m, n_q)
-            r = jnp.clip(c, aim_lo, aim_hi) - c
+            c, dc = self.linearize(x)
+            r = jnp.clip(c, self.lo, self.hi) - c
             gram = dc @ dc.T
-            ridge = 1e-20 * (jnp.trace(gram) + scale**2) * jnp.eye(m, dtype=dtype)
+            ridge = 1e-20 * (jnp.trace(gram) + self.scale**2) * jnp.eye(m, dtype=x.dtype)
             return x + dc.T @ solve_spd(gram + ridge, r)
 
-        x = jax.lax.fori_loop(0, steps, newton, x)
-        return jnp.where(bounded, jnp.clip(x, lower, upper), x)
+        return jax.lax.fori_loop(0, steps, newton, x)
 
-    def k_of(x):
-        c = coords(x)
-        inside = jnp.all((c >= lo) & (c <= hi)) & jnp.all(~bounded | ((x >= lower) & (x <= upper)))
-        sig = sigmas(robot, grid, x, failures)
-        return jnp.where(inside, jnp.min(sig), -jnp.inf), c, inside
+    def contains(self, c):
+        return jnp.all((c >= self.box_lo) & (c <= self.box_hi))
 
-    eye = jnp.eye(n_q, dtype=dtype)
-    zero_col = jnp.zeros((n_q, 1), dtype)
-    limit_rows = jnp.concatenate([jnp.concatenate([eye, zero_col], 1), jnp.concatenate([-eye, zero_col], 1)])
-    both = jnp.concatenate([bounded, bounded])
-    f = jnp.concatenate([jnp.zeros(n_q, dtype), -jnp.ones(1, dtype)])
-    no_eq = jnp.zeros(n_q + 1, dtype)
 
-    def step(state):
-        x, k, delta, y_sig, y_box, it, stall = state
-        c, dc = coords(x), jax.jacfwd(coords)(x)
-        offsets = jnp.concatenate([jnp.zeros((1, n_q), dtype), eye, -eye]) * HESSIAN_STEP
-        sig_all, grad_all = jax.vmap(lambda xi: sigmas_and_gradients(robot, grid, xi, failures))(x + offsets)
-        sig, grad = sig_all[0], grad_all[0]
-        n_sets = sig.shape[0]
-        h_sig = jnp.moveaxis((grad_all[1 : n_q + 1] - grad_all[n_q + 1 :]) / (2 * HESSIAN_STEP), 0, -1)
-        h_sig = jnp.where(jnp.isfinite(h_sig), 0.5 * (h_sig + jnp.swapaxes(h_sig, 1, 2)), 0.0)
-        h_c = jax.hessian(coords)(x)  # (m, n_q, n_q)
-        h_x = -jnp.einsum("f,fij->ij", y_sig, h_sig) + jnp.einsum("i,ijk->jk", y_box, h_c)
-        curvature = h_x + eye / delta
-        convex = cholesky(curvature)[1] > 0
-        hess = jnp.zeros((n_q + 1, n_q + 1), dtype).at[:n_q, :n_q].set(jnp.where(convex, curvature, eye / delta))
-        # Rows over z = (dx, t):  t - g_F dx <= sigma_F;  c + dc dx <= hi;  -(c + dc dx) <= -lo;  the limits.
-        box_rows = jnp.concatenate([dc, jnp.zeros((m, 1), dtype)], axis=1)
-        rows = jnp.concatenate(
-            [
-                jnp.concatenate([-grad, jnp.ones((n_sets, 1), dtype)], axis=1),
-                box_rows,
-                -box_rows,
-                jnp.where(both[:, None], limit_rows, 0.0),
-            ]
-        )
-        limits_rhs = jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0)
-        rhs = jnp.concatenate([sig, aim_hi - c, c - aim_lo, limits_rhs])
-        z, y, _ = qp_interior_point(hess, f, rows, rhs, no_eq, 0.0, False, QP_ITERATIONS)
-        dx = z[:n_q]
-        # Second-order correction, as in the curves' SQP: the constraint values at x + dx
-        # (minus their linear part) bend the step along curved ridges where pieces tie.
-        sig_at, c_at = sigmas(robot, grid, x + dx, failures), coords(x + dx)
-        lin = dc @ dx
-        rhs_soc = jnp.concatenate([sig_at - grad @ dx, aim_hi - c_at + lin, c_at - lin - aim_lo, limits_rhs])
-        z_soc, _, _ = qp_interior_point(hess, f, rows, rhs_soc, no_eq, 0.0, False, QP_ITERATIONS)
-        trials = jax.vmap(lambda xi: into_box(xi, 2))(x + jnp.stack([dx, z_soc[:n_q]]))
-        (k_plain, k_soc), _, _ = jax.vmap(k_of)(trials)
-        use_soc = jnp.all(jnp.isfinite(z_soc)) & (k_soc > k_plain)
-        trial = jnp.where(use_soc, trials[1], trials[0])
-        k_trial = jnp.where(use_soc, k_soc, k_plain)
-        better = convex & jnp.all(jnp.isfinite(trial)) & (k_trial > k)
-        delta = jnp.where(better, jnp.minimum(3 * delta, 1e3 / scale), 0.25 * delta)
-        ok = jnp.all(jnp.isfinite(y))
-        y_sig = jnp.where(ok, y[:n_sets], y_sig)
-        y_box = jnp.where(ok, y[n_sets : n_sets + m] - y[n_sets + m : n_sets + 2 * m], y_box)
-        return (
-            jnp.where(better, trial, x),
-            jnp.where(better, k_trial, k),
-            jnp.maximum(delta, 1e-14 / scale),
-            y_sig,
-            y_box,
-            it + 1,
-            jnp.where(better, 0, stall + 1),
-        )
+def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coordinates: str, iterations: int):
+    """Maximize K from gridded angles x0 with lo <= c(q) <= hi (m,): (x, K, c, feasible).
 
-    def going(state):
-        return (state[5] < iterations) & (state[6] < STALL)
-
-    x = into_box(x0, 8)
-    k, _, _ = k_of(x)
-    state = (
-        x,
-        k,
-        jnp.asarray(0.05, dtype) / scale,
-        jnp.zeros(math.comb(robot.n_joints, failures), dtype),
-        jnp.zeros(m, dtype),
-        jnp.zeros((), jnp.int32),
-        jnp.zeros((), jnp.int32),
-    )
-    x, k, *_ = jax.lax.while_loop(going, step, state)
-    _, c, inside = k_of(x)
-    return x, k, c, inside
+    :func:`~ftws.maps.refine.sqp.maximize_subject_to` with a :class:`TipBox`.
+    """
+    box = TipBox(robot, grid, lo, hi, scale, coordinates)
+    return maximize_subject_to(robot, x0, box, scale, grid=grid, failures=failures, iterations=iterations)
 
 
 @functools.partial(jax.jit, static_argnames=("grid", "failures", "coordinates", "iterations"))

@@ -27,6 +27,11 @@ step is kept only when, after a Gauss-Newton correction of |p|^2 back into
 the interval, it strictly raises K evaluated by the same kernel as the grid,
 so K never decreases and the result is a point the grid kernel agrees on.
 
+The constraint on the tip is a parameter of the SQP (:class:`Constraint`,
+:func:`maximize_subject_to`): the curves' distance interval here
+(:class:`DistanceInterval`), the cells of a map in
+:mod:`ftws.maps.refine.cells`.
+
 Runs in float64, vmapped over starts in fixed-size chunks so that one
 compilation serves every call for an arm.
 """
@@ -35,6 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Protocol
 
 import jax
 import jax.numpy as jnp
@@ -58,114 +64,184 @@ def _bounds(grid, dtype):
     return lower, upper, bounded
 
 
-def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int):
-    """Maximize K from gridded angles x0 with lo2 <= |p|^2 <= hi2: (x, K, |p|^2, feasible).
+class Constraint(Protocol):
+    """Where the SQP keeps the tip: lo <= c(x) <= hi for m smooth functions c of the moving joints.
+
+    The SQP (:func:`maximize_subject_to`) linearizes c in its QP rows, adds
+    the multipliers' curvature sum_i y_i Hess c_i to the Lagrangian, pulls
+    trial points back by the constraint's own Gauss-Newton step and accepts
+    only points the constraint contains.  ``lo`` and ``hi`` (m,) are what
+    the rows aim at, which may lie a little inside the feasible set; with
+    ``pinned`` (m = 1 only) c_0 = lo_0 is the QP's equality row instead.
+    """
+
+    @property
+    def lo(self) -> jax.Array: ...
+
+    @property
+    def hi(self) -> jax.Array: ...
+
+    @property
+    def pinned(self) -> jax.Array | bool: ...
+
+    def values(self, x: jax.Array) -> jax.Array:
+        """c(x) (m,)."""
+        ...
+
+    def linearize(self, x: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """c(x) (m,) and its Jacobian (m, n_q)."""
+        ...
+
+    def curvature(self, x: jax.Array, y: jax.Array) -> jax.Array:
+        """sum_i y_i Hess c_i(x) (n_q, n_q) for multipliers y (m,)."""
+        ...
+
+    def pull(self, x: jax.Array, steps: int) -> jax.Array:
+        """x moved towards the feasible set by ``steps`` Gauss-Newton steps (joint limits aside)."""
+        ...
+
+    def contains(self, c: jax.Array) -> jax.Array:
+        """Whether a point with constraint values c (m,) is feasible (joint limits aside)."""
+        ...
+
+
+class DistanceInterval:
+    """lo2 <= |p(q)|^2 <= hi2, the curves' distance bin; pinned to |p|^2 = lo2 when empty to rounding.
+
+    ``scale`` is a length of the arm's size: the tolerance of the interval,
+    64 ulp of scale^2, is relative to it.
+    """
+
+    def __init__(self, robot, grid, lo2, hi2, scale):
+        self.squared_distance = functools.partial(squared_distance, robot, grid)
+        self.lo, self.hi, self.scale = lo2[None], hi2[None], scale
+        self.tol = 64 * jnp.finfo(jnp.result_type(lo2)).eps * scale * scale
+        self.pinned = hi2 - lo2 <= self.tol
+
+    def values(self, x):
+        return self.squared_distance(x)[None]
+
+    def linearize(self, x):
+        s, ds = jax.value_and_grad(self.squared_distance)(x)
+        return s[None], ds[None]
+
+    def curvature(self, x, y):
+        return y[0] * jax.hessian(self.squared_distance)(x)
+
+    def pull(self, x, steps):
+        lo2, hi2 = self.lo[0], self.hi[0]
+
+        def newton(_, x):
+            s, ds = jax.value_and_grad(self.squared_distance)(x)
+            target = jnp.clip(s, lo2, hi2)
+            return x + ds * (target - s) / (jnp.dot(ds, ds) + 1e-30 * self.scale**2)
+
+        return jax.lax.fori_loop(0, steps, newton, x)
+
+    def contains(self, c):
+        return (c[0] >= self.lo[0] - self.tol) & (c[0] <= self.hi[0] + self.tol)
+
+
+def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
+    """Maximize K from gridded angles x0 subject to ``constraint``: (x, K, c, feasible).
 
     ``scale`` is a length of the arm's size (its reach): step sizes and
     tolerances are relative to it.  Each step is an SQP step: the QP's
     curvature is the Hessian of the Lagrangian with the previous step's
     multipliers plus a prox term I / Delta, and Delta adapts (x3 after a
     step that raises K, /4 after one that does not or when that sum is not
-    positive definite), as in Levenberg-Marquardt.
+    positive definite), as in Levenberg-Marquardt.  K never decreases; c
+    (m,) are the constraint's values at the returned x.
     """
     dtype = x0.dtype
     n_q = x0.shape[0]
+    m = constraint.lo.shape[0]
     lower, upper, bounded = _bounds(grid, dtype)
-    tol = 64 * jnp.finfo(dtype).eps * scale * scale
-    pinned = hi2 - lo2 <= tol
-    sq_dist = functools.partial(squared_distance, robot, grid)
 
-    def into_bin(x, steps):
-        """Gauss-Newton on |p|^2 towards [lo2, hi2], then the joint limits."""
-
-        def newton(_, x):
-            s, ds = jax.value_and_grad(sq_dist)(x)
-            target = jnp.clip(s, lo2, hi2)
-            return x + ds * (target - s) / (jnp.dot(ds, ds) + 1e-30 * scale**2)
-
-        x = jax.lax.fori_loop(0, steps, newton, x)
+    def into(x, steps):
+        """The constraint's Gauss-Newton pull, then the joint limits."""
+        x = constraint.pull(x, steps)
         return jnp.where(bounded, jnp.clip(x, lower, upper), x)
 
     def k_of(x):
-        s = sq_dist(x)
-        inside = (s >= lo2 - tol) & (s <= hi2 + tol)
+        c = constraint.values(x)
+        inside = constraint.contains(c)
         inside &= jnp.all(~bounded | ((x >= lower) & (x <= upper)))
         sig = sigmas(robot, grid, x, failures)
-        return jnp.where(inside, jnp.min(sig), -jnp.inf), s, inside
+        return jnp.where(inside, jnp.min(sig), -jnp.inf), c, inside
 
     eye = jnp.eye(n_q, dtype=dtype)
     zero_col = jnp.zeros((n_q, 1), dtype)
     limit_rows = jnp.concatenate([jnp.concatenate([eye, zero_col], 1), jnp.concatenate([-eye, zero_col], 1)])
     both = jnp.concatenate([bounded, bounded])
     f = jnp.concatenate([jnp.zeros(n_q, dtype), -jnp.ones(1, dtype)])
+    pinned = constraint.pinned
+    lo, hi = constraint.lo, constraint.hi
 
     def step(state):
-        x, k, delta, y_sig, y_dist, it, stall = state
-        s, ds = jax.value_and_grad(sq_dist)(x)
-        # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, |p|^2 in the bin.
+        x, k, delta, y_sig, y_con, it, stall = state
+        c, dc = constraint.linearize(x)
+        # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, lo <= c <= hi.
         # Central differences of the exact gradients: forward mode through the
         # sigma kernel would cost several times the compile time, and the
         # curvature only shapes the step (acceptance uses K itself).
         offsets = jnp.concatenate([jnp.zeros((1, n_q), dtype), eye, -eye]) * HESSIAN_STEP
         sig_all, grad_all = jax.vmap(lambda xi: sigmas_and_gradients(robot, grid, xi, failures))(x + offsets)
         sig, grad = sig_all[0], grad_all[0]
-        c = sig.shape[0]
+        n_sets = sig.shape[0]
         h_sig = jnp.moveaxis((grad_all[1 : n_q + 1] - grad_all[n_q + 1 :]) / (2 * HESSIAN_STEP), 0, -1)
         h_sig = jnp.where(jnp.isfinite(h_sig), 0.5 * (h_sig + jnp.swapaxes(h_sig, 1, 2)), 0.0)
-        h_x = -jnp.einsum("f,fij->ij", y_sig, h_sig) + y_dist * jax.hessian(sq_dist)(x)
+        h_x = -jnp.einsum("f,fij->ij", y_sig, h_sig) + constraint.curvature(x, y_con)
         # Where the Lagrangian is not convex enough the step is not trusted:
         # Delta shrinks (as on a rejected step) until I / Delta makes it so.
         curvature = h_x + eye / delta
         convex = cholesky(curvature)[1] > 0
         hess = jnp.zeros((n_q + 1, n_q + 1), dtype).at[:n_q, :n_q].set(jnp.where(convex, curvature, eye / delta))
-        # Rows over z = (dx, t):  t - g_F dx <= sigma_F;  the bin;  the joint limits.
-        bin_row = jnp.concatenate([ds, jnp.zeros(1, dtype)])
-        use_bin = ~pinned
+        # Rows over z = (dx, t):  t - g_F dx <= sigma_F;  c + dc dx <= hi;  -(c + dc dx) <= -lo;  the joint
+        # limits.  Pinned, the two rows of c give way to the equality c + dc dx = lo.
+        c_rows = jnp.concatenate([dc, jnp.zeros((m, 1), dtype)], axis=1)
         rows = jnp.concatenate(
             [
-                jnp.concatenate([-grad, jnp.ones((c, 1), dtype)], axis=1),
-                jnp.where(use_bin, jnp.stack([bin_row, -bin_row]), 0.0),
+                jnp.concatenate([-grad, jnp.ones((n_sets, 1), dtype)], axis=1),
+                jnp.where(pinned, 0.0, jnp.concatenate([c_rows, -c_rows])),
                 jnp.where(both[:, None], limit_rows, 0.0),
             ]
         )
-        rhs = jnp.concatenate(
-            [
-                sig,
-                jnp.where(use_bin, jnp.stack([hi2 - s, s - lo2]), 1.0),
-                jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0),
-            ]
-        )
-        z, y, nu = qp_interior_point(hess, f, rows, rhs, bin_row, lo2 - s, pinned, QP_ITERATIONS)
-        step = z[:n_q]
+        limits_rhs = jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0)
+        rhs = jnp.concatenate([sig, jnp.where(pinned, 1.0, jnp.concatenate([hi - c, c - lo])), limits_rhs])
+        z, y, nu = qp_interior_point(hess, f, rows, rhs, c_rows[0], lo[0] - c[0], pinned, QP_ITERATIONS)
+        dx = z[:n_q]
         # Second-order correction: along a curved ridge where pieces tie the
         # linear model loses the tie at second order and K drops; re-solving
-        # with the values at x + step (minus their linear part) bends the step.
-        sig_at, s_at = sigmas(robot, grid, x + step, failures), sq_dist(x + step)
+        # with the values at x + dx (minus their linear part) bends the step.
+        sig_at, c_at = sigmas(robot, grid, x + dx, failures), constraint.values(x + dx)
+        lin = dc @ dx
         rhs_soc = jnp.concatenate(
             [
-                sig_at - grad @ step,
-                jnp.where(use_bin, jnp.stack([hi2 - s_at + ds @ step, s_at - ds @ step - lo2]), 1.0),
-                rhs[c + 2 :],
+                sig_at - grad @ dx,
+                jnp.where(pinned, 1.0, jnp.concatenate([hi - c_at + lin, c_at - lin - lo])),
+                limits_rhs,
             ]
         )
-        z_soc, _, _ = qp_interior_point(hess, f, rows, rhs_soc, bin_row, lo2 - s_at + ds @ step, pinned, QP_ITERATIONS)
-        trials = jax.vmap(lambda xi: into_bin(xi, 2))(x + jnp.stack([step, z_soc[:n_q]]))
+        eq_soc = lo[0] - c_at[0] + lin[0]
+        z_soc, _, _ = qp_interior_point(hess, f, rows, rhs_soc, c_rows[0], eq_soc, pinned, QP_ITERATIONS)
+        trials = jax.vmap(lambda xi: into(xi, 2))(x + jnp.stack([dx, z_soc[:n_q]]))
         (k_plain, k_soc), _, _ = jax.vmap(k_of)(trials)
-        trial, trial_soc = trials[0], trials[1]
         use_soc = jnp.all(jnp.isfinite(z_soc)) & (k_soc > k_plain)
-        trial = jnp.where(use_soc, trial_soc, trial)
+        trial = jnp.where(use_soc, trials[1], trials[0])
         k_trial = jnp.where(use_soc, k_soc, k_plain)
         better = convex & jnp.all(jnp.isfinite(trial)) & (k_trial > k)
         delta = jnp.where(better, jnp.minimum(3 * delta, 1e3 / scale), 0.25 * delta)
         ok = jnp.all(jnp.isfinite(y)) & jnp.isfinite(nu)
-        y_sig = jnp.where(ok, y[:c], y_sig)
-        y_dist = jnp.where(ok, y[c] - y[c + 1] + nu, y_dist)
+        y_sig = jnp.where(ok, y[:n_sets], y_sig)
+        # The multiplier of c_i: its upper row's minus its lower row's, or the equality's when pinned.
+        y_con = jnp.where(ok, y[n_sets : n_sets + m] - y[n_sets + m : n_sets + 2 * m] + nu, y_con)
         return (
             jnp.where(better, trial, x),
             jnp.where(better, k_trial, k),
             jnp.maximum(delta, 1e-14 / scale),
             y_sig,
-            y_dist,
+            y_con,
             it + 1,
             jnp.where(better, 0, stall + 1),
         )
@@ -174,21 +250,32 @@ def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iteratio
         # STALL rejections in a row shrink Delta by 4^STALL: converged.
         return (state[5] < iterations) & (state[6] < STALL)
 
-    x = into_bin(x0, 8)
+    x = into(x0, 8)
     k, _, _ = k_of(x)
-    n_sets = math.comb(robot.n_joints, failures)
     state = (
         x,
         k,
         jnp.asarray(0.05, dtype) / scale,
-        jnp.zeros(n_sets, dtype),
-        jnp.zeros((), dtype),
+        jnp.zeros(math.comb(robot.n_joints, failures), dtype),
+        jnp.zeros(m, dtype),
         jnp.zeros((), jnp.int32),
         jnp.zeros((), jnp.int32),
     )
     x, k, *_ = jax.lax.while_loop(going, step, state)
-    _, s, inside = k_of(x)
-    return x, k, s, inside
+    _, c, inside = k_of(x)
+    return x, k, c, inside
+
+
+def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int):
+    """Maximize K from gridded angles x0 with lo2 <= |p|^2 <= hi2: (x, K, |p|^2, feasible).
+
+    :func:`maximize_subject_to` with a :class:`DistanceInterval`.
+    """
+    interval = DistanceInterval(robot, grid, lo2, hi2, scale)
+    x, k, c, inside = maximize_subject_to(
+        robot, x0, interval, scale, grid=grid, failures=failures, iterations=iterations
+    )
+    return x, k, c[0], inside
 
 
 @functools.partial(jax.jit, static_argnames=("grid", "failures", "iterations"))
