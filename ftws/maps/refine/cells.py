@@ -31,11 +31,10 @@ import numpy as np
 
 from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
-from ftws.maps.refine.model import JointSpace, full_q
+from ftws.maps.refine.model import full_q
 from ftws.maps.refine.qp import solve_spd
-from ftws.maps.refine.sqp import ITERATIONS, maximize_subject_to
+from ftws.maps.refine.sqp import ITERATIONS, in_chunks, maximize_subject_to
 
-CHUNK = 128  # starts per compiled call
 COORDINATES = ("rho2_z", "xyz")
 # Gauss-Newton and the QP aim this fraction of the box's width inside it, so that rounding
 # does not put an accepted point just outside the closed box.
@@ -132,33 +131,12 @@ def maximize_in_boxes(robot, failures: int, q0, lower, upper, *, grid, coordinat
         raise ValueError(
             f"expected q0 (P, {robot.n_joints}) and bounds (P, {m}), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
-    joints = list(grid.joints)
-    q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
     if count == 0:
+        q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
         return q, np.zeros(0), np.zeros((0, m))
-    padded = -(-count // CHUNK) * CHUNK
-    pad = lambda a: np.concatenate([a, np.repeat(a[-1:], padded - count, axis=0)])  # noqa: E731
-    x0, lo, hi = pad(q0[:, joints]), pad(lower), pad(upper)
-    out = []
-    with measures.precision(np.float64):
-        for i in range(0, padded, CHUNK):
-            part = slice(i, i + CHUNK)
-            out.append(
-                _maximize(
-                    robot,
-                    jnp.asarray(x0[part]),
-                    jnp.asarray(lo[part]),
-                    jnp.asarray(hi[part]),
-                    jnp.asarray(float(robot.reach())),
-                    grid=JointSpace.of(grid),
-                    failures=failures,
-                    coordinates=coordinates,
-                    iterations=int(iterations),
-                )
-            )
-    x, k, c, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
-    q[:, joints] = x
-    return q, np.where(inside, k, -np.inf), c
+    return in_chunks(
+        _maximize, robot, grid, q0, lower, upper, failures=failures, coordinates=coordinates, iterations=int(iterations)
+    )
 
 
 def neighbour_starts(best_q: np.ndarray) -> np.ndarray:

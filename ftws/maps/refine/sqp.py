@@ -299,30 +299,41 @@ def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int 
         raise ValueError(
             f"expected q0 (P, {robot.n_joints}) and bounds (P,), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
+    q, k, s = in_chunks(_maximize, robot, grid, q0, lower**2, upper**2, failures=failures, iterations=int(iterations))
+    return q, k, np.sqrt(s)
+
+
+def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
+    """A compiled, vmapped ``maximize`` over fixed-size chunks of starts: q (P, n), K (P,), c (P, ...), float64.
+
+    ``maximize(robot, x0, lower, upper, scale, grid=..., **static)`` takes a
+    chunk of gridded starts and their bounds and returns (x, K, c,
+    feasible); K is -inf where the result is not feasible, and the joints
+    the grid does not run over keep its fixed values.
+    """
     joints = list(grid.joints)
     count = q0.shape[0]
     # Fixed-size chunks: one compilation serves every call for this arm, and
     # a slow start holds up only its own chunk.
     padded = -(-count // CHUNK) * CHUNK
     pad = lambda a: np.concatenate([a, np.repeat(a[-1:], padded - count, axis=0)])  # noqa: E731
-    x0, lo2, hi2 = pad(q0[:, joints]), pad(lower**2), pad(upper**2)
+    x0, lo, hi = pad(q0[:, joints]), pad(lower), pad(upper)
     out = []
     with measures.precision(np.float64):
         for i in range(0, padded, CHUNK):
             part = slice(i, i + CHUNK)
             out.append(
-                _maximize(
+                maximize(
                     robot,
                     jnp.asarray(x0[part]),
-                    jnp.asarray(lo2[part]),
-                    jnp.asarray(hi2[part]),
+                    jnp.asarray(lo[part]),
+                    jnp.asarray(hi[part]),
                     jnp.asarray(float(robot.reach())),
                     grid=JointSpace.of(grid),
-                    failures=failures,
-                    iterations=int(iterations),
+                    **static,
                 )
             )
-    x, k, s, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
+    x, k, c, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
     q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
     q[:, joints] = x
-    return q, np.where(inside, k, -np.inf), np.sqrt(s)
+    return q, np.where(inside, k, -np.inf), c
