@@ -447,35 +447,37 @@ def _others_product(lam, w, mu):
 
 
 def _det_sq(columns):
-    """det(M)^2 of the square matrix with these columns (each a tuple of m arrays): Gaussian elimination
-    with partial pivoting on per-entry arrays (row swaps are selects; the sign is squared away)."""
-    m = len(columns)
-    rows = [[columns[c][r] for c in range(m)] for r in range(m)]
+    """det(M)^2 of the square matrix with these columns (each a tuple of m arrays), by Householder QR on
+    per-entry arrays: det(M)^2 = prod_s R_ss^2, and R_ss^2 is the squared norm of column s below row s
+    once the reflections of the columns before it are applied.
+
+    Backward stable without pivoting (so the relative error of det is ~eps cond(M), as with pivoted
+    elimination), and branch-free: partial pivoting's row swaps, written as selects on per-entry arrays,
+    were recomputed by XLA inside every consumer and cost about six times the arithmetic.
+    """
+    cols = [list(c) for c in columns]
+    m = len(cols)
     det = None
     for s in range(m):
-        # Pivot: the largest |entry| of column s at or below row s, swapped into row s.
-        mags = [jnp.abs(rows[r][s]) for r in range(s, m)]
-        best, pick = mags[0], [jnp.zeros_like(mags[0], dtype=bool)]
-        for i in range(1, len(mags)):
-            larger = mags[i] > best
-            best = jnp.maximum(best, mags[i])
-            pick = [p & ~larger for p in pick] + [larger]
-        first = ~functools.reduce(operator.or_, pick[1:], jnp.zeros_like(pick[0]))
-        pick[0] = first
-        pivot_row = [
-            functools.reduce(lambda acc, i: jnp.where(pick[i], rows[s + i][c], acc), range(1, len(pick)), rows[s][c])
-            for c in range(s, m)
+        x = cols[s][s:]
+        norm_sq = _sum(xi * xi for xi in x)
+        det = norm_sq if det is None else det * norm_sq
+        if s == m - 1:
+            break
+        # The reflection I - 2 v v^T / v^T v with v = x + sign(x_0) |x| e_0 (no cancellation in v_0);
+        # v^T v = 2 |x| (|x| + |x_0|).
+        alpha = jnp.sqrt(norm_sq)
+        x0 = x[0]
+        v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
+        half_vv = alpha * (alpha + jnp.abs(x0))
+        inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
+        betas = [
+            (v0 * cols[c][s] + _sum(xi * yi for xi, yi in zip(x[1:], cols[c][s + 1 :]))) * inv for c in range(s + 1, m)
         ]
-        swapped = [[jnp.where(pick[i], rows[s][c], rows[s + i][c]) for c in range(s, m)] for i in range(1, len(pick))]
-        pivot = pivot_row[0]
-        det = pivot if det is None else det * pivot
-        safe = jnp.where(pivot != 0, pivot, 1)
-        new_rows = []
-        for row in swapped:
-            f = row[0] / safe
-            new_rows.append([x - f * y for x, y in zip(row[1:], pivot_row[1:])])
-        rows = [None] * (s + 1) + [[None] * (s + 1) + r for r in new_rows]
-    return det * det
+        for c, beta in zip(range(s + 1, m), betas):
+            # Row s of the reflected column is R's row s: not needed for the determinant, dropped.
+            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
+    return det
 
 
 def _pick(x, index):
@@ -506,7 +508,9 @@ def _sigma_min_gram(cols, k: int, dtype):
     # reach outside ~0.03 .. 30; scaled, the range is that of the squares, as for an SVD.
     _, exponent = jnp.frexp(jnp.max(jnp.abs(jac), axis=(0, 1)))
     unit = jnp.ldexp(jnp.ones_like(jac[0, 0]), exponent)
-    jac = jac / unit
+    # Materialized: fused into its readers, the scale (a max over all m n entries) was recomputed for
+    # every entry of every stacked minor and Gram term, which cost more than the rest of the kernel.
+    jac, unit = jax.lax.optimization_barrier((jac / unit, unit))
     sets = failure_sets(n, k)
 
     # det(^F J ^F J^T): Binet-Cauchy sum of the squared maximal minors the set keeps.
@@ -550,6 +554,23 @@ def uses_lapack(m: int) -> bool:
     No longer for any m: m <= 3 have closed forms, m >= 4 the shared Gram eigensystem above.
     """
     return False
+
+
+# The largest chunk (points per compiled step) at which the m >= 4 kernel runs well on CPU.  Its
+# per-point state is large (the Jacobi state alone is m (m + 1) / 2 + m^2 entries, more for the
+# stacked minors and per-set roots), and every stage reads and writes whole chunk-long arrays: at
+# 2^15 points those spill a core's L2 and the kernel ran at half the rate it has at 2^10 (measured:
+# benchmarks/chunks and docs/performance.md).  The closed forms (m <= 3) keep little state and
+# want long chunks.
+CPU_CHUNK_GRAM = 1 << 10
+
+
+def cpu_chunk_limit(m: int) -> int | None:
+    """The chunk ceiling on CPU for the kernel of an m-row Jacobian (None: no ceiling).
+
+    Maps pass it to :func:`ftws.kernel.engine.scan`; the chunk size changes no result.
+    """
+    return CPU_CHUNK_GRAM if m > 3 else None
 
 
 def reduced_sigma_min_columns(cols, k: int, dtype=None):
@@ -647,17 +668,39 @@ def _batch_jac(fn, jac, *args):
     return out.reshape(lead + out.shape[1:])
 
 
+def _in_chunks(fn, x, size: int | None):
+    """fn over the leading axis of x, ``size`` rows at a time (``lax.map``; the last chunk padded with
+    copies of row 0), so that a kernel with a large per-point state keeps it in cache (see
+    :data:`CPU_CHUNK_GRAM`).  ``size`` None or at least the rows: one call."""
+    rows = x.shape[0]
+    if size is None or rows <= size:
+        return fn(x)
+    pad = -rows % size
+    if pad:
+        x = jnp.concatenate([x, jnp.broadcast_to(x[:1], (pad,) + x.shape[1:])])
+    out = jax.lax.map(fn, x.reshape((-1, size) + x.shape[1:]))
+    return out.reshape((-1,) + out.shape[2:])[:rows]
+
+
+def _host_chunk(m: int) -> int | None:
+    return cpu_chunk_limit(m) if jax.default_backend() == "cpu" else None
+
+
 @functools.partial(jax.jit, static_argnames=("failures", "measure"))
 def _robot_core(robot, q, failures, measure):
     TRACES["robot", measure] += 1
     if measure in ("sigmas", "k"):
-        # Structure of arrays: one (N,) array per joint, so the kinematics and
-        # the closed forms are elementwise over configurations.
-        flat = q.reshape((-1, q.shape[-1]))
-        cols, _ = kinematics.jacobian_columns(robot, list(flat.T))
-        if robot.task_dim == 3:
-            cols = materialized(cols, q.dtype)
-        return _columns_measure(cols, failures, measure, q.shape[:-1], q.dtype)
+
+        def kernel(flat):
+            # Structure of arrays: one (N,) array per joint, so the kinematics and
+            # the closed forms are elementwise over configurations.
+            cols, _ = kinematics.jacobian_columns(robot, list(flat.T))
+            if robot.task_dim == 3:
+                cols = materialized(cols, q.dtype)
+            return _columns_measure(cols, failures, measure, flat.shape[:1], q.dtype)
+
+        out = _in_chunks(kernel, q.reshape((-1, q.shape[-1])), _host_chunk(robot.task_dim))
+        return out.reshape(q.shape[:-1] + out.shape[1:])
     jac = kinematics.jacobian(robot, q)
     return _jacobian_measure(jac, failures, measure)
 
@@ -685,8 +728,12 @@ def _jacobian_measure(jac, failures, measure):
     K exactly the smallest reported sigma.
     """
     if measure in ("sigmas", "k"):
-        flat = jac.reshape((-1,) + jac.shape[-2:])
-        return _columns_measure(columns_of(jnp.moveaxis(flat, 0, -1)), failures, measure, jac.shape[:-2], jac.dtype)
+
+        def kernel(flat):
+            return _columns_measure(columns_of(jnp.moveaxis(flat, 0, -1)), failures, measure, flat.shape[:1], jac.dtype)
+
+        out = _in_chunks(kernel, jac.reshape((-1,) + jac.shape[-2:]), _host_chunk(jac.shape[-2]))
+        return out.reshape(jac.shape[:-2] + out.shape[1:])
     if measure == "rho":
         return _batch_jac(relative_manipulability_single, jac, failures)
     if measure == "singular_values":
