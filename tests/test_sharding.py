@@ -24,6 +24,7 @@ import pytest
 import ftws
 from ftws.kernel import devices as _devices
 from ftws.kernel import engine as _engine
+from ftws.kernel import measures as _measures
 
 # Small grids, chunk sizes that give several chunks per worker and slabs of unequal length.
 CURVES = [
@@ -365,3 +366,13 @@ def test_cpu_keeps_the_requested_chunk_and_lapack_kernels_get_one_device():
     devices = [_FakeDevice("cpu") for _ in range(4)]
     assert len(_engine.scan_devices(devices, lapack=True)) == 1
     assert len(_engine.scan_devices(devices, lapack=False)) == 4
+
+
+def test_a_kernels_ceiling_caps_the_chunk_on_cpu_only():
+    """The m >= 4 kernel's CPU ceiling (its state must stay in cache) lowers a CPU chunk, never raises
+    one, and leaves the accelerator rule alone; the closed forms (m <= 3) have none."""
+    ceiling = _measures.cpu_chunk_limit(6)
+    assert _measures.cpu_chunk_limit(3) is None and _measures.cpu_chunk_limit(2) is None
+    assert _engine.chunk_size_for(1 << 15, "cpu", ceiling) == ceiling
+    assert _engine.chunk_size_for(7, "cpu", ceiling) == 7
+    assert _engine.chunk_size_for(1 << 15, "gpu", ceiling) == _engine.ACCELERATOR_CHUNK

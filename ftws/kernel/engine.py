@@ -370,11 +370,19 @@ def _sharded_step(kernel, statics, folds, layout, chunks, devices, name):
     return _STEPS[key]
 
 
-def chunk_size_for(requested: int, platform: str) -> int:
+def chunk_size_for(requested: int, platform: str, cpu_limit: int | None = None) -> int:
     """The chunk size a scan uses on ``platform`` ("cpu", "gpu", "cuda", "rocm", "tpu", ...) when the
-    map asks for ``requested``: as asked on CPU, at least :data:`ACCELERATOR_CHUNK` elsewhere."""
+    map asks for ``requested``: at least :data:`ACCELERATOR_CHUNK` off CPU; on CPU as asked, but at
+    most ``cpu_limit`` (the kernel's own ceiling, see :func:`ftws.kernel.measures.cpu_chunk_limit`)."""
     requested = int(requested)
-    return requested if platform == "cpu" else max(requested, ACCELERATOR_CHUNK)
+    if platform != "cpu":
+        return max(requested, ACCELERATOR_CHUNK)
+    return requested if cpu_limit is None else min(requested, int(cpu_limit))
+
+
+def chunk_size_used(requested: int, cpu_chunk: int | None = None) -> int:
+    """The chunk size :func:`scan` uses here for ``requested`` (and the kernel's ``cpu_chunk``): for result files."""
+    return chunk_size_for(requested, jax.local_devices()[0].platform, cpu_chunk)
 
 
 def call_work_for(platform: str) -> int:
@@ -422,6 +430,7 @@ def scan(
     desc: str = "grid",
     name: str | None = None,
     lapack: bool = False,
+    cpu_chunk: int | None = None,
 ) -> dict:
     """Stream ``grid`` through ``kernel`` and fold it into the carry spec ``folds`` (module doc).
 
@@ -431,8 +440,8 @@ def scan(
     :class:`Extreme` (``Max``/``Min``) or a bool array (``Or``), shaped by its bins, the same on
     every process.  Call it inside the map's ``measures.precision``.
 
-    ``chunk_size`` is as asked on CPU; on an accelerator at least :data:`ACCELERATOR_CHUNK`
-    (:func:`chunk_size_for`), which changes no result.
+    ``chunk_size`` is as asked on CPU, capped at ``cpu_chunk`` when the kernel gives one; on an
+    accelerator at least :data:`ACCELERATOR_CHUNK` (:func:`chunk_size_for`).  Neither changes a result.
 
     ``lapack``: the kernel calls LAPACK (a batched SVD; no built-in kernel does any more, see
     ``measures.uses_lapack``).  XLA's CPU runtime can deadlock running such calls on several CPU
@@ -445,7 +454,7 @@ def scan(
     name = kernel.__name__ if name is None else name
     devices = scan_devices(jax.local_devices(), lapack)
     platform = devices[0].platform
-    layout = Layout.of(grid, chunk_size_for(chunk_size, platform), blocks)
+    layout = Layout.of(grid, chunk_size_for(chunk_size, platform, cpu_chunk), blocks)
     n_chunks = layout.chunks
     if n_chunks >= 2**31:
         raise ValueError(f"a grid of {n_chunks} chunks is too many; use a larger chunk_size")

@@ -103,6 +103,7 @@ def scan_bins(robot, grid: JointGrid, failures: int, bins, reach: float, coordin
         desc=desc,
         name=name,
         lapack=measures.uses_lapack(robot.task_dim),
+        cpu_chunk=measures.cpu_chunk_limit(robot.task_dim),
     )["k"]
     return best.value, best.payload
 
@@ -130,7 +131,12 @@ def grid_maximum(robot: DH, failures, grid, bins, coordinates, dtype, chunk_size
     meta = provenance(dtype, time.perf_counter() - start)
     # engine.describe()'s device count would hide the provenance's list of device names.
     where = {key: value for key, value in engine.describe().items() if key != "devices"}
-    meta.update(chunk_size=chunk_size, grid_size=grid.size, refined=False, **where)
+    meta.update(
+        chunk_size=engine.chunk_size_used(chunk_size, measures.cpu_chunk_limit(robot.task_dim)),
+        grid_size=grid.size,
+        refined=False,
+        **where,
+    )
     return dict(
         robot=robot,
         failures=failures,

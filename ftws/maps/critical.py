@@ -138,6 +138,7 @@ def scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress):
         desc="singular image",
         name="singular_step",
         lapack=measures.uses_lapack(robot.task_dim),
+        cpu_chunk=measures.cpu_chunk_limit(robot.task_dim),
     )["sigma"]
     return best.value, best.payload
 

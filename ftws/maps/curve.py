@@ -19,7 +19,7 @@ from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
-from ftws.kernel import measures
+from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.joints import singular_failure_sets
 from ftws.kernel.measures import failure_label
@@ -369,7 +369,7 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
     argmax_q = np.where(empty[:, None], np.nan, best_q.astype(np.float64))
     sigmas, k, dist = evaluate_at(robot, argmax_q.astype(dtype), failures, dtype, center)
     meta = provenance(dtype, time.perf_counter() - start)
-    meta.update(chunk_size=chunk_size, refined=False)
+    meta.update(chunk_size=engine.chunk_size_used(chunk_size, measures.cpu_chunk_limit(robot.task_dim)), refined=False)
     return MaxKCurve(
         robot=robot,
         failures=failures,

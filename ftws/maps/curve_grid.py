@@ -82,6 +82,7 @@ def scan_grid(
         desc=f"max-K k={failures}",
         name="grid_step",
         lapack=measures.uses_lapack(robot.task_dim),
+        cpu_chunk=measures.cpu_chunk_limit(robot.task_dim),
     )["k"]
     return best.value, best.payload
 
