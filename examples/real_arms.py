@@ -11,7 +11,9 @@ joint 1 turns fully (kinova-gen3, ur5, ur5e) also the single-failure locked-join
 reachable per locked joint in ``real-arms.md``; each is empty, because locking the elbow at different
 angles leaves the wrist on different spheres about the shoulder.  The grid gives a
 lower bound of each bin's max K; ``--refine`` raises it to the envelope (its optimizer for a 7-joint arm
-takes minutes to compile on a CPU).  ``--quick``: coarse grids, a temporary folder.
+takes minutes to compile on a CPU).  ``--quick``: coarse grids, a temporary folder, and by default only
+franka-panda and ur5 (a 7-joint arm whose joint 1 is limited, a 6-joint arm of full turns with its
+cross-section: every path of this script; each further arm only adds its own compilations).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from ftws.plot.style import save_figure
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 ARMS = ("franka-panda", "kuka-iiwa14", "kinova-gen3", "ur5", "ur5e")
+QUICK_ARMS = ("franka-panda", "ur5")
 # Per gridded joint: dense enough for a smooth curve, small enough for a minute or two per arm.  The
 # 6-joint arms grid four joints that matter, the 7-joint arms five.
 POINTS = {6: 40, 7: 20}
@@ -60,15 +63,16 @@ def grid_settings(robot, points: int) -> dict:
 
 def main(argv=None) -> list[Path]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("robots", nargs="*", default=list(ARMS), help="catalog arms (default: all five)")
+    parser.add_argument("robots", nargs="*", help="catalog arms (default: all five; with --quick two)")
     parser.add_argument("--quick", action="store_true", help="coarse grids, a temporary folder")
     parser.add_argument("--refine", action="store_true", help="refine the grid's curve (minutes to compile)")
     parser.add_argument("--out", type=Path, help="folder for the .h5 and .png (default results/)")
     args = parser.parse_args(argv)
     out = args.out or (Path(tempfile.mkdtemp(prefix="ftws-example-")) if args.quick else RESULTS)
+    robots = args.robots or list(QUICK_ARMS if args.quick else ARMS)
 
     rows, written = [], []
-    for name in args.robots:
+    for name in robots:
         entry = ftws.catalog[name]
         robot = entry.robot
         points = (QUICK_POINTS if args.quick else POINTS)[robot.n_joints]
@@ -98,7 +102,7 @@ def main(argv=None) -> list[Path]:
         print(f"wrote {png}")
         written.append(png)
     sections = []
-    for name in args.robots:
+    for name in robots:
         entry = ftws.catalog[name]
         if not turns_fully(entry.robot, 0):
             continue  # the cross-section is that of a solid of revolution: joint 1 must turn fully

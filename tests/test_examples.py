@@ -20,8 +20,8 @@ FIGURES = {
     "spatial_section": ["pk1996-5dof-ftws-k1.png"],
     "design_study": ["max_k_3r.png", "regions_3r.png", "sigmas_bg2014-3r-4.png", "path_bg2014-3r-4.png"],
     "measures_vs_numpy": ["fault_tolerance_vs_numpy.png"],
-    "real_arms": [f"{arm}-k1.png" for arm in ("franka-panda", "kuka-iiwa14", "kinova-gen3", "ur5", "ur5e")]
-    + [f"{arm}-ftws-k1.png" for arm in ("kinova-gen3", "ur5", "ur5e")],
+    # --quick: a 7-joint arm with a limited joint 1 (no cross-section) and a 6-joint arm of full turns.
+    "real_arms": ["franka-panda-k1.png", "ur5-k1.png", "ur5-ftws-k1.png"],
     "spatial_design": ["bg2014-8dof-global-k1.png"],
     "dextrous_ftws": ["pk1996-8dof-dextrous-k1.png"],
 }
