@@ -108,16 +108,24 @@ class TestNonFinite:
 
 # ------------------------------------------------------ float32 range
 SCALES = [1e-9, 1e-6, 1e-3, 1.0, 1e3, 1e6, 1e9, 1e11]
+# A pose arm's length_scale is static, so each scale compiles its four float32 kernels anew (seconds each):
+# one scale per way they run for this arm (reach 2.5): 1e-3 and 1 as given; 1e-9 and 1e6 rescaled to unit
+# reach by the sigma, K and rho kernels (their squared minors would leave float32) but not by the
+# singular values'; 1e11 rescaled by all four.
+POSE_SCALES = [1e-9, 1e-3, 1.0, 1e6, 1e11]
+POSE = ftws.Planar([1.0, 0.7, 0.5, 0.3], task="pose", length_scale=0.5)
 
 
 class TestScaleRange:
-    @pytest.mark.parametrize("robot", [ARM, SPATIAL, ftws.Planar([1.0, 0.7, 0.5, 0.3], task="pose", length_scale=0.5)])
-    def test_k_over_reach_is_scale_free_in_float32(self, robot):
+    @pytest.mark.parametrize(
+        "robot,scales", [(ARM, SCALES), (SPATIAL, SCALES), (POSE, POSE_SCALES)], ids=["robot0", "robot1", "robot2"]
+    )
+    def test_k_over_reach_is_scale_free_in_float32(self, robot, scales):
         """J scales linearly with the lengths, so K / reach and sigmas / reach must not depend on them."""
         q = np.random.default_rng(0).uniform(-np.pi, np.pi, (64, robot.n_joints))
         failures = 1
         unit = ftws.reduced_sigmas(robot, q, failures, dtype=np.float64) / robot.reach()
-        for scale in SCALES:
+        for scale in scales:
             arm = robot.scaled(scale)
             got = ftws.reduced_sigmas(arm, q, failures, dtype=np.float32) / arm.reach()
             assert np.all(np.isfinite(got)), scale
