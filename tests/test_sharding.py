@@ -72,6 +72,11 @@ RUNNER = textwrap.dedent("""
     for kind, fields in (("locked", LOCKED_FIELDS), ("singular", SINGULAR_FIELDS), ("spatial", SPATIAL_FIELDS)):
         for field in fields:
             out[kind + "/" + field] = getattr(results[kind], field)
+    if jax.process_count() == 1:  # the full-pose scan: one device against several (in the same processes)
+        robot = ftws.DH(d=[0.34, 0, 0.4, 0, 0.4, 0, 0.126], a=[0.05] * 7, alpha=[-np.pi / 2, np.pi / 2] * 3 + [0.0],
+                        task="full", length_scale=0.5)
+        full = ftws.max_k_curve(robot, failures=1, resolution=3, bins=10, dtype=np.float64, progress=False)
+        out["meta_full_pose_max_k"] = full.max_k
     np.savez(sys.argv[1], **out)
     if len(sys.argv) > 2:
         jax.distributed.shutdown()
@@ -317,29 +322,15 @@ def test_process_slabs_cover_every_chunk_once(n_chunks, processes):
     assert all(hi - lo <= math.ceil(n_chunks / processes) for lo, hi in slabs)  # balanced
 
 
-FULL_POSE = """
-import json
-import numpy as np
-import ftws
-robot = ftws.DH(d=[0.34, 0, 0.4, 0, 0.4, 0, 0.126], a=[0.05] * 7, alpha=[-np.pi / 2, np.pi / 2] * 3 + [0.0],
-                task="full", length_scale=0.5)
-curve = ftws.max_k_curve(robot, failures=1, resolution=3, bins=10, dtype=np.float64, progress=False)
-print(json.dumps(np.nan_to_num(curve.max_k, nan=-1.0).tolist()))
-"""
-
-
-def test_full_pose_scans_finish_on_several_cpu_devices():
+def test_full_pose_scans_finish_on_several_cpu_devices(runs):
     """A full-pose scan on two CPU devices finishes and gives the one-device curve.
 
     The full-pose kernel once batched LAPACK SVDs, which deadlocked XLA's CPU runtime on two
-    devices; it is elementwise now (``measures.uses_lapack`` is False) and runs on both."""
-    results = []
-    for devices in ("1", "2"):
-        env = dict(os.environ, FTWS_CPU_DEVICES=devices)
-        out = subprocess.run([sys.executable, "-c", FULL_POSE], env=env, capture_output=True, text=True, timeout=240)
-        assert out.returncode == 0, out.stderr
-        results.append(out.stdout.strip().splitlines()[-1])
-    assert results[0] == results[1]
+    devices; it is elementwise now (``measures.uses_lapack`` is False) and runs on both.  The
+    one-device and two-device runners compute it (a 7-joint arm, full pose, k = 1)."""
+    one, two = runs["one_device"]["meta_full_pose_max_k"], runs["two_devices"]["meta_full_pose_max_k"]
+    assert np.isfinite(one).sum() > 3
+    np.testing.assert_array_equal(two, one)
 
 
 class _FakeDevice:
