@@ -278,16 +278,15 @@ def brute_force_tolerant(limits, bins, locks=200, dense=300):
     reach = 3.0
     out = []
     for j in (1, 2, 3):
-        others = [i for i in (1, 2, 3) if i != j]
-        q = np.meshgrid(
-            np.linspace(*limits[j], locks), *[np.linspace(*limits[i], dense) for i in others], indexing="ij"
-        )
-        theta = [None] * 4
-        theta[j] = q[0]
-        for i, m in zip(others, q[1:]):
-            theta[i] = m
-        phi = np.cumsum(np.stack(theta[1:], -1), axis=-1)
-        tip = np.exp(1j * phi).sum(-1).reshape(locks, -1)
+        # On a (locks, dense, dense) grid, the lock values on the first axis: e^{i theta} per joint on its axis.
+        order = [j] + [i for i in (1, 2, 3) if i != j]
+        u = [None] * 4
+        for axis, i in enumerate(order):
+            shape = [1, 1, 1]
+            shape[axis] = -1
+            u[i] = np.exp(1j * np.linspace(*limits[i], locks if i == j else dense)).reshape(shape)
+        # sum_j e^{i (theta_2 + .. + theta_j)} = u_2 (1 + u_3 (1 + u_4)): products, not 54 M complex exponentials.
+        tip = (u[1] * (1 + u[2] * (1 + u[3]))).reshape(locks, -1)
         ir = np.clip((np.abs(tip.real) / reach * bins[0]).astype(int), 0, bins[0] - 1)
         iz = np.clip(((tip.imag + reach) / (2 * reach) * bins[1]).astype(int), 0, bins[1] - 1)
         cells = np.zeros((locks,) + bins, bool)
