@@ -59,6 +59,11 @@ ROBOTS = [
     ("dh7-full", lambda: random_dh(7, "full")),
     ("dh8-full", lambda: random_dh(8, "full")),
 ]
+# Each full-pose program compiles for 10-20 s, k = 2 of an 8-joint arm (28 failure sets) the longest.  The
+# kernel's k enters only after the Jacobian's columns, which come from q here and from random 6 x 8
+# Jacobians in tests/test_measures_m6.py (k = 1 and 2, near-singular and rank-deficient ones too): the
+# 8-joint arm is checked from q at k = 1.
+FAILURES = {"dh8-full": (1,)}
 
 
 @pytest.mark.parametrize("name,make", ROBOTS, ids=[r[0] for r in ROBOTS])
@@ -67,7 +72,7 @@ def test_reduced_sigmas_match_numpy_svd(name, make):
     n, m = robot.n_joints, robot.task_dim
     q = configurations(n)
     jac = np.asarray(ftws.jacobian(robot, q))
-    for k in range(1, n - m + 1):
+    for k in FAILURES.get(name, range(1, n - m + 1)):
         sigmas = ftws.reduced_sigmas(robot, q, failures=k)
         assert sigmas.shape == (q.shape[0], math.comb(n, k))
         check_against_numpy(jac, k, sigmas)
@@ -81,7 +86,9 @@ def test_raw_jacobians_match_numpy_including_rank_deficient(m, n):
     # columns are (nearly) singular, where a naive lambda_min = tr/2 - sqrt(...) loses every digit.
     jac[200:, :, -1] = jac[200:, :, 0] + 1e-7 * RNG.normal(size=(200, m))
     jac[300:, :, 1] = 3 * jac[300:, :, 2]
-    for k in range(1, n - m + 1):
+    # 6 x 8 at k = 2: tests/test_measures_m6.py (near-singular and rank-deficient sets too); here k = 1, whose
+    # compiled program (400 Jacobians) the isotropic-bound and published-Jacobian tests below reuse.
+    for k in range(1, (n - m if m < 6 else 1) + 1):
         check_against_numpy(jac, k, ftws.reduced_sigmas_of(jac, k))
 
 
@@ -153,17 +160,22 @@ def test_optimal_planar_3r_jacobian():
 
 def test_published_optimal_6x8_jacobian():
     """SPEC §2: K_1 = sqrt(2/3) and rho = 0.5 for all eight failures (4 decimals: ~1e-3)."""
-    assert_close(ftws.reduced_sigmas_of(PUBLISHED_6X8, 1), np.full(8, math.sqrt(2 / 3)), rtol=1e-3)
-    assert_close(ftws.relative_manipulability_of(PUBLISHED_6X8, 1), np.full(8, 0.5), rtol=1e-3)
+    # As batches of the shapes the tests around compile for (400 and 100 Jacobians): no new 6 x 8 programs.
+    assert_close(ftws.reduced_sigmas_of(np.broadcast_to(PUBLISHED_6X8, (400, 6, 8)), 1), math.sqrt(2 / 3), rtol=1e-3)
+    assert_close(ftws.relative_manipulability_of(np.broadcast_to(PUBLISHED_6X8, (100, 6, 8)), 1), 0.5, rtol=1e-3)
 
 
 @pytest.mark.parametrize("m,n", [(2, 3), (2, 5), (3, 4), (3, 7), (6, 8)])
 def test_isotropic_single_failure_bound(m, n):
     """SPEC §2: K_1 <= sigma sqrt((n - m) / n), with equality when all columns have equal norm."""
     sigma = 1.7
-    rows, _ = np.linalg.qr(RNG.normal(size=(200, n, m)))
+    # 400 frames, as the raw-Jacobian test compiled for; the second 200 from their own generator, so that the
+    # module's RNG (the later tests' inputs) is drawn as before.
+    extra = np.random.default_rng(10 * m + n).normal(size=(200, n, m))
+    rows, _ = np.linalg.qr(np.concatenate([RNG.normal(size=(200, n, m)), extra]))
     jac = sigma * np.swapaxes(rows, -1, -2)  # J J^T = sigma^2 I
-    k1 = ftws.fault_tolerance_of(jac, 1)
+    # K_1 as the smallest reduced sigma: the program the raw-Jacobian test compiled for 400 of them.
+    k1 = ftws.reduced_sigmas_of(jac, 1).min(axis=-1)
     assert np.all(k1 <= sigma * math.sqrt((n - m) / n) * (1 + 1e-12))
     # Equal column norms: a tight frame.  The regular-simplex-like frame of m=2 is the planar optimum.
     angles = np.pi * np.arange(n) / n
