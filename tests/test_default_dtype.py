@@ -98,3 +98,25 @@ def test_float32_is_the_default_without_x64(tmp_path):
     assert report["file_inputs_dtype"] == "float32"
     assert report["file_request_dtype"] == "float32"
     assert report["loaded_dtype"] == "float32"
+
+
+def test_float32_maps_of_a_dh_arm_run_with_x64_switched_on():
+    """dtype=np.float32 in a process that switched x64 on (as this one has): the float32 kernels stay
+    float32 (a float64 constant once made K float64 and the scan refused its float32 carry), and each
+    bin's K is numpy's SVD K at the bin's configuration to float32 accuracy."""
+    import jax
+    import numpy as np
+
+    import ftws
+
+    assert jax.config.jax_enable_x64
+    arm = ftws.catalog["pk1996-5dof"].robot
+    curve = ftws.max_k_curve(arm, 1, resolution=6, bins=20, dtype=np.float32, progress=False)
+    section = ftws.max_k_map(arm, 1, 6, (6, 8), dtype=np.float32, progress=False)
+    for k, q in ((curve.max_k, curve.argmax_q), (section.max_k.ravel(), section.argmax_q.reshape(-1, 5))):
+        hit = np.isfinite(k)
+        assert hit.sum() > 5
+        jac = ftws.jacobian(arm, q[hit].astype(np.float64))
+        reduced = [np.linalg.svd(np.delete(jac, f, axis=-1), compute_uv=False)[:, -1] for f in range(5)]
+        sigma_max = np.linalg.svd(jac, compute_uv=False)[:, 0]
+        np.testing.assert_array_less(np.abs(k[hit] - np.min(reduced, axis=0)), 1e-5 * sigma_max)

@@ -184,7 +184,8 @@ def _cos_third_arccos(x):
     than the rest of the eigen-solver together.
     """
     t = 2 * x - 1
-    c = functools.reduce(lambda acc, a: acc * t + a, _ROOT_START[-2::-1], jnp.full_like(t, _ROOT_START[-1]))
+    # Python floats (weakly typed): numpy float64 coefficients would make a float32 kernel float64 under x64.
+    c = functools.reduce(lambda acc, a: acc * t + float(a), _ROOT_START[-2::-1], jnp.full_like(t, _ROOT_START[-1]))
     return c - (4 * c * c * c - 3 * c - x) / (12 * c * c - 3)
 
 
@@ -560,7 +561,7 @@ def uses_lapack(m: int) -> bool:
 # per-point state is large (the Jacobi state alone is m (m + 1) / 2 + m^2 entries, more for the
 # stacked minors and per-set roots), and every stage reads and writes whole chunk-long arrays: at
 # 2^15 points those spill a core's L2 and the kernel ran at half the rate it has at 2^10 (measured:
-# benchmarks/chunks and docs/performance.md).  The closed forms (m <= 3) keep little state and
+# the chunk-lever rows of results/benchmarks.md).  The closed forms (m <= 3) keep little state and
 # want long chunks.
 CPU_CHUNK_GRAM = 1 << 10
 
