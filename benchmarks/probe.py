@@ -2,6 +2,8 @@
 
     python -m benchmarks.probe CASE RESOLUTION [--dtype float32] [--chunk N]
 
+``--chunk`` is the chunk size used, also above the full-pose kernel's CPU ceiling.
+
 prints one JSON line.  Run with FTWS_CPU_DEVICES=N to split the grid over N CPU
 devices (by default ftws makes one per core).  Peak memory is the resident-set
 high-water mark (``getrusage``), once after a tiny grid of the same robot
@@ -41,12 +43,15 @@ def main(argv=None) -> dict:
 
     import ftws
     from benchmarks.cases import CURVES
+    from ftws.kernel import measures
 
     case = next(c for c in CURVES if c.name == args.case)
     dtype = np.dtype(args.dtype)
     kwargs = dict(bins=400, dtype=dtype, progress=False)
     if args.chunk:
         kwargs["chunk_size"] = args.chunk
+        # The lever measures the chunk asked for: lift the m >= 4 kernel's CPU ceiling above it.
+        measures.CPU_CHUNK_GRAM = max(measures.CPU_CHUNK_GRAM, args.chunk)
     ftws.max_k_curve(case.robot, case.failures, resolution=4, **kwargs)
     floor = _max_rss_mib()
     times = []

@@ -200,10 +200,12 @@ def scaling(quick: bool) -> list[dict]:
 
 
 def chunk_lever(quick: bool) -> list[dict]:
-    """The chunk-size lever: the same grid with chunks of 2^10 .. 2^17 points (3R and 7-DOF)."""
+    """The chunk-size lever: the same grid with chunks of 2^10 .. 2^17 points (3R, 7-DOF position and full pose)."""
     runs = [
         (cases.CURVES[0].name, 4096, (1 << 10, 1 << 12, 1 << 13, 1 << 14, 1 << 15, 1 << 16, 1 << 17)),
         (cases.CURVES[2].name, 9, (1 << 11, 1 << 13, 1 << 15, 1 << 17)),
+        # The full-pose kernel's CPU ceiling (measures.CPU_CHUNK_GRAM) comes from these rows.
+        (cases.CURVES[3].name, 8, (1 << 9, 1 << 10, 1 << 12, 1 << 15)),
     ]
     return [probe(name, res, chunk=c) for name, res, chunks in runs for c in chunks]
 
