@@ -117,12 +117,24 @@ def cell_index(coords, bounds, bins):
 
 
 def _singular_kernel(replicated, chunk, *, bounds, bins):
-    """sigma_min(J) and cross-section cell of every point of a chunk (a kernel of :func:`ftws.kernel.engine.scan`)."""
+    """sigma_min(J) and cross-section cell of every point of a grid block (a kernel of :func:`ftws.kernel.engine.scan`).
+
+    On the block's per-joint arrays, as the max-K kernels: a joint's trigonometry is paid once per value,
+    and the closed forms are elementwise over the block (vmapped per configuration, it ran at numpy's speed).
+    """
     robot, reach = replicated
-    q = chunk.points(reach.dtype)
-    sigma = jax.vmap(lambda qi: sigma_min_single(robot, qi))(q)
-    cells = jax.vmap(lambda qi: cell_index(section_coordinates_single(robot, qi), bounds, bins))(q)
-    return {"sigma": engine.Contribution(sigma, cells, lambda point: chunk.points_at(point, reach.dtype))}
+    dtype = reach.dtype
+    cols, p = kinematics.jacobian_columns(robot, chunk.block(dtype))
+    if robot.task_dim == 3:
+        cols = measures.materialized(cols, dtype)
+    (sigma,) = measures.reduced_sigma_min_columns(cols, 0, dtype)
+    if isinstance(robot, Planar):
+        coords = (jnp.hypot(p[0], p[1]),)
+    else:
+        coords = (jnp.hypot(p[0], p[1]), p[2])
+    sigma, *coords = (jnp.broadcast_to(jnp.asarray(x, dtype), chunk.shape) for x in (sigma, *coords))
+    cells = cell_index(tuple(coords), bounds, bins)
+    return {"sigma": engine.Contribution(sigma, cells, lambda point: chunk.points_at(point, dtype))}
 
 
 def scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress):
@@ -134,6 +146,7 @@ def scan_sigma(robot, grid, bounds, bins, dtype, chunk_size, progress):
         chunk_size,
         (robot, np.asarray(robot.reach(), dtype)),
         statics=dict(bounds=bounds, bins=bins),
+        blocks=True,
         progress=progress,
         desc="singular image",
         name="singular_step",
