@@ -1,4 +1,5 @@
-"""What every subcommand shares: the argument types, the ROBOT text, errors, output checks and helpers."""
+"""What every subcommand shares: the argument types, the ROBOT text, the options of the commands that compute a
+result file (ROBOT, --failures, --dtype, -o, --force, --quiet, --no-plot), errors, output checks and helpers."""
 
 from __future__ import annotations
 
@@ -9,8 +10,11 @@ import math
 import re
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from ftws.designs.catalog import resolve, urdf_entry
 from ftws.kinematics.urdf import URDF_SUFFIX
@@ -33,6 +37,10 @@ DEFAULT_RESULTS = Path("results")
 
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+# The Python parameters that ROBOT and --failures set, for usage_errors.
+ROBOT_OPTIONS = {"robot": "ROBOT", "failures": "--failures"}
 
 
 # A request whose result file would be larger than this is refused before anything is computed.
@@ -140,6 +148,114 @@ def finish_robot(args: argparse.Namespace) -> None:
             raise UsageError(f"{args.command}: ROBOT {args.robot.path}: {exc}") from None
     elif base is not None or tip is not None:
         raise UsageError(f"{args.command}: --base/--tip name links of a .urdf ROBOT, got ROBOT {args.robot.name!r}")
+
+
+# ------------------------------------------- options of the computing commands
+def add_robot_argument(p: argparse.ArgumentParser, help: str, *, default: str | None = None) -> None:
+    """The ROBOT positional; with a ``default`` it may be left out."""
+    nargs = None if default is None else "?"
+    p.add_argument("robot", metavar="ROBOT", nargs=nargs, default=default, type=robot, help=help)
+
+
+def add_failures_option(
+    p: argparse.ArgumentParser,
+    help: str = "number of locked joints k, 1 <= k <= n - m (default: the design's, else 1)",
+    *,
+    default: int | None = None,
+) -> None:
+    """``--failures/-k K``: how many joints lock."""
+    p.add_argument("--failures", "-k", type=positive_int, default=default, metavar="K", help=help)
+
+
+def add_dtype_option(p: argparse.ArgumentParser) -> None:
+    """``--dtype``: the floating point precision of the computation (read it with :func:`dtype_of`)."""
+    p.add_argument(
+        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
+    )
+
+
+def add_output_options(p: argparse.ArgumentParser, output_help: str, *, replaces: bool = False) -> None:
+    """``-o FILE``, ``--force``, ``--quiet`` and ``--no-plot``: where the result file goes and what is printed.
+
+    ``replaces`` says in ``--force``'s help that it also replaces a FILE holding another result.
+    """
+    p.add_argument("-o", "--output", metavar="FILE", default=None, help=output_help)
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="recompute even when FILE already holds this result"
+        + (", and replace a FILE that holds another" if replaces else ""),
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
+    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
+
+
+def dtype_of(args: argparse.Namespace) -> np.dtype | None:
+    """The precision ``--dtype`` asks for, None for the default."""
+    return None if args.dtype is None else np.dtype(args.dtype)
+
+
+def cached_in(output: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """The keywords of a cached computation that the options set: the result file, ``--force`` to recompute it,
+    and a progress bar unless ``--quiet``."""
+    return {"cache": output, "overwrite": args.force, "progress": not args.quiet}
+
+
+def output_files(
+    command: str,
+    args: argparse.Namespace,
+    default: Path,
+    inputs: Sequence,
+    *,
+    figures: Sequence[str] = ("",),
+    beside: str = "is written beside it",
+) -> tuple[Path, list[Path]]:
+    """The HDF5 result file (``-o``, else ``default``) and the figures drawn beside it, checked before anything is
+    computed (:func:`check_output_file`).
+
+    A figure is the result file's name with one of ``figures`` added to its stem and ``.png`` for its suffix; there
+    are none with ``--no-plot``.  ``-o`` naming a figure is refused: the plot ``beside`` the result file.
+    """
+    output = Path(args.output) if args.output else default
+    if output.suffix.lower() in FIGURE_SUFFIXES:
+        raise UsageError(
+            f"{command}: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot {beside}"
+        )
+    drawn = [] if args.no_plot else [output.with_name(output.stem + name + ".png") for name in figures]
+    for path in [output, *drawn]:
+        check_output_file(command, "-o", path, inputs=inputs)
+    return output, drawn
+
+
+def report(
+    args: argparse.Namespace,
+    result,
+    output: Path,
+    figures: Sequence[Path],
+    header: str,
+    rows: Callable[[], Iterable],
+    *,
+    devices: bool = False,
+) -> int:
+    """Say what a computing command wrote; returns its exit status, 0.
+
+    With ``--quiet`` only the files written; else the ``header`` line, whether the result was loaded from the
+    cache or computed (in how long, and on which ``devices`` if asked), the summary ``rows`` (only called then)
+    and the figures.
+    """
+    if args.quiet:
+        out(*(str(p) for p in (output, *figures)))
+        return 0
+    out(header)
+    if result.metadata.get("cache") == "hit":
+        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
+    else:
+        where = f" on {', '.join(result.metadata.get('devices', []))}" if devices else ""
+        out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s{where}; wrote {output}")
+    out_rows(rows())
+    for path in figures:
+        out(f"  wrote {path}")
+    return 0
 
 
 def file_stem(name: str) -> str:

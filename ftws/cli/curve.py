@@ -4,25 +4,26 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
-
-import numpy as np
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
     DEFAULT_ROBOT,
-    FIGURE_SUFFIXES,
+    ROBOT_OPTIONS,
     Command,
     UsageError,
-    check_output_file,
+    add_dtype_option,
+    add_failures_option,
+    add_output_options,
+    add_robot_argument,
+    cached_in,
     check_result_size,
+    dtype_of,
     file_stem,
     joint_ranges,
-    out,
-    out_rows,
+    output_files,
     positive_int,
+    report,
     resolution,
-    robot,
     usage_errors,
     warn,
 )
@@ -32,33 +33,13 @@ from ftws.maps.request import RequestError, grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
 
 # The Python parameters of max_k_curve that an option sets.
-OPTIONS = {
-    "robot": "ROBOT",
-    "failures": "--failures",
-    "resolution": "--resolution",
-    "bins": "--bins",
-    "dtype": "--dtype",
-}
+OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dtype": "--dtype"}
 
 
 # ---------------------------------------------------------------- curve
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "robot",
-        metavar="ROBOT",
-        nargs="?",
-        default=DEFAULT_ROBOT,
-        type=robot,
-        help=f"the arm (default {DEFAULT_ROBOT}); see ROBOT below",
-    )
-    p.add_argument(
-        "--failures",
-        "-k",
-        type=positive_int,
-        default=None,
-        metavar="K",
-        help="number of locked joints k, 1 <= k <= n - m (default: the design's, else 1)",
-    )
+    add_robot_argument(p, f"the arm (default {DEFAULT_ROBOT}); see ROBOT below", default=DEFAULT_ROBOT)
+    add_failures_option(p)
     p.add_argument(
         "--resolution",
         "-r",
@@ -80,9 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--bins", "-b", type=positive_int, default=400, metavar="B", help="distance bins on [0, reach] (default 400)"
     )
-    p.add_argument(
-        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
-    )
+    add_dtype_option(p)
     p.add_argument(
         "--refine",
         action=argparse.BooleanOptionalAction,
@@ -90,20 +69,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="raise the grid's lower bound to the exact envelope by local optimization from the "
         "best grid configurations (default: --refine; --no-refine keeps the grid's values)",
     )
-    p.add_argument(
-        "-o",
-        "--output",
-        metavar="FILE",
-        default=None,
-        help="the HDF5 result file (default results/<name>-k<K>.h5); the plot goes beside it as .png",
+    add_output_options(
+        p, "the HDF5 result file (default results/<name>-k<K>.h5); the plot goes beside it as .png", replaces=True
     )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="recompute even when FILE already holds this result, and replace a FILE that holds another",
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
-    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
 def curve_file_bytes(robot, failures: int, bins: int) -> int:
@@ -115,7 +83,7 @@ def curve_file_bytes(robot, failures: int, bins: int) -> int:
 
 def run(args) -> int:
     entry = args.robot
-    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    dtype = dtype_of(args)
     with usage_errors("curve", OPTIONS):
         request = map_request(entry, args.failures, dtype=dtype)
         n = request.robot.n_joints
@@ -133,14 +101,9 @@ def run(args) -> int:
                 raise  # the front door's own errors, which usage_errors words
             raise UsageError(f"curve: --ranges: {exc}") from None
     failures = request.failures
-    output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5"
-    if output.suffix.lower() in FIGURE_SUFFIXES:
-        raise UsageError(
-            f"curve: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is written beside it"
-        )
-    check_output_file("curve", "-o", output, inputs=[entry.source])
-    if not args.no_plot:
-        check_output_file("curve", "-o", output.with_suffix(".png"), inputs=[entry.source])
+    output, figures = output_files(
+        "curve", args, DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5", inputs=[entry.source]
+    )
     check_result_size("curve", "--bins", f"{args.bins:,}", curve_file_bytes(request.robot, failures, args.bins))
     if args.bins > grid.size:
         warn(
@@ -155,37 +118,26 @@ def run(args) -> int:
         ranges=args.ranges,
         dtype=dtype,
         refine=args.refine,
-        progress=not args.quiet,
-        cache=output,
-        overwrite=args.force,
+        **cached_in(output, args),
     )
-    hit = curve.metadata.get("cache") == "hit"
-    figure = None
-    if not args.no_plot:
-        figure = output.with_suffix(".png")
+    for figure in figures:
         plot_curve_regions(curve, figure, design_distance=request.design_distance)  # plot_curve without K_opt
-    if args.quiet:
-        out(*(str(p) for p in (output, figure) if p is not None))
-        return 0
     grid = curve.grid
-    out(
+    header = (
         f"{curve.name or entry.name}: {curve.failures} locked joint{'s' if curve.failures > 1 else ''}, grid "
         + "x".join(map(str, grid.resolution))
         + f" = {grid.size:,} configurations, {curve.bins} bins, "
         f"{curve.dtype}{', refined' if curve.metadata.get('refined') else ''}"
     )
-    if hit:
-        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
-    else:
-        out(
-            f"  computed in {curve.metadata.get('wall_time_s', float('nan')):.2f} s on "
-            f"{', '.join(curve.metadata.get('devices', []))}; wrote {output}"
-        )
-    out_rows(curve_summary(curve))
-    out_rows(_region_lines(curve, request.design_distance))
-    if figure is not None:
-        out(f"  wrote {figure}")
-    return 0
+    return report(
+        args,
+        curve,
+        output,
+        figures,
+        header,
+        lambda: curve_summary(curve) + _region_lines(curve, request.design_distance),
+        devices=True,
+    )
 
 
 def _region_lines(curve, design_distance) -> list:

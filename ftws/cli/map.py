@@ -5,23 +5,25 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import numpy as np
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
-    FIGURE_SUFFIXES,
+    ROBOT_OPTIONS,
     Command,
-    UsageError,
-    check_output_file,
+    add_dtype_option,
+    add_failures_option,
+    add_output_options,
+    add_robot_argument,
+    cached_in,
     check_result_size,
+    dtype_of,
     file_stem,
-    out,
-    out_rows,
+    output_files,
     positive_int,
+    report,
     resolution,
-    robot,
     usage_errors,
 )
 from ftws.maps.max_k_map import DEFAULT_CELLS, map_summary, max_k_map
@@ -30,14 +32,7 @@ from ftws.maps.voxels import DEFAULT_VOXELS, MaxKVoxels, max_k_voxels, voxels_su
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 
 # The Python parameters of max_k_map / max_k_voxels that an option sets.
-OPTIONS = {
-    "robot": "ROBOT",
-    "failures": "--failures",
-    "resolution": "--resolution",
-    "cells": "--cells",
-    "voxels": "--voxels",
-    "dtype": "--dtype",
-}
+OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "cells": "--cells", "voxels": "--voxels", "dtype": "--dtype"}
 
 
 def counts(text: str) -> tuple[int, ...]:
@@ -49,15 +44,8 @@ def counts(text: str) -> tuple[int, ...]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", metavar="ROBOT", type=robot, help="the spatial arm; see ROBOT below")
-    p.add_argument(
-        "--failures",
-        "-k",
-        type=positive_int,
-        default=None,
-        metavar="K",
-        help="number of locked joints k, 1 <= k <= n - m (default: the design's, else 1)",
-    )
+    add_robot_argument(p, "the spatial arm; see ROBOT below")
+    add_failures_option(p)
     cells = ",".join(map(str, DEFAULT_CELLS))
     voxels = ",".join(map(str, DEFAULT_VOXELS))
     where = p.add_mutually_exclusive_group()
@@ -94,24 +82,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="raise every cell by local optimization with the tip held in it, and check the result against a "
         "grid of half the resolution (default: --no-refine, the grid's values)",
     )
-    p.add_argument(
-        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
-    )
-    p.add_argument(
-        "-o",
-        "--output",
-        metavar="FILE",
-        default=None,
-        help="the HDF5 result file (default results/<name>-max-k-map-k<K>.h5, -max-k-voxels- for voxels, "
+    add_dtype_option(p)
+    add_output_options(
+        p,
+        "the HDF5 result file (default results/<name>-max-k-map-k<K>.h5, -max-k-voxels- for voxels, "
         "-refined added with --refine); the plot goes beside it as .png",
+        replaces=True,
     )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="recompute even when FILE already holds this result, and replace a FILE that holds another",
-    )
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
-    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
 def map_file_bytes(robot, failures: int, bins) -> int:
@@ -122,7 +99,7 @@ def map_file_bytes(robot, failures: int, bins) -> int:
 
 def run(args) -> int:
     entry = args.robot
-    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    dtype = dtype_of(args)
     voxels = args.voxels is not None
     bins = args.voxels if voxels else (args.cells or DEFAULT_CELLS)
     with usage_errors("map", OPTIONS):
@@ -130,16 +107,10 @@ def run(args) -> int:
     failures = request.failures
     kind = "max-k-voxels" if voxels else "max-k-map"
     stem = f"{file_stem(entry.name)}-{kind}-k{failures}{'-refined' if args.refine else ''}"
-    output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{stem}.h5"
-    if output.suffix.lower() in FIGURE_SUFFIXES:
-        raise UsageError(
-            f"map: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is written beside it"
-        )
-    figures = [] if args.no_plot else [output.with_suffix(".png")]
-    if voxels and figures:
-        figures.append(output.with_name(output.stem + "-3d.png"))
-    for path in [output, *figures]:
-        check_output_file("map", "-o", path, inputs=[entry.source])
+    # voxels are drawn twice: as slices and as a 3-D scatter
+    output, figures = output_files(
+        "map", args, DEFAULT_RESULTS / f"{stem}.h5", inputs=[entry.source], figures=("", "-3d") if voxels else ("",)
+    )
     flag = "--voxels" if voxels else "--cells"
     check_result_size("map", flag, ",".join(map(str, bins)), map_file_bytes(request.robot, failures, bins))
     compute = max_k_voxels if voxels else max_k_map
@@ -151,9 +122,7 @@ def run(args) -> int:
             bins,
             refine=args.refine,
             dtype=dtype,
-            progress=not args.quiet,
-            cache=output,
-            overwrite=args.force,
+            **cached_in(output, args),
         )
     if figures:
         tau = 0.9 * float(np.nanmax(result.max_k)) if result.reachable.any() else None
@@ -162,28 +131,16 @@ def run(args) -> int:
             plot_voxel_scatter(result, figures[1], threshold=tau)
         else:
             plot_max_k_map(result, figures[0], threshold=tau)
-    if args.quiet:
-        out(str(output), *(str(p) for p in figures))
-        return 0
     grid = result.grid
-    out(
+    header = (
         f"{result.name or entry.name}: {failures} locked joint{'s' if failures > 1 else ''}, grid "
         + "x".join(map(str, grid.resolution))
         + f" = {grid.size:,} configurations, {'voxels' if voxels else 'cells'} "
         + "x".join(map(str, result.bins))
         + f", {result.dtype}{', refined' if result.metadata.get('refined') else ''}"
     )
-    if result.metadata.get("cache") == "hit":
-        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
-    else:
-        out(
-            f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s on "
-            f"{', '.join(result.metadata.get('devices', []))}; wrote {output}"
-        )
-    out_rows(voxels_summary(result) if isinstance(result, MaxKVoxels) else map_summary(result))
-    for path in figures:
-        out(f"  wrote {path}")
-    return 0
+    rows = (lambda: voxels_summary(result)) if isinstance(result, MaxKVoxels) else (lambda: map_summary(result))
+    return report(args, result, output, figures, header, rows, devices=True)
 
 
 COMMAND = Command(

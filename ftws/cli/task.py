@@ -9,16 +9,18 @@ import numpy as np
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
-    FIGURE_SUFFIXES,
+    ROBOT_OPTIONS,
     Command,
     UsageError,
-    check_output_file,
+    add_failures_option,
+    add_output_options,
+    add_robot_argument,
+    cached_in,
     check_result_size,
     file_stem,
-    out,
-    out_rows,
+    output_files,
     positive_int,
-    robot,
+    report,
     usage_errors,
 )
 from ftws.maps.task import DEFAULT_BETA, DEFAULT_MAX_STEP, METHODS, task_fault_tolerance, task_summary
@@ -26,9 +28,8 @@ from ftws.plot.task import plot_task
 
 # The Python parameters of task_fault_tolerance that an argument sets.
 OPTIONS = {
-    "robot": "ROBOT",
+    **ROBOT_OPTIONS,
     "path": "PATHFILE",
-    "failures": "--failures",
     "resolution": "--beta-cells",
     "max_step": "--max-step",
     "method": "--method",
@@ -38,7 +39,7 @@ OPTIONS = {
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", metavar="ROBOT", type=robot, help="an arm with one degree of redundancy; see ROBOT below")
+    add_robot_argument(p, "an arm with one degree of redundancy; see ROBOT below")
     p.add_argument(
         "pathfile",
         metavar="PATHFILE",
@@ -75,17 +76,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="J",
         help="continuation: the joint whose angle parametrises the self-motion (default 1)",
     )
-    p.add_argument("--failures", "-k", type=positive_int, default=1, metavar="K", help="locked joints (1 only)")
-    p.add_argument(
-        "-o",
-        "--output",
-        metavar="FILE",
-        default=None,
-        help="the HDF5 result file (default results/<robot>-task-<pathfile>.h5); the plot goes beside it as .png",
+    add_failures_option(p, "locked joints (1 only)", default=1)
+    add_output_options(
+        p, "the HDF5 result file (default results/<robot>-task-<pathfile>.h5); the plot goes beside it as .png"
     )
-    p.add_argument("--force", action="store_true", help="recompute even when FILE already holds this result")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
-    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
 def read_path(text: str) -> np.ndarray:
@@ -115,18 +109,13 @@ def read_path(text: str) -> np.ndarray:
 def run(args) -> int:
     entry = args.robot
     points = read_path(args.pathfile)
-    output = (
-        Path(args.output)
-        if args.output
-        else DEFAULT_RESULTS / f"{file_stem(entry.name)}-task-{file_stem(Path(args.pathfile).stem)}.h5"
+    output, figures = output_files(
+        "task",
+        args,
+        DEFAULT_RESULTS / f"{file_stem(entry.name)}-task-{file_stem(Path(args.pathfile).stem)}.h5",
+        inputs=[entry.source, args.pathfile],
+        beside="goes beside it",
     )
-    if output.suffix.lower() in FIGURE_SUFFIXES:
-        raise UsageError(
-            f"task: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot goes beside it"
-        )
-    check_output_file("task", "-o", output, inputs=[entry.source, args.pathfile])
-    if not args.no_plot:
-        check_output_file("task", "-o", output.with_suffix(".png"), inputs=[entry.source, args.pathfile])
     n = entry.robot.n_joints
     check_result_size("task", "--beta-cells", args.beta_cells, 8 * 6 * n * points.shape[0] * args.beta_cells)
     with usage_errors("task", OPTIONS):
@@ -139,26 +128,12 @@ def run(args) -> int:
             method=args.method,
             sigma_threshold=args.sigma_threshold,
             beta_joint=args.beta_joint,
-            progress=not args.quiet,
-            cache=output,
-            overwrite=args.force,
+            **cached_in(output, args),
         )
-    figure = None
-    if not args.no_plot:
-        figure = output.with_suffix(".png")
+    for figure in figures:
         plot_task(result, figure)
-    if args.quiet:
-        out(*(str(p) for p in (output, figure) if p is not None))
-        return 0
-    out(f"{entry.name}: {points.shape[0]} path points from {args.pathfile}")
-    if result.metadata.get("cache") == "hit":
-        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
-    else:
-        out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s; wrote {output}")
-    out_rows(task_summary(result))
-    if figure is not None:
-        out(f"  wrote {figure}")
-    return 0
+    header = f"{entry.name}: {points.shape[0]} path points from {args.pathfile}"
+    return report(args, result, output, figures, header, lambda: task_summary(result))
 
 
 COMMAND = Command(

@@ -10,24 +10,25 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
-import numpy as np
 from matplotlib.figure import Figure
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
-    FIGURE_SUFFIXES,
+    ROBOT_OPTIONS,
     Command,
-    UsageError,
-    check_output_file,
+    add_dtype_option,
+    add_failures_option,
+    add_output_options,
+    add_robot_argument,
+    cached_in,
     check_result_size,
+    dtype_of,
     file_stem,
-    out,
-    out_rows,
+    output_files,
     positive_int,
-    robot,
+    report,
     usage_errors,
     warn,
 )
@@ -38,37 +39,15 @@ from ftws.maps.spatial import spatial_ftws, spatial_summary
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
 # The Python parameters of locked_joint_ftws and spatial_ftws that an option sets.
-PLANAR_OPTIONS = {
-    "robot": "ROBOT",
-    "failures": "--failures",
-    "lock_resolution": "--lock-resolution",
-    "radii": "--radii",
-    "dtype": "--dtype",
-}
-SPATIAL_OPTIONS = {
-    "robot": "ROBOT",
-    "failures": "--failures",
-    "resolution": "--resolution",
-    "bins": ("--bins", " "),
-    "dtype": "--dtype",
-}
+PLANAR_OPTIONS = {**ROBOT_OPTIONS, "lock_resolution": "--lock-resolution", "radii": "--radii", "dtype": "--dtype"}
+SPATIAL_OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": ("--bins", " "), "dtype": "--dtype"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "robot",
-        metavar="ROBOT",
-        type=robot,
-        help="the arm: a planar arm or a DH arm whose joint 1 turns about the base z axis; see ROBOT below",
+    add_robot_argument(
+        p, "the arm: a planar arm or a DH arm whose joint 1 turns about the base z axis; see ROBOT below"
     )
-    p.add_argument(
-        "--failures",
-        "-k",
-        type=positive_int,
-        default=None,
-        metavar="K",
-        help="number of locked joints (default: the design's, else 1; spatial arms: 1 only)",
-    )
+    add_failures_option(p, "number of locked joints (default: the design's, else 1; spatial arms: 1 only)")
     p.add_argument(
         "--lock-resolution",
         type=positive_int,
@@ -99,19 +78,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar=("B_RHO", "B_Z"),
         help="spatial: (rho, z) cells on [0, R] x [-R, R] (default 48 96; keep B_RHO <= G)",
     )
-    p.add_argument(
-        "--dtype", choices=("float32", "float64"), default=None, help="floating point precision (default float32)"
-    )
-    p.add_argument(
-        "-o",
-        "--output",
-        metavar="FILE",
-        default=None,
-        help="the HDF5 result file (default results/<name>-ftws-k<K>.h5); the plot goes beside it",
-    )
-    p.add_argument("--force", action="store_true", help="recompute even when FILE already holds this result")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar; print only the files written")
-    p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
+    add_dtype_option(p)
+    add_output_options(p, "the HDF5 result file (default results/<name>-ftws-k<K>.h5); the plot goes beside it")
 
 
 def locked_file_bytes(robot, failures: int, radii: int) -> int:
@@ -129,19 +97,13 @@ def run(args) -> int:
     entry = args.robot
     spatial = isinstance(entry.robot, SPATIAL_ROBOTS)
     options = SPATIAL_OPTIONS if spatial else PLANAR_OPTIONS
-    dtype = None if args.dtype is None else np.dtype(args.dtype)
+    dtype = dtype_of(args)
     with usage_errors("workspace", options):
         request = map_request(entry, args.failures, dtype=dtype, positions=True)
     failures = request.failures
-    output = Path(args.output) if args.output else DEFAULT_RESULTS / f"{file_stem(entry.name)}-ftws-k{failures}.h5"
-    if output.suffix.lower() in FIGURE_SUFFIXES:
-        raise UsageError(
-            f"workspace: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot is "
-            f"written beside it"
-        )
-    check_output_file("workspace", "-o", output, inputs=[entry.source])
-    if not args.no_plot:
-        check_output_file("workspace", "-o", output.with_suffix(".png"), inputs=[entry.source])
+    output, figures = output_files(
+        "workspace", args, DEFAULT_RESULTS / f"{file_stem(entry.name)}-ftws-k{failures}.h5", inputs=[entry.source]
+    )
     result: Any  # a SpatialFTWS or a LockedJointFTWS, and summary and draw the functions for it
     summary: Callable[[Any], list]
     draw: Callable[..., Figure]
@@ -165,9 +127,7 @@ def run(args) -> int:
                 resolution=args.resolution,
                 bins=bins,
                 dtype=dtype,
-                progress=not args.quiet,
-                cache=output,
-                overwrite=args.force,
+                **cached_in(output, args),
             )
             summary, draw = spatial_summary, plot_spatial_ftws
         else:
@@ -177,30 +137,17 @@ def run(args) -> int:
                 lock_resolution=args.lock_resolution,
                 radii=args.radii,
                 dtype=dtype,
-                progress=not args.quiet,
-                cache=output,
-                overwrite=args.force,
+                **cached_in(output, args),
             )
             summary, draw = locked_summary, plot_locked_ftws
-    figure = None if args.no_plot else output.with_suffix(".png")
-    if figure is not None:
+    for figure in figures:
         draw(result, figure)
-    if args.quiet:
-        out(*(str(p) for p in (output, figure) if p is not None))
-        return 0
     what = "(rho, z) cross-section" if spatial else "annuli"
-    out(
+    header = (
         f"{result.name or entry.name}: locked-joint FTWS, {failures} failure{'s' if failures > 1 else ''}, "
         f"{what}, {result.dtype}"
     )
-    if result.metadata.get("cache") == "hit":
-        out(f"  loaded from cache {output} (same inputs; --force recomputes)")
-    else:
-        out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s; wrote {output}")
-    out_rows(summary(result))
-    if figure is not None:
-        out(f"  wrote {figure}")
-    return 0
+    return report(args, result, output, figures, header, lambda: summary(result))
 
 
 COMMAND = Command(
