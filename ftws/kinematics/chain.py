@@ -25,8 +25,8 @@ import jax
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ftws.kinematics import robots
-from ftws.kinematics.robots import DH, _as_vector, _check_length_scale, _check_name, _is_concrete, _joint_limits
+from ftws.kinematics import robots, validation
+from ftws.kinematics.robots import DH, scaled_limits
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 _CHAIN_TASKS = ("position", "full")
@@ -165,11 +165,10 @@ class Chain:
     structure: tuple | None = dataclasses.field(default=None, metadata=dict(static=True), repr=False)
 
     def __post_init__(self):
-        if not _is_concrete(self.xyz):
+        if not validation.is_concrete(self.xyz):
             return
-        _check_name(self.name)
-        if self.task not in _CHAIN_TASKS:
-            raise ValueError(f"unknown task {self.task!r} for a chain; expected one of {_CHAIN_TASKS}")
+        validation.check_name(self.name)
+        validation.check_task(self.task, _CHAIN_TASKS, "chain")
         xyz, rpy, axis = (self._rows(key) for key in ("xyz", "rpy", "axis"))
         rows = xyz.shape[0]
         if rpy.shape[0] != rows or axis.shape[0] != rows:
@@ -188,7 +187,7 @@ class Chain:
         if names is not None and (len(names) != rows or not all(isinstance(s, str) for s in names)):
             raise ValueError(f"joint_names must be {rows} strings (one per joint), got {self.joint_names!r}")
         limits = [None] * rows if self.limits is None else self.limits
-        limits = _joint_limits(limits, rows) or (None,) * rows
+        limits = validation.joint_limits(limits, rows) or (None,) * rows
         norms = np.linalg.norm(axis, axis=1)
         for j, kind in enumerate(types):
             if kind != "fixed" and not norms[j] > 0:
@@ -214,12 +213,7 @@ class Chain:
             base = None
         if tool is not None and np.array_equal(tool, np.eye(4)):
             tool = None
-        if self.task == "full":
-            if self.length_scale is None:
-                raise ValueError("task='full' mixes metres and radians: pass length_scale= (length per radian)")
-            _check_length_scale(self.task, self.length_scale)
-        elif self.length_scale is not None:
-            _check_length_scale(self.task, self.length_scale)
+        object.__setattr__(self, "length_scale", validation.as_spatial_length_scale(self.task, self.length_scale))
         notes = tuple(self.notes)
         if not all(isinstance(s, str) for s in notes):
             raise TypeError(f"notes must be strings, got {self.notes!r}")
@@ -229,11 +223,9 @@ class Chain:
         object.__setattr__(self, "limits", None if all(e is None for e in limits) else tuple(limits))
         object.__setattr__(self, "notes", notes)
         object.__setattr__(self, "joint_names", names)
-        if self.length_scale is not None:
-            object.__setattr__(self, "length_scale", float(self.length_scale))
         structure = tuple((_axis_code(axis[j]), not rpy[j].any()) for j in range(len(types)))
         object.__setattr__(self, "structure", structure)
-        robots._check_reach(self, f"xyz = {xyz.tolist()}, limits = {self.limits}")
+        validation.check_reach(self, f"xyz = {xyz.tolist()}, limits = {self.limits}")
 
     def _rows(self, key: str) -> np.ndarray:
         value = getattr(self, key)
@@ -246,7 +238,7 @@ class Chain:
         if arr.ndim != 2 or arr.shape[1] != 3:
             raise ValueError(f"{key} must have shape (n, 3), one row per joint, got shape {arr.shape}")
         for row in arr:
-            _as_vector(key, row)  # finite
+            validation.as_vector(key, row)  # finite
         return arr
 
     # ------------------------------------------------------------ facts
@@ -311,12 +303,7 @@ class Chain:
             base=frame(self.base),
             tool=frame(self.tool),
             length_scale=None if self.length_scale is None else self.length_scale * factor,
-            limits=None
-            if self.limits is None
-            else tuple(
-                (lim[0] * factor, lim[1] * factor) if lim is not None and pr else lim
-                for lim, pr in zip(self.limits, self.prismatic)
-            ),
+            limits=scaled_limits(self.limits, self.prismatic, factor),
         )
 
     def describe(self) -> dict:
@@ -335,7 +322,7 @@ class Chain:
             if getattr(self, key) is not None:
                 desc[key] = np.asarray(getattr(self, key)).tolist()
         if self.limits is not None:
-            desc["limits"] = robots._describe_limits(self.limits)
+            desc["limits"] = validation.describe_limits(self.limits)
         if self.name is not None:
             desc["name"] = self.name
         if self.notes:
@@ -356,7 +343,7 @@ class Chain:
             tool=desc.get("tool"),
             task=desc.get("task", "position"),
             length_scale=desc.get("length_scale"),
-            limits=robots._limits_from_description(desc.get("limits")),
+            limits=validation.limits_from_description(desc.get("limits")),
             name=desc.get("name"),
             notes=tuple(desc.get("notes") or ()),
             joint_names=None if desc.get("joint_names") is None else tuple(desc["joint_names"]),

@@ -18,83 +18,22 @@ import jax
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ftws.kinematics.validation import (
+    as_length_scale,
+    as_spatial_length_scale,
+    as_vector,
+    check_name,
+    check_reach,
+    check_task,
+    describe_limits,
+    is_concrete,
+    joint_limits,
+    limits_from_description,
+)
+
 _PLANAR_TASKS = ("position", "pose")
 _DH_TASKS = ("position", "full")
 _DH_CONVENTIONS = ("standard", "modified")
-
-
-def _is_concrete(x) -> bool:
-    """Real parameter values, not what JAX puts in the leaves when it rebuilds a pytree.
-
-    Those are tracers, ``object()`` sentinels, and, when a jitted function
-    is lowered (``jax.jit(f).lower(robot, ...)``), placeholders that carry
-    an abstract value (``ArgInfo``, ``ShapeDtypeStruct``).
-    """
-    if isinstance(x, jax.core.Tracer):
-        return False
-    if isinstance(x, jax.Array):
-        return True
-    return not (
-        type(x) is object
-        or x is None
-        or isinstance(x, jax.ShapeDtypeStruct)
-        or hasattr(x, "_aval")
-        or hasattr(x, "aval")
-    )
-
-
-def _as_vector(name: str, value, n: int | None = None) -> np.ndarray:
-    """A finite float64 vector, or a ValueError naming ``name`` and ``value``."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a sequence of numbers, got {value!r}") from None
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}: {value!r}")
-    if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name} must have {n} entries (one per joint), got {arr.shape[0]}: {value!r}")
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        raise ValueError(f"{name} must be finite, got {arr[bad][0]} at index {int(np.argmax(bad))}")
-    return arr
-
-
-def _joint_limits(limits, n: int) -> tuple | None:
-    """``limits`` as n entries None or (lo, hi) floats, or None when none is given (all None)."""
-    if limits is None:
-        return None
-    try:
-        entries = list(limits)
-    except TypeError:
-        raise TypeError(f"limits must be one None or (lo, hi) per joint, got {limits!r}") from None
-    if len(entries) != n:
-        raise ValueError(f"limits must have {n} entries (one per joint), got {len(entries)}: {limits!r}")
-    out: list = []
-    for j, entry in enumerate(entries):
-        if entry is None:
-            out.append(None)
-            continue
-        try:
-            lo, hi = (float(v) for v in entry)
-        except (TypeError, ValueError):
-            raise ValueError(f"limits of joint {j + 1} must be None or (lo, hi), got {entry!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ValueError(f"limits of joint {j + 1} must be finite with lo < hi, got {entry!r}")
-        out.append((lo, hi))
-    # No limit anywhere is no limits: one description (and cache key) for one arm.
-    return None if all(e is None for e in out) else tuple(out)
-
-
-def _check_name(name) -> None:
-    if name is not None and (not isinstance(name, str) or not name.strip()):
-        raise TypeError(f"name must be a non-empty string or None, got {name!r}")
-
-
-def _check_length_scale(task: str, length_scale) -> None:
-    if not (isinstance(length_scale, (int, float, np.floating, np.integer)) and not isinstance(length_scale, bool)):
-        raise TypeError(f"length_scale must be a number, got {length_scale!r}")
-    if not (math.isfinite(length_scale) and length_scale > 0):
-        raise ValueError(f"length_scale must be finite and > 0, got {length_scale!r}")
 
 
 @jax.tree_util.register_dataclass
@@ -126,23 +65,21 @@ class Planar:
     name: str | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
-        if not _is_concrete(self.lengths):
+        if not is_concrete(self.lengths):
             return
-        _check_name(self.name)
-        if self.task not in _PLANAR_TASKS:
-            raise ValueError(f"unknown task {self.task!r} for a planar arm; expected one of {_PLANAR_TASKS}")
-        lengths = _as_vector("lengths", self.lengths)
+        check_name(self.name)
+        check_task(self.task, _PLANAR_TASKS, "planar arm")
+        lengths = as_vector("lengths", self.lengths)
         if lengths.shape[0] < 1:
             raise ValueError("lengths must name at least one link, got []")
         if (lengths < 0).any():
             raise ValueError(f"link lengths must be >= 0, got {lengths[lengths < 0][0]} in {lengths.tolist()}")
         if not lengths.any():
             raise ValueError(f"link lengths must not all be zero, got {lengths.tolist()}")
-        _check_length_scale(self.task, self.length_scale)
+        object.__setattr__(self, "length_scale", as_length_scale(self.length_scale))
         object.__setattr__(self, "lengths", lengths)
-        object.__setattr__(self, "length_scale", float(self.length_scale))
-        object.__setattr__(self, "limits", _joint_limits(self.limits, lengths.shape[0]))
-        _check_reach(self, f"link lengths {lengths.tolist()}")
+        object.__setattr__(self, "limits", joint_limits(self.limits, lengths.shape[0]))
+        check_reach(self, f"link lengths {lengths.tolist()}")
 
     @property
     def n_joints(self) -> int:
@@ -180,7 +117,7 @@ class Planar:
             "length_scale": self.length_scale,
         }
         if self.limits is not None:
-            desc["limits"] = _describe_limits(self.limits)
+            desc["limits"] = describe_limits(self.limits)
         if self.name is not None:
             desc["name"] = self.name
         return desc
@@ -252,20 +189,19 @@ class DH:
     name: str | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     def __post_init__(self):
-        if not _is_concrete(self.d):
+        if not is_concrete(self.d):
             return
-        _check_name(self.name)
+        check_name(self.name)
         if self.convention not in _DH_CONVENTIONS:
             raise ValueError(f"unknown DH convention {self.convention!r}; expected one of {_DH_CONVENTIONS}")
-        if self.task not in _DH_TASKS:
-            raise ValueError(f"unknown task {self.task!r} for a DH arm; expected one of {_DH_TASKS}")
-        d = _as_vector("d", self.d)
+        check_task(self.task, _DH_TASKS, "DH arm")
+        d = as_vector("d", self.d)
         n = d.shape[0]
         if n < 1:
             raise ValueError("a DH table needs at least one row, got d=[]")
-        a = _as_vector("a", self.a, n)
-        alpha = _as_vector("alpha", self.alpha, n)
-        offset = np.zeros(n) if self.offset is None else _as_vector("offset", self.offset, n)
+        a = as_vector("a", self.a, n)
+        alpha = as_vector("alpha", self.alpha, n)
+        offset = np.zeros(n) if self.offset is None else as_vector("offset", self.offset, n)
         if self.prismatic is None:
             prismatic = (False,) * n
         else:
@@ -273,12 +209,7 @@ class DH:
             if len(prismatic) != n or not all(isinstance(p, (bool, np.bool_)) for p in prismatic):
                 raise ValueError(f"prismatic must be {n} booleans (one per joint), got {self.prismatic!r}")
             prismatic = tuple(bool(p) for p in prismatic)
-        if self.task == "full":
-            if self.length_scale is None:
-                raise ValueError("task='full' mixes metres and radians: pass length_scale= (length per radian)")
-            _check_length_scale(self.task, self.length_scale)
-        elif self.length_scale is not None:
-            _check_length_scale(self.task, self.length_scale)
+        object.__setattr__(self, "length_scale", as_spatial_length_scale(self.task, self.length_scale))
         if self.prismatic_range is not None:
             lo, hi = (float(v) for v in self.prismatic_range)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -286,7 +217,7 @@ class DH:
             object.__setattr__(self, "prismatic_range", (lo, hi))
         elif any(prismatic):
             raise ValueError("a DH arm with prismatic joints needs prismatic_range=(lo, hi) for its grids")
-        tool = None if self.tool is None else _as_vector("tool", self.tool)
+        tool = None if self.tool is None else as_vector("tool", self.tool)
         if tool is not None and tool.shape[0] != 3:
             raise ValueError(f"tool must be a translation (x, y, z) in the last frame, got {self.tool!r}")
         # A zero tool is no tool: one description (and cache key) for one arm.
@@ -294,10 +225,8 @@ class DH:
         for name, value in (("d", d), ("a", a), ("alpha", alpha), ("offset", offset)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "prismatic", prismatic)
-        object.__setattr__(self, "limits", _joint_limits(self.limits, n))
-        if self.length_scale is not None:
-            object.__setattr__(self, "length_scale", float(self.length_scale))
-        _check_reach(self, f"d = {d.tolist()}, a = {a.tolist()}, prismatic_range = {self.prismatic_range}")
+        object.__setattr__(self, "limits", joint_limits(self.limits, n))
+        check_reach(self, f"d = {d.tolist()}, a = {a.tolist()}, prismatic_range = {self.prismatic_range}")
 
     @property
     def n_joints(self) -> int:
@@ -348,12 +277,7 @@ class DH:
             tool=None if self.tool is None else np.asarray(self.tool) * factor,
             length_scale=None if self.length_scale is None else self.length_scale * factor,
             prismatic_range=None if self.prismatic_range is None else tuple(v * factor for v in self.prismatic_range),
-            limits=None
-            if self.limits is None
-            else tuple(
-                (lim[0] * factor, lim[1] * factor) if lim is not None and pr else lim
-                for lim, pr in zip(self.limits, self.prismatic)
-            ),
+            limits=scaled_limits(self.limits, self.prismatic, factor),
         )
 
     def describe(self) -> dict:
@@ -375,7 +299,7 @@ class DH:
         if self.tool is not None:
             desc["tool"] = np.asarray(self.tool).tolist()
         if self.limits is not None:
-            desc["limits"] = _describe_limits(self.limits)
+            desc["limits"] = describe_limits(self.limits)
         if self.name is not None:
             desc["name"] = self.name
         return desc
@@ -389,22 +313,14 @@ class DH:
 Robot: TypeAlias = Planar | DH
 
 
-def _describe_limits(limits: tuple) -> list:
-    return [None if e is None else list(e) for e in limits]
-
-
-def _limits_from_description(limits) -> tuple | None:
-    return None if limits is None else tuple(None if e is None else tuple(e) for e in limits)
-
-
-def _check_reach(robot, values: str) -> None:
-    """Refuse an arm whose reach is 0 (no workspace, nothing to bin) or overflows float64."""
-    reach = robot.reach()
-    if not (math.isfinite(reach) and reach > 0):
-        raise ValueError(
-            f"the arm's reach must be finite and > 0, got {reach!r} from {values}"
-            + ("" if reach > 0 else ": every link has zero length")
-        )
+def scaled_limits(limits: tuple | None, prismatic, factor: float) -> tuple | None:
+    """Joint limits of the arm with every length times ``factor``: a prismatic joint's limits are lengths and
+    scale with it, a revolute joint's are angles and stay."""
+    if limits is None:
+        return None
+    return tuple(
+        (lim[0] * factor, lim[1] * factor) if lim is not None and pr else lim for lim, pr in zip(limits, prismatic)
+    )
 
 
 def unit_scale(robot) -> float:
@@ -465,7 +381,7 @@ def robot_from_description(desc: dict):
             desc["lengths"],
             task=desc.get("task", "position"),
             length_scale=desc.get("length_scale", 1.0),
-            limits=_limits_from_description(desc.get("limits")),
+            limits=limits_from_description(desc.get("limits")),
             name=desc.get("name"),
         )
     if kind == "DH":
@@ -481,7 +397,7 @@ def robot_from_description(desc: dict):
             prismatic_range=None if pr is None else tuple(pr),
             convention=desc.get("convention", "standard"),
             tool=desc.get("tool"),
-            limits=_limits_from_description(desc.get("limits")),
+            limits=limits_from_description(desc.get("limits")),
             name=desc.get("name"),
         )
     raise ValueError(f"unknown robot type {kind!r} in description")
