@@ -234,6 +234,12 @@ BAD_VALUES = {
         ["--designs", "'bg2014-4r-15'", "did you mean 'bg2014-4r-1'"],
         [],
     ),
+    # bg2014-8dof has a K_opt too, but it is a spatial arm: the planar study has no annuli for it.
+    "a spatial paper design": (
+        lambda t: ["paper", "--designs", "bg2014-3r-1", "bg2014-8dof", "--out", str(t / "paper")],
+        ["--designs", "'bg2014-8dof'", "not a planar one", "bg2014-3r-1, bg2014-3r-2", "bg2014-4r-14"],
+        ["Traceback", "did you mean"],
+    ),
     "bins that would write a huge file": (
         lambda t: ["curve", "planar:1,1,1", "-r", "4", "-b", "10000000", "-o", str(t / "c.h5")],
         ["--bins 10,000,000", "about 934.6 MiB", "lower --bins"],

@@ -145,6 +145,16 @@ def test_plot_path_needs_a_threshold(capsys, tmp_path):
     assert code == 2 and "threshold" in err and err.count("\n") == 1
 
 
+def test_study_refuses_a_spatial_design(tmp_path):
+    """bg2014-8dof has a K_opt, but is a DH arm: refused by name before anything is computed or written."""
+    with pytest.raises(ValueError, match="'bg2014-8dof' is a DH arm, not a planar one") as info:
+        run_study(tmp_path, designs=["bg2014-3r-1", "bg2014-8dof"], progress=False, log=None)
+    # the accepted ones listed: the paper's 3R and 4R designs, and nothing spatial
+    accepted = str(info.value).split("takes ", 1)[1].split(", ")
+    assert accepted == [f"bg2014-3r-{i}" for i in range(1, 5)] + [f"bg2014-4r-{i}" for i in range(1, 15)]
+    assert not any(tmp_path.iterdir())
+
+
 def test_study_of_one_design_draws_its_regions(tmp_path):
     """One 3R design gives a one-panel regions figure (matplotlib returns a bare Axes, not an array, then)."""
     study = run_study(tmp_path, resolution_3r=16, bins=16, designs=["bg2014-3r-1"], progress=False)

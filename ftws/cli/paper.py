@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ftws.cli.common import DEFAULT_RESULTS, Command, UsageError, check_output_directory, out, positive_int
 from ftws.designs.catalog import catalog, nearest_names
-from ftws.study.planar import BINS, RESOLUTION_3R, RESOLUTION_4R, run_study
+from ftws.study.planar import BINS, RESOLUTION_3R, RESOLUTION_4R, check_designs, run_study
 
 
 # ---------------------------------------------------------------- paper
@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="+",
         metavar="NAME",
         default=None,
-        help="only these catalog designs (default: bg2014-3r-1..4 and bg2014-4r-1..14)",
+        help="only these planar catalog designs (default: bg2014-3r-1..4 and bg2014-4r-1..14)",
     )
     p.add_argument("--quiet", "-q", action="store_true", help="print only the files written")
 
@@ -52,6 +52,10 @@ def run(args) -> int:
             close = nearest_names(name, designs)
             hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
             raise UsageError(f"paper: --designs: {name!r} is not a catalog design with a known K_opt{hint}")
+    try:
+        check_designs(args.designs or ())  # the study takes only planar arms
+    except ValueError as exc:
+        raise UsageError(f"paper: --designs: {exc}") from None
     study = run_study(
         args.out,
         resolution_3r=args.resolution_3r,

@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from ftws._version import __version__
 from ftws.designs.catalog import catalog
 from ftws.kernel.measures import fault_tolerance
+from ftws.kinematics.robots import Planar
 from ftws.maps.curve import max_k_curve
 from ftws.maps.paths import (
     MOTION_JUMP_ANGLE,
@@ -301,6 +302,29 @@ def _save(fig, path):
     save_figure(fig, path, dpi=DPI)  # ~120 dpi keeps results/ small
 
 
+def planar_designs() -> list[str]:
+    """The catalog designs the study takes: the planar arms with a known K_opt (its regions are annuli of the
+    plane, its paths radial in it)."""
+    return [name for name, entry in catalog.items() if entry.k_opt is not None and isinstance(entry.robot, Planar)]
+
+
+def check_designs(names) -> list[str]:
+    """``names`` as a list, or a ValueError naming the first one the study cannot take (not a catalog design
+    with a known K_opt, or not a planar arm) and listing the ones it takes."""
+    names = list(names)
+    unknown = [n for n in names if n not in catalog or catalog[n].k_opt is None]
+    if unknown:
+        raise ValueError(f"not catalog designs with a known K_opt: {', '.join(unknown)}")
+    accepted = planar_designs()
+    for name in names:
+        if name not in accepted:
+            raise ValueError(
+                f"{name!r} is a {type(catalog[name].robot).__name__} arm, not a planar one; the planar study "
+                f"takes {', '.join(accepted)}"
+            )
+    return names
+
+
 # ------------------------------------------------------------------- study
 def run_study(
     out="results/paper",
@@ -315,10 +339,7 @@ def run_study(
     """Compute every design's curve, regions and path; write the table and figures under ``out``."""
     start = time.perf_counter()
     out = Path(out)
-    names = list(DESIGNS_3R + DESIGNS_4R if designs is None else designs)
-    unknown = [n for n in names if n not in catalog or catalog[n].k_opt is None]
-    if unknown:
-        raise ValueError(f"not catalog designs with a known K_opt: {', '.join(unknown)}")
+    names = check_designs(DESIGNS_3R + DESIGNS_4R if designs is None else designs)
     curves, regions, paths, motions, rows = {}, {}, {}, {}, []
     for name in names:
         entry = catalog[name]
