@@ -20,7 +20,6 @@ import dataclasses
 import json
 import math
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -36,6 +35,7 @@ import numpy as np  # noqa: E402
 import ftws  # noqa: E402
 from benchmarks import baselines  # noqa: E402
 from benchmarks.cases import DH7_FULL  # noqa: E402
+from benchmarks.probe import max_rss_mib  # noqa: E402
 from benchmarks.run import environment  # noqa: E402  (the same machine description as the main suite)
 from ftws.kernel import measures  # noqa: E402
 from ftws.kernel.grid import grid_from_description  # noqa: E402
@@ -205,7 +205,7 @@ def probe(name: str, resolution: int) -> dict:
         "first_call_s": first,
         "seconds": seconds,
         "configs_per_s": configs / seconds,
-        "rss_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # Linux: kilobytes
+        "rss_peak_mib": max_rss_mib(),
         "flops_per_config": flops_per_config(name, grid),
         "grid": grid.describe(),
     }

@@ -25,9 +25,18 @@ if __package__ in (None, ""):
 import numpy as np  # noqa: E402
 
 
-def _max_rss_mib() -> float:
-    # Linux reports kilobytes (macOS bytes; the README's numbers come from Linux).
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def max_rss_mib() -> float:
+    """This process's resident-set high-water mark.  On Linux from /proc (VmHWM): getrusage's
+    ru_maxrss survives exec, so a probe started by a large benchmark process reported that
+    process's peak (2.4 GB) as its own."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    # Linux reports kilobytes, macOS bytes.
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / (1024 if sys.platform != "darwin" else 1024 * 1024)
 
 
 def main(argv=None) -> dict:
@@ -53,7 +62,7 @@ def main(argv=None) -> dict:
         # The lever measures the chunk asked for: lift the m >= 4 kernel's CPU ceiling above it.
         measures.CPU_CHUNK_GRAM = max(measures.CPU_CHUNK_GRAM, args.chunk)
     ftws.max_k_curve(case.robot, case.failures, resolution=4, **kwargs)
-    floor = _max_rss_mib()
+    floor = max_rss_mib()
     times = []
     for _ in range(args.repeats):  # the first run compiles this grid's step
         start = time.perf_counter()
@@ -70,7 +79,7 @@ def main(argv=None) -> dict:
         "seconds": min(times[1:] or times),
         "configs_per_s": curve.grid.size / min(times[1:] or times),
         "rss_floor_mib": floor,
-        "rss_peak_mib": _max_rss_mib(),
+        "rss_peak_mib": max_rss_mib(),
     }
     print(json.dumps(out))
     return out
