@@ -15,7 +15,9 @@ from helpers import numpy_reduced_sigmas
 import ftws
 from ftws.kernel.grid import wrap_angle
 from ftws.maps import refine as _refine
+from ftws.maps.refine import cells, sqp
 from ftws.maps.refine import discovery as _discovery
+from ftws.maps.request import grid_for
 
 SQRT_2_3 = math.sqrt(2 / 3)
 BINS = 40  # one bin count (one compiled shape) for every curve here
@@ -219,3 +221,17 @@ def test_refinement_fills_bins_the_grid_misses():
     assert curve.metadata["refine_filled_bins"] == np.isnan(grid_only.max_k).sum()
     _, jac = planar_fk(curve.robot.lengths, curve.argmax_q)
     np.testing.assert_allclose(curve.max_k, numpy_k(jac, 1), rtol=1e-10, atol=1e-13)
+
+
+def test_refining_no_starts_gives_empty_results_for_curves_and_cells():
+    """Nothing to refine (every bin empty) returns empty arrays of the right shapes, not numpy's
+    "need at least one array to concatenate", for the distance bins and for map cells alike."""
+    robot = ftws.Planar([1.0, 0.8, 0.5])
+    grid = grid_for(robot, 8)
+    q, k, dist = sqp.maximize_k(robot, 1, np.zeros((0, 3)), np.zeros(0), np.zeros(0), grid=grid)
+    assert q.shape == (0, 3) and k.shape == (0,) and dist.shape == (0,)
+    arm = ftws.catalog["pk1996-5dof"].robot
+    q, k, tip = cells.maximize_in_boxes(
+        arm, 1, np.zeros((0, 5)), np.zeros((0, 2)), np.zeros((0, 2)), grid=grid_for(arm, 4), coordinates="rho2_z"
+    )
+    assert q.shape == (0, 5) and k.shape == (0,) and tip.shape == (0, 2)

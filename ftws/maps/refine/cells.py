@@ -131,9 +131,6 @@ def maximize_in_boxes(robot, failures: int, q0, lower, upper, *, grid, coordinat
         raise ValueError(
             f"expected q0 (P, {robot.n_joints}) and bounds (P, {m}), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
-    if count == 0:
-        q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
-        return q, np.zeros(0), np.zeros((0, m))
     return in_chunks(
         _maximize, robot, grid, q0, lower, upper, failures=failures, coordinates=coordinates, iterations=int(iterations)
     )

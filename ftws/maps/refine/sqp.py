@@ -313,6 +313,9 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
     """
     joints = list(grid.joints)
     count = q0.shape[0]
+    if count == 0:  # nothing to refine (every bin empty): empty results, nothing compiled
+        q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
+        return q, np.zeros(0), np.zeros((0,) + np.shape(lower)[1:])
     # Fixed-size chunks: one compilation serves every call for this arm, and
     # a slow start holds up only its own chunk.
     padded = -(-count // CHUNK) * CHUNK
