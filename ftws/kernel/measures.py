@@ -454,7 +454,7 @@ def _det_sq(columns):
 
     Backward stable without pivoting (so the relative error of det is ~eps cond(M), as with pivoted
     elimination), and branch-free: partial pivoting's row swaps, written as selects on per-entry arrays,
-    were recomputed by XLA inside every consumer and cost about six times the arithmetic.
+    were recomputed by XLA inside their consumers, and the minors took about twice the time.
     """
     cols = [list(c) for c in columns]
     m = len(cols)
@@ -472,12 +472,11 @@ def _det_sq(columns):
         v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
         half_vv = alpha * (alpha + jnp.abs(x0))
         inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
-        betas = [
-            (v0 * cols[c][s] + _sum(xi * yi for xi, yi in zip(x[1:], cols[c][s + 1 :]))) * inv for c in range(s + 1, m)
-        ]
-        for c, beta in zip(range(s + 1, m), betas):
+        for c in range(s + 1, m):
+            y = cols[c][s:]
+            beta = (v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv
             # Row s of the reflected column is R's row s: not needed for the determinant, dropped.
-            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
+            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], y[1:])]
     return det
 
 
@@ -509,9 +508,7 @@ def _sigma_min_gram(cols, k: int, dtype):
     # reach outside ~0.03 .. 30; scaled, the range is that of the squares, as for an SVD.
     _, exponent = jnp.frexp(jnp.max(jnp.abs(jac), axis=(0, 1)))
     unit = jnp.ldexp(jnp.ones_like(jac[0, 0]), exponent)
-    # Materialized: fused into its readers, the scale (a max over all m n entries) was recomputed for
-    # every entry of every stacked minor and Gram term, which cost more than the rest of the kernel.
-    jac, unit = jax.lax.optimization_barrier((jac / unit, unit))
+    jac = jac / unit
     sets = failure_sets(n, k)
 
     # det(^F J ^F J^T): Binet-Cauchy sum of the squared maximal minors the set keeps.
