@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ftws.kernel import fusion
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import check_failures, has_prismatic, unit_scale
 
@@ -122,16 +123,23 @@ def _cross(u, v):
     return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
 
 
-def materialized(cols, dtype):
-    """The columns, computed once and kept in memory (for the m = 3 closed form).
+def jacobian_columns_once(robot, values, dtype):
+    """``(columns, tip position)`` of the kinematics on per-joint ``values``, for the m >= 3 kernels computed once.
 
-    Otherwise XLA fuses the kinematics into each of the ~100 terms that read
-    the columns and recomputes the whole chain per term, which made the
-    kernel from q several times slower than from a given Jacobian (see the
-    benchmarks).  For m = 2 the recomputation is cheaper than the round trip
-    through memory, except for long arms.
+    Every closed-form term and every Gram or minor entry reads the columns; without
+    :func:`ftws.kernel.fusion.computed_once` XLA recomputes the whole chain inside each reader (measured:
+    the 7-DOF full-pose kernel took 1.9x as long).  For m = 2 the recomputation is cheaper than the
+    round trip through memory.
     """
-    return columns_of(jax.lax.optimization_barrier(kinematics.stack_columns(cols, dtype)))
+    if robot.task_dim == 2:
+        return kinematics.jacobian_columns(robot, values)
+
+    def columns_and_tip(*values):
+        cols, p = kinematics.jacobian_columns(robot, list(values))
+        return kinematics.stack_columns(cols, dtype), tuple(jnp.asarray(x, dtype) for x in p)
+
+    jac, p = fusion.computed_once(columns_and_tip, *values)
+    return columns_of(jac), p
 
 
 def columns_of(jac):
@@ -321,43 +329,83 @@ SECULAR_STEPS = {np.dtype(np.float32): 5, np.dtype(np.float64): 7}
 DETERMINANT_BELOW = 1e-2
 
 
+@functools.cache
+def _round_robin_shift(size: int) -> np.ndarray:
+    """The permutation that takes one round of the round-robin (circle) ordering to the next.
+
+    In each round the pairs are (0, 1), (2, 3), ...; permuting rows and columns by this after every round
+    meets every pair of indices once in ``size - 1`` rounds (one sweep), and the sweep ends in the order it
+    began (tests/test_measures_m6.py checks both).
+    """
+    players = list(range(size))
+    layouts = []
+    for _ in range(2):
+        layout = [0] * size
+        for i in range(size // 2):
+            layout[2 * i], layout[2 * i + 1] = players[i], players[size - 1 - i]
+        layouts.append(layout)
+        players = [players[0], players[-1]] + players[1:-1]
+    return np.asarray([layouts[0].index(x) for x in layouts[1]])
+
+
 def _jacobi_eigh(gram, sweeps: int):
     """Eigenvalues (list of m arrays) and eigenvectors (V[r][c], column c) of a symmetric m x m.
 
-    ``gram`` maps (r, c), r <= c, to per-entry arrays of one shape.  Cyclic Jacobi with a fixed
-    number of sweeps: no data-dependent control flow, so it is elementwise over the batch.  The
-    sweeps are a loop (one sweep compiled, not ``sweeps`` copies of it).
+    ``gram`` maps (r, c), r <= c, to per-entry arrays of one shape.  Jacobi with the round-robin
+    ordering: each round rotates the disjoint pairs (0, 1), (2, 3), ... at once, then permutes, so a
+    round is a few whole-matrix operations on (m, m, *batch) arrays (one loop step), not m / 2
+    rotations of per-entry arrays: XLA fused each entry of those into its own computation that redid
+    the rotations before it (the sweeps took twice as long, measured).  A fixed number of sweeps, no
+    data-dependent control flow: elementwise over the batch.  Odd m is padded with a decoupled zero row.
     """
     m = max(r for r, _ in gram) + 1
-    zero, one = jnp.zeros_like(gram[0, 0]), jnp.ones_like(gram[0, 0])
-    v0 = {(r, c): one if r == c else zero for r in range(m) for c in range(m)}
+    size = m + m % 2
+    zero = jnp.zeros_like(gram[0, 0])
+    batch = zero.shape
 
-    def key(r, c):
-        return (r, c) if r <= c else (c, r)
+    def entry(r, c):
+        return zero if max(r, c) >= m else gram[min(r, c), max(r, c)]
 
-    def sweep(_, state):
-        a, v = dict(state[0]), dict(state[1])
-        for p in range(m):
-            for q in range(p + 1, m):
-                app, aqq, apq = a[p, p], a[q, q], a[p, q]
-                # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 (theta =
-                # (aqq - app) / (2 apq)), written without dividing by apq.
-                d = aqq - app
-                den = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
-                t = jnp.where(den > 0, 2 * apq * jnp.where(d >= 0, 1, -1) / jnp.where(den > 0, den, 1), 0)
-                c = jax.lax.rsqrt(1 + t * t)
-                s = t * c
-                a[p, p], a[q, q], a[p, q] = app - t * apq, aqq + t * apq, jnp.zeros_like(apq)
-                for r in range(m):
-                    if r not in (p, q):
-                        arp, arq = a[key(r, p)], a[key(r, q)]
-                        a[key(r, p)], a[key(r, q)] = c * arp - s * arq, s * arp + c * arq
-                for r in range(m):
-                    vrp, vrq = v[r, p], v[r, q]
-                    v[r, p], v[r, q] = c * vrp - s * vrq, s * vrp + c * vrq
+    a = jnp.stack([jnp.stack([entry(r, c) for c in range(size)]) for r in range(size)])  # (size, size, *batch)
+    v = jnp.broadcast_to(jnp.eye(size, dtype=a.dtype).reshape((size, size) + (1,) * len(batch)), a.shape)
+    half = size // 2
+    pairs = np.arange(half)
+    shift = _round_robin_shift(size)
+    pivot = np.zeros((half, 2, half, 2), bool)
+    pivot[pairs, :, pairs, :] = True
+    pivot = pivot.reshape(pivot.shape + (1,) * len(batch))
+
+    def rotated(x, c, s, axis):
+        """x with the pairs along ``axis`` (of length 2) rotated by (c, s)."""
+        x0, x1 = jnp.split(x, 2, axis=axis)
+        return jnp.concatenate([c * x0 - s * x1, s * x0 + c * x1], axis=axis)
+
+    def round_(_, state):
+        a, v = state
+        blocks = a.reshape((half, 2, half, 2) + batch)
+        app, aqq, apq = blocks[pairs, 0, pairs, 0], blocks[pairs, 1, pairs, 1], blocks[pairs, 0, pairs, 1]
+        # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 (theta =
+        # (aqq - app) / (2 apq)), written without dividing by apq.
+        d = aqq - app
+        den = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
+        t = jnp.where(den > 0, 2 * apq * jnp.where(d >= 0, 1, -1) / jnp.where(den > 0, den, 1), 0)
+        c = jax.lax.rsqrt(1 + t * t)
+        s = t * c
+        rows = rotated(blocks, c.reshape((half, 1, 1, 1) + batch), s.reshape((half, 1, 1, 1) + batch), 1)
+        both = rotated(rows, c.reshape((1, 1, half, 1) + batch), s.reshape((1, 1, half, 1) + batch), 3)
+        # The pivots as the rotation defines them: exact zeros off the diagonal, the diagonal by the
+        # stable update (not the products above, which carry the rounding of app, aqq and apq).
+        zero = jnp.zeros_like(apq)
+        exact = jnp.stack([jnp.stack([app - t * apq, zero], 1), jnp.stack([zero, aqq + t * apq], 1)], 1)
+        both = jnp.where(pivot, exact[:, :, None], both)
+        a = both.reshape((size, size) + batch)[shift][:, shift]
+        cols = v.reshape((size, half, 2) + batch)
+        v = rotated(cols, c.reshape((1, half, 1) + batch), s.reshape((1, half, 1) + batch), 2)
+        v = v.reshape((size, size) + batch)[:, shift]
         return a, v
 
-    a, v = jax.lax.fori_loop(0, sweeps, sweep, (dict(gram), v0))
+    # A loop over rounds: one round compiled, not sweeps x (size - 1) copies of it.
+    a, v = jax.lax.fori_loop(0, sweeps * (size - 1), round_, (a, v))
     return [a[i, i] for i in range(m)], [[v[r, c] for c in range(m)] for r in range(m)]
 
 
@@ -584,9 +632,6 @@ def reduced_sigma_min_columns(cols, k: int, dtype=None):
         # One batch shape for all entries (a pose row of constants, say), so
         # that the failure-set axis leads every array.
         flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in cols for e in col])
-        if m > 3:
-            # Read by every Gram and minor: kept in memory, not recomputed per reader (see materialized).
-            flat = list(jax.lax.optimization_barrier(jnp.stack(flat)))
         cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
         out = _sigma_min_m3(cols, k) if m == 3 else _sigma_min_gram(cols, k, dtype)
     assert len(out) == math.comb(n, k), (len(out), n, k)
@@ -692,9 +737,7 @@ def _robot_core(robot, q, failures, measure):
         def kernel(flat):
             # Structure of arrays: one (N,) array per joint, so the kinematics and
             # the closed forms are elementwise over configurations.
-            cols, _ = kinematics.jacobian_columns(robot, list(flat.T))
-            if robot.task_dim == 3:
-                cols = materialized(cols, q.dtype)
+            cols, _ = jacobian_columns_once(robot, list(flat.T), q.dtype)
             return _columns_measure(cols, failures, measure, flat.shape[:1], q.dtype)
 
         out = _in_chunks(kernel, q.reshape((-1, q.shape[-1])), _host_chunk(robot.task_dim))

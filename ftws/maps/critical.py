@@ -124,9 +124,7 @@ def _singular_kernel(replicated, chunk, *, bounds, bins):
     """
     robot, reach = replicated
     dtype = reach.dtype
-    cols, p = kinematics.jacobian_columns(robot, chunk.block(dtype))
-    if robot.task_dim == 3:
-        cols = measures.materialized(cols, dtype)
+    cols, p = measures.jacobian_columns_once(robot, chunk.block(dtype), dtype)
     (sigma,) = measures.reduced_sigma_min_columns(cols, 0, dtype)
     if isinstance(robot, Planar):
         coords = (jnp.hypot(p[0], p[1]),)

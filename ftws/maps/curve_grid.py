@@ -22,9 +22,7 @@ from ftws.kinematics import forward as kinematics
 # ------------------------------------------------------------- the kernel
 def k_and_tip_block(robot, values, failures: int, dtype):
     """(K, tip position as a list of coordinate arrays) on per-joint value arrays of broadcastable shapes."""
-    columns, p = kinematics.jacobian_columns(robot, values)
-    if robot.task_dim == 3:
-        columns = measures.materialized(columns, dtype)
+    columns, p = measures.jacobian_columns_once(robot, values, dtype)
     return measures.fault_tolerance_columns(columns, failures, dtype), p
 
 

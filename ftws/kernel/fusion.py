@@ -1,0 +1,41 @@
+"""Keeping XLA from recomputing a shared value inside each of its consumers.
+
+XLA fuses elementwise producers into their consumers, and where a value has many consumers it
+duplicates the producer into each of them.  For the kernels here that is ruinous: the 42 entries of a
+6 x 7 Jacobian each became a fusion that recomputed the whole forward kinematics from q, and each entry
+of a Jacobi rotation recomputed the rotations before it.  ``jax.lax.optimization_barrier`` does not
+prevent it on CPU: XLA's CPU compiler removes the barriers before it fuses (checked on jax 0.10).
+
+A while loop does: XLA cannot fuse across one, so what the loop returns is computed once and kept in
+memory.  :func:`computed_once` evaluates a function in a loop of one trip whose count XLA cannot
+determine at compile time (a loop of a known single trip is inlined again).  Measured on the 7-DOF
+full-pose kernel (one CPU core, 1024 configurations): the kinematics computed once took the kernel
+from 4.8 to 2.6 us per configuration.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+
+def computed_once(fn, *args):
+    """``fn(*args)``, computed on its own and kept in memory, not fused into (and recomputed in) its consumers.
+
+    ``args`` are arrays (or pytrees of arrays); the result is ``fn(*args)`` exactly.  The loop runs
+    once; its trip count is ``1 + isnan(first entry)`` (two trips, same result, for a NaN), which XLA
+    cannot constant-fold.
+    """
+    leaves = [x for x in jax.tree_util.tree_leaves(args) if jnp.size(x)]
+    if not leaves:
+        return fn(*args)
+    first = jnp.ravel(jnp.asarray(leaves[0]))[0]
+    trips = 1 + (first != first).astype(jnp.int32)
+    shapes = jax.eval_shape(fn, *args)
+    start = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+    def body(state):
+        trip, _ = state
+        return trip + 1, fn(*args)
+
+    return jax.lax.while_loop(lambda state: state[0] < trips, body, (jnp.int32(0), start))[1]
