@@ -15,6 +15,8 @@ from 4.8 to 2.6 us per configuration.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -26,16 +28,18 @@ def computed_once(fn, *args):
     once; its trip count is ``1 + isnan(first entry)`` (two trips, same result, for a NaN), which XLA
     cannot constant-fold.
     """
-    leaves = [x for x in jax.tree_util.tree_leaves(args) if jnp.size(x)]
+    leaves = [jnp.asarray(x) for x in jax.tree_util.tree_leaves(args) if jnp.size(x)]
     if not leaves:
         return fn(*args)
-    first = jnp.ravel(jnp.asarray(leaves[0]))[0]
-    trips = 1 + (first != first).astype(jnp.int32)
+    # Any NaN among the first entries: False, but XLA cannot know it.  Derived from every argument,
+    # so that inside shard_map the loop's start has the arguments' (varying) type.
+    nan = functools.reduce(jnp.logical_or, [jnp.ravel(x)[0] != jnp.ravel(x)[0] for x in leaves])
+    trips = 1 + nan.astype(jnp.int32)
     shapes = jax.eval_shape(fn, *args)
-    start = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+    start = jax.tree_util.tree_map(lambda s: jnp.broadcast_to(nan.astype(s.dtype), s.shape), shapes)
 
     def body(state):
         trip, _ = state
         return trip + 1, fn(*args)
 
-    return jax.lax.while_loop(lambda state: state[0] < trips, body, (jnp.int32(0), start))[1]
+    return jax.lax.while_loop(lambda state: state[0] < trips, body, (nan.astype(jnp.int32) * 0, start))[1]

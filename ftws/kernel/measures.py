@@ -348,65 +348,47 @@ def _round_robin_shift(size: int) -> np.ndarray:
     return np.asarray([layouts[0].index(x) for x in layouts[1]])
 
 
-def _jacobi_eigh(gram, sweeps: int):
-    """Eigenvalues (list of m arrays) and eigenvectors (V[r][c], column c) of a symmetric m x m.
+def _jacobi_rows(x, sweeps: int):
+    """x (m, c, *batch) with its m rows rotated to be orthogonal: one-sided (Hestenes) Jacobi.
 
-    ``gram`` maps (r, c), r <= c, to per-entry arrays of one shape.  Jacobi with the round-robin
-    ordering: each round rotates the disjoint pairs (0, 1), (2, 3), ... at once, then permutes, so a
-    round is a few whole-matrix operations on (m, m, *batch) arrays (one loop step), not m / 2
-    rotations of per-entry arrays: XLA fused each entry of those into its own computation that redid
-    the rotations before it (the sweeps took twice as long, measured).  A fixed number of sweeps, no
-    data-dependent control flow: elementwise over the batch.  Odd m is padded with a decoupled zero row.
+    The rotations are those of the cyclic Jacobi on the Gram x x^T, each computed from the current
+    rows' dot products, so the result is V^T x with V the Gram's eigenvectors: its squared row norms
+    are the eigenvalues, its columns the eigenbasis coordinates of x's columns, and neither V nor the
+    Gram is formed.  Round-robin ordering: each round rotates the disjoint row pairs (0, 1), (2, 3), ...
+    at once and then permutes the rows, so a round is a few whole-array operations (one loop step), not
+    m / 2 rotations of per-entry arrays, which XLA fused into one computation per entry that redid the
+    rotations before it (twice as slow, measured).  A fixed number of sweeps, no data-dependent control
+    flow: elementwise over the batch.  Odd m is padded with a zero row, which no rotation moves.
     """
-    m = max(r for r, _ in gram) + 1
-    size = m + m % 2
-    zero = jnp.zeros_like(gram[0, 0])
-    batch = zero.shape
-
-    def entry(r, c):
-        return zero if max(r, c) >= m else gram[min(r, c), max(r, c)]
-
-    a = jnp.stack([jnp.stack([entry(r, c) for c in range(size)]) for r in range(size)])  # (size, size, *batch)
-    v = jnp.broadcast_to(jnp.eye(size, dtype=a.dtype).reshape((size, size) + (1,) * len(batch)), a.shape)
+    m = x.shape[0]
+    if m % 2:
+        x = jnp.concatenate([x, jnp.zeros_like(x[:1])])
+    size = x.shape[0]
     half = size // 2
-    pairs = np.arange(half)
     shift = _round_robin_shift(size)
-    pivot = np.zeros((half, 2, half, 2), bool)
-    pivot[pairs, :, pairs, :] = True
-    pivot = pivot.reshape(pivot.shape + (1,) * len(batch))
 
-    def rotated(x, c, s, axis):
-        """x with the pairs along ``axis`` (of length 2) rotated by (c, s)."""
-        x0, x1 = jnp.split(x, 2, axis=axis)
-        return jnp.concatenate([c * x0 - s * x1, s * x0 + c * x1], axis=axis)
-
-    def round_(_, state):
-        a, v = state
-        blocks = a.reshape((half, 2, half, 2) + batch)
-        app, aqq, apq = blocks[pairs, 0, pairs, 0], blocks[pairs, 1, pairs, 1], blocks[pairs, 0, pairs, 1]
+    def round_(_, x):
+        pairs = x.reshape((half, 2) + x.shape[1:])
+        first, second = pairs[:, 0], pairs[:, 1]
+        # Dot products as unrolled sums: as a reduction XLA hands them to a library kernel (YNNPACK)
+        # that took 30x as long on these short rows.
+        app, aqq, apq = (
+            _sum(u[:, i] * v[:, i] for i in range(x.shape[1]))
+            for u, v in ((first, first), (second, second), (first, second))
+        )
         # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 (theta =
         # (aqq - app) / (2 apq)), written without dividing by apq.
         d = aqq - app
         den = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
         t = jnp.where(den > 0, 2 * apq * jnp.where(d >= 0, 1, -1) / jnp.where(den > 0, den, 1), 0)
-        c = jax.lax.rsqrt(1 + t * t)
-        s = t * c
-        rows = rotated(blocks, c.reshape((half, 1, 1, 1) + batch), s.reshape((half, 1, 1, 1) + batch), 1)
-        both = rotated(rows, c.reshape((1, 1, half, 1) + batch), s.reshape((1, 1, half, 1) + batch), 3)
-        # The pivots as the rotation defines them: exact zeros off the diagonal, the diagonal by the
-        # stable update (not the products above, which carry the rounding of app, aqq and apq).
-        zero = jnp.zeros_like(apq)
-        exact = jnp.stack([jnp.stack([app - t * apq, zero], 1), jnp.stack([zero, aqq + t * apq], 1)], 1)
-        both = jnp.where(pivot, exact[:, :, None], both)
-        a = both.reshape((size, size) + batch)[shift][:, shift]
-        cols = v.reshape((size, half, 2) + batch)
-        v = rotated(cols, c.reshape((1, half, 1) + batch), s.reshape((1, half, 1) + batch), 2)
-        v = v.reshape((size, size) + batch)[:, shift]
-        return a, v
+        c = jax.lax.rsqrt(1 + t * t)[:, None]
+        s = t[:, None] * c
+        rotated = jnp.stack([c * first - s * second, s * first + c * second], axis=1)
+        # A gather (static slices stacked were slower); in bounds by construction.
+        return rotated.reshape(x.shape)[jnp.asarray(shift.tolist())]
 
     # A loop over rounds: one round compiled, not sweeps x (size - 1) copies of it.
-    a, v = jax.lax.fori_loop(0, sweeps * (size - 1), round_, (a, v))
-    return [a[i, i] for i in range(m)], [[v[r, c] for c in range(m)] for r in range(m)]
+    return jax.lax.fori_loop(0, sweeps * (size - 1), round_, x)[:m]
 
 
 def _smallest_of(values, *others):
@@ -560,16 +542,32 @@ def _sigma_min_gram(cols, k: int, dtype):
     sets = failure_sets(n, k)
 
     # det(^F J ^F J^T): Binet-Cauchy sum of the squared maximal minors the set keeps.
-    subsets = list(itertools.combinations(range(n), m))
-    minor_cols = [_stacked(jac, range(m), [s[c] for s in subsets]) for c in range(m)]
-    minors = _det_sq([tuple(col) for col in minor_cols])  # (S, *batch)
-    det = jax.lax.optimization_barrier(_masked_sum(_keep_masks(n, k, m), list(minors)))  # (C, *batch)
+    def determinants(jac):
+        subsets = list(itertools.combinations(range(n), m))
+        minor_cols = [_stacked(jac, range(m), [s[c] for s in subsets]) for c in range(m)]
+        minors = _det_sq([tuple(col) for col in minor_cols])  # (S, *batch)
+        return _masked_sum(_keep_masks(n, k, m), list(minors))  # (C, *batch)
 
-    # One Gram per prefix (the set without its last joint), diagonalized once.
+    # Each stage below computed once (see ftws.kernel.fusion), not fused into the next and recomputed.
+    det = fusion.computed_once(determinants, jac)
+
+    # One Gram per prefix P (the set without its last joint), diagonalized once: the one-sided
+    # Jacobi on the rows of J_P (J without P's columns) leaves V^T J_P, whose squared row norms are
+    # the eigenvalues of G_P = J_P J_P^T and whose column l is w = V^T c_l for the set P + {l}.
     prefixes: list[tuple[int, ...]] = sorted({f[:-1] for f in sets}) if k else [()]
-    keep = np.asarray([[c not in pre for c in range(n)] for pre in prefixes], np.float64)  # (P, n)
-    gram = {(r, c): _masked_sum(keep, list(jac[r] * jac[c])) for r in range(m) for c in range(r, m)}
-    lam, v = _jacobi_eigh(gram, sweeps)  # (P, *batch) each
+    kept = [[c for c in range(n) if c not in pre] for pre in prefixes]
+    rows = _jacobi_rows(jnp.stack([jnp.stack([jac[:, c] for c in cs], 1) for cs in kept], 2), sweeps)
+
+    def spectrum(rows):
+        lam = [_sum(x * x for x in rows[i]) for i in range(m)]  # (P, *batch) each
+        if not k:
+            return lam, []
+        which = [prefixes.index(f[:-1]) for f in sets]
+        # The downdated column of each set in the eigenbasis of its prefix's Gram: (C, *batch) per row.
+        w = [jnp.stack([rows[j, kept[p].index(f[-1]), p] for p, f in zip(which, sets)]) for j in range(m)]
+        return [_pick(x, which) for x in lam], w
+
+    lam, w = fusion.computed_once(spectrum, rows)  # (C, *batch) each; for k = 0, (1, *batch)
     scale = functools.reduce(jnp.maximum, lam)
 
     if not k:
@@ -578,17 +576,9 @@ def _sigma_min_gram(cols, k: int, dtype):
             operator.mul, [jnp.where(index == i, 1, jnp.maximum(x, 0)) for i, x in enumerate(lam)]
         )
     else:
-        which = [prefixes.index(f[:-1]) for f in sets]
-        lam = [_pick(x, which) for x in lam]  # (C, *batch)
-        scale = _pick(scale, which)
-        c = _stacked(jac, range(m), [f[-1] for f in sets])  # the downdated column, (C, *batch) per row
-        w = [_sum(_pick(v[r][j], which) * c[r] for r in range(m)) for j in range(m)]
-        # Materialized: XLA would otherwise recompute w inside every fusion of the root finder.
-        lam, w = jax.lax.optimization_barrier((lam, w))
         _, mu = _secular_smallest_root(lam, w, steps)
-        others = _others_product(lam, w, mu)
-    # Each stage materialized once, not fused (and recomputed) into the final select.
-    mu, others = jax.lax.optimization_barrier((jnp.maximum(mu, 0), others))
+        others = fusion.computed_once(_others_product, lam, w, mu)
+    mu = jnp.maximum(mu, 0)
     refined = jnp.where(others > 0, det / jnp.where(others > 0, others, 1), 0)
     sigma = jnp.sqrt(jnp.where(mu < DETERMINANT_BELOW * scale, refined, mu)) * unit
     return list(sigma)
