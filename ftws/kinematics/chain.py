@@ -281,6 +281,7 @@ class Chain:
         total = float(np.sum(np.linalg.norm(np.asarray(self.xyz, dtype=float), axis=1)))
         for lim, pr in zip(self.limits or (None,) * self.n_joints, self.prismatic):
             if pr:
+                assert lim is not None, "a prismatic joint has limits (checked at construction)"
                 total += max(abs(lim[0]), abs(lim[1]))
         for frame in (self.base, self.tool):
             if frame is not None:
