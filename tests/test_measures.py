@@ -79,7 +79,7 @@ def test_reduced_sigmas_match_numpy_svd(name, make):
         assert_close(ftws.fault_tolerance(robot, q, failures=k), sigmas.min(axis=-1), rtol=0)
 
 
-@pytest.mark.parametrize("m,n", [(2, 3), (2, 5), (3, 4), (3, 6), (4, 6), (6, 8)])
+@pytest.mark.parametrize("m,n", [(2, 3), (2, 5), (3, 4), (3, 6), (4, 6), (5, 7), (6, 8)])  # m = 5: a padded Jacobi row
 def test_raw_jacobians_match_numpy_including_rank_deficient(m, n):
     jac = RNG.normal(size=(400, m, n))
     # Columns 0 and n-1 nearly parallel, columns 1 and 2 exactly so: reduced Jacobians that keep only such

@@ -84,5 +84,38 @@ def test_full_pose_arm_from_q_matches_numpy_svd_of_its_jacobian():
     )
 
 
+@pytest.mark.parametrize("size", [4, 6, 8])
+def test_round_robin_meets_every_pair_once_per_sweep(size):
+    """The Jacobi's row permutation: rotating (0, 1), (2, 3), ... and permuting after each round visits
+    every pair of original rows exactly once in size - 1 rounds and ends in the original order."""
+    shift = measures._round_robin_shift(size)
+    order = list(range(size))  # order[i]: the original row now at position i
+    met = []
+    for _ in range(size - 1):
+        met += [frozenset(order[i : i + 2]) for i in range(0, size, 2)]
+        order = [order[i] for i in shift]
+    assert sorted(met, key=sorted) == sorted(map(frozenset, itertools.combinations(range(size), 2)), key=sorted)
+    assert order == list(range(size))
+
+
+def test_computed_once_returns_the_function_value():
+    """The stage wrapper changes how XLA compiles, never what it computes (NaN input included)."""
+    import jax
+    import jax.numpy as jnp
+
+    from ftws.kernel import fusion
+
+    def fn(x, y):
+        return {"a": jnp.sin(x) * y, "b": (x + y,)}
+
+    x = jnp.asarray([np.nan, 0.5, 2.0])  # a NaN first: two trips
+    y = jnp.asarray([1.0, 2.0, 3.0])
+    for args in ((x, y), (x[1:], y[1:])):
+        got = jax.jit(lambda *a: fusion.computed_once(fn, *a))(*args)
+        want = fn(*args)
+        np.testing.assert_array_equal(got["a"], want["a"])
+        np.testing.assert_array_equal(got["b"][0], want["b"][0])
+
+
 def test_no_m6_kernel_uses_lapack():
     assert not any(measures.uses_lapack(m) for m in (2, 3, 4, 5, 6))

@@ -478,9 +478,9 @@ def _others_product(lam, w, mu):
 
 
 def _det_sq(columns):
-    """det(M)^2 of the square matrix with these columns (each a tuple of m arrays), by Householder QR on
-    per-entry arrays: det(M)^2 = prod_s R_ss^2, and R_ss^2 is the squared norm of column s below row s
-    once the reflections of the columns before it are applied.
+    """det(M^T M) of the L x m matrix M (L >= m) with these m columns (each a tuple of L arrays): det(M)^2
+    when M is square.  By Householder QR on per-entry arrays: det(M^T M) = prod_s R_ss^2, and R_ss^2 is
+    the squared norm of column s below row s once the reflections of the columns before it are applied.
 
     Backward stable without pivoting (so the relative error of det is ~eps cond(M), as with pivoted
     elimination), and branch-free: partial pivoting's row swaps, written as selects on per-entry arrays,
@@ -541,12 +541,13 @@ def _sigma_min_gram(cols, k: int, dtype):
     jac = jac / unit
     sets = failure_sets(n, k)
 
-    # det(^F J ^F J^T): Binet-Cauchy sum of the squared maximal minors the set keeps.
+    # det(^F J ^F J^T) = prod_s R_ss^2 for the QR of (^F J)^T, (n - k) x m: one Householder QR per set.
+    # (The Binet-Cauchy sum of the C(n - k, m) squared maximal minors ^F J keeps is the same number;
+    # for n - k > m the QR takes fewer operations: 8-DOF k = 1, 8 QRs of 7 x 6 against 28 minors.)
     def determinants(jac):
-        subsets = list(itertools.combinations(range(n), m))
-        minor_cols = [_stacked(jac, range(m), [s[c] for s in subsets]) for c in range(m)]
-        minors = _det_sq([tuple(col) for col in minor_cols])  # (S, *batch)
-        return _masked_sum(_keep_masks(n, k, m), list(minors))  # (C, *batch)
+        kept_by_set = [[c for c in range(n) if c not in f] for f in sets]
+        rows = [tuple(_pick(jac[r], [kept[j] for kept in kept_by_set]) for j in range(n - k)) for r in range(m)]
+        return _det_sq(rows)  # (C, *batch)
 
     # Each stage below computed once (see ftws.kernel.fusion), not fused into the next and recomputed.
     det = fusion.computed_once(determinants, jac)
