@@ -313,14 +313,15 @@ def _masked_sum(mask, terms):
 # ------------------------------------------------ m >= 4: shared Gram eigensystem
 # No closed form: each reduced Gram ^F G = G_P - c_l c_l^T, where P = F minus its last joint l, is
 # a rank-one downdate of a Gram G_P shared by every set with that prefix (the intact Gram for
-# k = 1).  Each G_P is diagonalized once by a cyclic Jacobi on per-entry arrays; each set's
-# smallest eigenvalue is then the smallest root of the secular equation; and where that root is
-# small, the determinant (a Binet-Cauchy sum of squared maximal minors, relatively accurate)
-# divided by the product of the other eigenvalues restores its relative accuracy.  Everything is
-# elementwise over the batch: no LAPACK, so it runs on every device.
+# k = 1).  Each G_P is diagonalized once, without forming it, by a one-sided Jacobi on the rows of
+# J_P; each set's smallest eigenvalue is then the smallest root of the secular equation; and where
+# that root is small, the determinant (from a Householder QR of the reduced Jacobian, relatively
+# accurate) divided by the product of the other eigenvalues restores its relative accuracy.
+# Everything is elementwise over the batch: no LAPACK, so it runs on every device.
 
-# Sweeps of the cyclic Jacobi, measured (tests/test_measures_m6.py): the off-diagonal mass of a
-# 6 x 6 Gram falls below eps ||G|| after 5 sweeps in float32 and 6 in float64 (quadratic convergence).
+# Sweeps of the Jacobi, measured (tests/test_measures_m6.py): the off-diagonal mass of a 6 x 6 Gram
+# falls below eps ||G|| after 5 sweeps in float32 and 6 in float64 (quadratic convergence); 4 sweeps
+# in float32 left errors of 8e-4 sigma_max.
 JACOBI_SWEEPS = {np.dtype(np.float32): 5, np.dtype(np.float64): 6}
 # Steps of the two-pole model on the secular equation (measured: 4 reach float32, 5 float64).
 SECULAR_STEPS = {np.dtype(np.float32): 5, np.dtype(np.float64): 7}
