@@ -229,6 +229,16 @@ def test_missing_file_and_missing_parser(tmp_path, monkeypatch):
         ftws.load_urdf(tmp_path / "absent.urdf")
 
 
+def test_import_ftws_does_not_load_the_urdf_parser():
+    """yourdfpy (and trimesh with it) is imported by the first load_urdf, not by `import ftws`."""
+    import subprocess
+    import sys
+
+    code = "import sys, ftws; print('yourdfpy' in sys.modules, 'trimesh' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+
+
 def test_math_constant_rpy_is_read_exactly(arm_file):
     arm = load(arm_file, tip_link="tip")
     assert math.isclose(np.asarray(arm.rpy)[2][1], math.pi / 2, abs_tol=1e-15)

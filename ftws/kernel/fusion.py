@@ -11,6 +11,10 @@ memory.  :func:`computed_once` evaluates a function in a loop of one trip whose 
 determine at compile time (a loop of a known single trip is inlined again).  Measured on the 7-DOF
 full-pose kernel (one CPU core, 1024 configurations): the kinematics computed once took the kernel
 from 4.8 to 2.6 us per configuration.
+
+The same code runs on every backend.  On a GPU, XLA may read a loop's condition back to the host on
+each trip: one small transfer per stage and chunk, noise at accelerator chunk sizes (2^15 points and
+more); not measured here, for want of a GPU.
 """
 
 from __future__ import annotations

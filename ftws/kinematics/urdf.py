@@ -7,6 +7,7 @@ meshes are never loaded, so a URDF file is enough without its packages.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import math
 import os
@@ -16,13 +17,10 @@ import numpy as np
 
 from ftws.kinematics.chain import Chain, matrix_rpy
 
-try:
-    import yourdfpy
-except ImportError:  # the optional extra is not installed: load_urdf says how to get it
-    yourdfpy = None
-    HAVE_YOURDFPY = False
-else:
-    HAVE_YOURDFPY = True
+# Whether the optional extra is installed (load_urdf says how to get it if not).  Looked up, not
+# imported: yourdfpy brings trimesh, and importing them took 0.75 s of `import ftws` for everyone,
+# whether or not they read a URDF.
+HAVE_YOURDFPY = importlib.util.find_spec("yourdfpy") is not None
 
 URDF_SUFFIX = ".urdf"
 # URDF joint types that become chain joints; the others are held fixed (and reported).
@@ -45,6 +43,8 @@ def _quiet_parser():
 def _parse(path: str):
     if not os.path.isfile(path):
         raise ValueError(f"URDF {path}: no such file")
+    import yourdfpy  # deferred: see HAVE_YOURDFPY
+
     try:
         with _quiet_parser(), warnings.catch_warnings():
             warnings.simplefilter("ignore")
