@@ -497,3 +497,20 @@ def test_random_input_is_a_clean_error_or_a_correct_result(spec, data):
     assert np.all(np.abs(sigmas[finite] - want) <= 1e-9 * want + floor)
     np.testing.assert_array_equal(k[finite], sigmas[finite].min(axis=-1))
     event("checked against numpy" + (" (with non-finite rows)" if not finite.all() else ""))
+
+
+@pytest.mark.parametrize("offset, dtype", [(1e308, np.float64), (1e30, np.float32)])
+def test_a_jacobian_far_smaller_than_the_reach_keeps_its_sigmas(offset, dtype):
+    """A huge offset along a joint axis makes the reach huge but leaves the Jacobian O(1) (found by the
+    property test above): scaled to unit reach, its entries left the range of the squared minors (or
+    fell below the smallest normal number) and every sigma came out 0.  Against numpy SVD in float64."""
+    robot = ftws.DH(d=[1.0, 1.0, offset, 1.0], a=[1.0] * 4, alpha=[0.0, 0.0, 1.0, 0.0])
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (64, 4))
+    q[0] = 0.0  # the configuration hypothesis found
+    jac = np.asarray(ftws.jacobian(robot, q), dtype=np.float64)
+    want = numpy_reduced_sigmas(jac, 1)
+    got = ftws.reduced_sigmas(robot, q.astype(dtype), 1, dtype=dtype)
+    scale = np.linalg.norm(jac, 2, axis=(-2, -1))[..., None]
+    tol = 1e-9 if dtype == np.float64 else 1e-5
+    assert np.all(np.abs(got - want) <= tol * scale)
+    assert want.max() > 0.1  # not all zero: the case the old scaling got wrong

@@ -626,8 +626,25 @@ def reduced_sigma_min_columns(cols, k: int, dtype=None):
         # One batch shape for all entries (a pose row of constants, say), so
         # that the failure-set axis leads every array.
         flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in cols for e in col])
-        cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
-        out = _sigma_min_m3(cols, k) if m == 3 else _sigma_min_gram(cols, k, dtype)
+        if m == 3:
+            # Each Jacobian scaled by the power of two of its largest entry (exact): the closed form sums
+            # squared 3 x 3 minors (length^6), which the arm's scaling to its reach (unit_robot) keeps in
+            # range only where the Jacobian is not much smaller than the reach.  The m >= 4 kernel does
+            # the same inside; for m = 2 (planar) the last link's column bounds the Jacobian from below.
+            # Computed once (see ftws.kernel.fusion): fused into the ~100 terms that read the entries,
+            # the scaling made the kernel 1.5x slower.
+            def unit_entries(flat):
+                _, exponent = jnp.frexp(functools.reduce(jnp.maximum, [jnp.abs(x) for x in flat]))
+                inverse = jnp.ldexp(jnp.ones_like(flat[0]), -exponent)
+                return jnp.stack([x * inverse for x in flat]), exponent
+
+            scaled, exponent = fusion.computed_once(unit_entries, flat)
+            cols = [tuple(scaled[m * c + r] for r in range(m)) for c in range(n)]
+            unit = jnp.ldexp(jnp.ones_like(flat[0]), exponent)
+            out = [s * unit for s in _sigma_min_m3(cols, k)]
+        else:
+            cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
+            out = _sigma_min_gram(cols, k, dtype)
     assert len(out) == math.comb(n, k), (len(out), n, k)
     return out
 
@@ -828,16 +845,19 @@ def unit_robot(robot, measure, dtype):
     """(the robot the kernel runs on, the factor its K and sigmas are multiplied by).
 
     An arm so small or so large that its kernel would leave ``dtype``'s range
-    runs scaled to unit reach by a power of two (exact, see ``unit_scale``);
-    other arms run as given (so no new trace).  Prismatic joints have unit,
-    not length, Jacobian columns, so those arms cannot be rescaled: outside
-    the range they are refused.
+    runs scaled by a power of two (exact, see ``unit_scale``) to the edge of
+    the range, no further: its Jacobian can be far smaller than its reach (a
+    huge offset along the joint axes), and scaled to unit reach such an arm's
+    entries fell below the smallest normal number, which the CPU flushes to
+    zero.  Other arms run as given (so no new trace).  Prismatic joints have
+    unit, not length, Jacobian columns, so those arms cannot be rescaled:
+    outside the range they are refused.
     """
-    scale = unit_scale(robot)
     bound = _safe_exponent(dtype, robot.task_dim, measure)
-    exponent = round(math.log2(scale))
+    exponent = round(math.log2(unit_scale(robot)))
     if abs(exponent) <= bound:
         return robot, 1.0
+    scale = math.ldexp(1.0, exponent - bound if exponent > 0 else exponent + bound)
     if has_prismatic(robot):
         lo, hi = math.ldexp(1.0, -bound), math.ldexp(1.0, bound)
         raise ValueError(
