@@ -124,22 +124,38 @@ def _cross(u, v):
 
 
 def jacobian_columns_once(robot, values, dtype):
-    """``(columns, tip position)`` of the kinematics on per-joint ``values``, for the m >= 3 kernels computed once.
+    """``(columns, tip position, unit)`` of the kinematics on per-joint ``values``, for m >= 3 computed once.
 
     Every closed-form term and every Gram or minor entry reads the columns; without
     :func:`ftws.kernel.fusion.computed_once` XLA recomputes the whole chain inside each reader (measured:
     the 7-DOF full-pose kernel took 1.9x as long).  For m = 2 the recomputation is cheaper than the
     round trip through memory.
+
+    For m = 3 the columns come divided by ``unit``, the power of two of each Jacobian's largest entry
+    (exact; None for other m): multiply the sigmas by it.  The closed form sums squared 3 x 3 minors
+    (length^6), and the arm's own scaling (:func:`unit_robot`) keeps them in range only where the
+    Jacobian is not much smaller than the reach (a huge offset along the joint axes makes it so).  The
+    m >= 4 kernel scales inside; for m = 2 the last link's column bounds the Jacobian from below.
+    Done here, inside the stage that is computed anyway, it costs nothing measurable; as a stage of its
+    own it made the 7-DOF positional curve twice as slow.
     """
     if robot.task_dim == 2:
-        return kinematics.jacobian_columns(robot, values)
+        cols, p = kinematics.jacobian_columns(robot, values)
+        return cols, p, None
 
     def columns_and_tip(*values):
         cols, p = kinematics.jacobian_columns(robot, list(values))
-        return kinematics.stack_columns(cols, dtype), tuple(jnp.asarray(x, dtype) for x in p)
+        jac = kinematics.stack_columns(cols, dtype)
+        tip = tuple(jnp.asarray(x, dtype) for x in p)
+        if robot.task_dim != 3:
+            return jac, tip, ()
+        largest = functools.reduce(jnp.maximum, [jnp.abs(jac[r, c]) for r in range(3) for c in range(jac.shape[1])])
+        _, exponent = jnp.frexp(largest)
+        return jac * jnp.ldexp(jnp.ones_like(largest), -exponent), tip, exponent
 
-    jac, p = fusion.computed_once(columns_and_tip, *values)
-    return columns_of(jac), p
+    jac, p, exponent = fusion.computed_once(columns_and_tip, *values)
+    unit = None if robot.task_dim != 3 else jnp.ldexp(jnp.ones(exponent.shape, jac.dtype), exponent)
+    return columns_of(jac), p, unit
 
 
 def columns_of(jac):
@@ -626,25 +642,8 @@ def reduced_sigma_min_columns(cols, k: int, dtype=None):
         # One batch shape for all entries (a pose row of constants, say), so
         # that the failure-set axis leads every array.
         flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in cols for e in col])
-        if m == 3:
-            # Each Jacobian scaled by the power of two of its largest entry (exact): the closed form sums
-            # squared 3 x 3 minors (length^6), which the arm's scaling to its reach (unit_robot) keeps in
-            # range only where the Jacobian is not much smaller than the reach.  The m >= 4 kernel does
-            # the same inside; for m = 2 (planar) the last link's column bounds the Jacobian from below.
-            # Computed once (see ftws.kernel.fusion): fused into the ~100 terms that read the entries,
-            # the scaling made the kernel 1.5x slower.
-            def unit_entries(flat):
-                _, exponent = jnp.frexp(functools.reduce(jnp.maximum, [jnp.abs(x) for x in flat]))
-                inverse = jnp.ldexp(jnp.ones_like(flat[0]), -exponent)
-                return jnp.stack([x * inverse for x in flat]), exponent
-
-            scaled, exponent = fusion.computed_once(unit_entries, flat)
-            cols = [tuple(scaled[m * c + r] for r in range(m)) for c in range(n)]
-            unit = jnp.ldexp(jnp.ones_like(flat[0]), exponent)
-            out = [s * unit for s in _sigma_min_m3(cols, k)]
-        else:
-            cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
-            out = _sigma_min_gram(cols, k, dtype)
+        cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
+        out = _sigma_min_m3(cols, k) if m == 3 else _sigma_min_gram(cols, k, dtype)
     assert len(out) == math.comb(n, k), (len(out), n, k)
     return out
 
@@ -748,8 +747,9 @@ def _robot_core(robot, q, failures, measure):
         def kernel(flat):
             # Structure of arrays: one (N,) array per joint, so the kinematics and
             # the closed forms are elementwise over configurations.
-            cols, _ = jacobian_columns_once(robot, list(flat.T), q.dtype)
-            return _columns_measure(cols, failures, measure, flat.shape[:1], q.dtype)
+            cols, _, unit = jacobian_columns_once(robot, list(flat.T), q.dtype)
+            out = _columns_measure(cols, failures, measure, flat.shape[:1], q.dtype)
+            return out if unit is None else out * unit[:, None]
 
         out = _in_chunks(kernel, q.reshape((-1, q.shape[-1])), _host_chunk(robot.task_dim))
         return out.reshape(q.shape[:-1] + out.shape[1:])

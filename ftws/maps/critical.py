@@ -124,8 +124,10 @@ def _singular_kernel(replicated, chunk, *, bounds, bins):
     """
     robot, reach = replicated
     dtype = reach.dtype
-    cols, p = measures.jacobian_columns_once(robot, chunk.block(dtype), dtype)
+    cols, p, unit = measures.jacobian_columns_once(robot, chunk.block(dtype), dtype)
     (sigma,) = measures.reduced_sigma_min_columns(cols, 0, dtype)
+    if unit is not None:
+        sigma = sigma * unit
     if isinstance(robot, Planar):
         coords = (jnp.hypot(p[0], p[1]),)
     else:

@@ -22,8 +22,9 @@ from ftws.kinematics import forward as kinematics
 # ------------------------------------------------------------- the kernel
 def k_and_tip_block(robot, values, failures: int, dtype):
     """(K, tip position as a list of coordinate arrays) on per-joint value arrays of broadcastable shapes."""
-    columns, p = measures.jacobian_columns_once(robot, values, dtype)
-    return measures.fault_tolerance_columns(columns, failures, dtype), p
+    columns, p, unit = measures.jacobian_columns_once(robot, values, dtype)
+    k = measures.fault_tolerance_columns(columns, failures, dtype)
+    return (k if unit is None else k * unit), p
 
 
 def k_and_distance_block(robot, values, failures: int, dtype, center=None):
