@@ -535,11 +535,6 @@ def _pick(x, index):
     return jnp.stack([x[i] for i in index])
 
 
-def _stacked(jac, rows, index):
-    """jac[r, index] for each r in ``rows``: per-entry arrays with a leading axis over ``index``."""
-    return [_pick(jac[r], index) for r in rows]
-
-
 def _sigma_min_gram(cols, k: int, dtype):
     """^F sigma_m for every F of size k (k >= 0), m >= 4: shared Jacobi, secular roots, determinant refinement.
 
