@@ -21,6 +21,7 @@ from ftws.kernel import compile_cache as _compile_cache  # noqa: F401  (JAX's on
 
 # isort: on
 from ftws._version import __version__
+from ftws.designs.bounds import optimal_fault_tolerance, optimal_relative_manipulability
 from ftws.designs.catalog import CatalogEntry, catalog, load_robot_file, resolve, write_robot_file
 from ftws.designs.gram import (
     PlanarDesign,
@@ -109,8 +110,10 @@ __all__ = [
     "max_k_map",
     "max_k_voxels",
     "minimum_joint_motion",
+    "optimal_fault_tolerance",
     "optimal_jacobian_3r",
     "optimal_jacobian_4r",
+    "optimal_relative_manipulability",
     "planar_design",
     "plot_curve",
     "plot_locked_ftws",

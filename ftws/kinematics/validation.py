@@ -132,3 +132,15 @@ def check_reach(robot, values: str) -> None:
             f"the arm's reach must be finite and > 0, got {reach!r} from {values}"
             + ("" if reach > 0 else ": every link has zero length")
         )
+
+
+def as_count(name: str, value, minimum: int | None = None) -> int:
+    """``value`` as a Python int (at least ``minimum`` when given), or a TypeError/ValueError naming ``name``.
+
+    bool is refused although Python counts it as an int: ``failures=True`` is a mistake, not 1.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
