@@ -55,7 +55,7 @@ nav:
   - Result files (HDF5): hdf5.md
   - Performance: performance.md
   - Reproducing the papers: papers.md
-  - 'The planar study: what is and is not reproduced': reproduction.md
+  - 'What of the papers is reproduced': reproduction.md
   - What is guaranteed: guarantees.md
   - Examples: examples.md
   - API reference: api.md
