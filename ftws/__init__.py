@@ -9,7 +9,8 @@ module named after it, in a subpackage by layer:
   spatial cross-sections;
 * ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
 * ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
-* ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
+* ``ftws.plot``: figures;  ``ftws.view``: the browser viewer (viser, optional);
+* ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
 
 Each layer imports only the ones before it in this list.  ``ftws.kernel.devices`` comes first:
 it gives JAX one CPU device per core before JAX starts its backends.
@@ -65,6 +66,7 @@ from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+from ftws.view.viewer import view
 
 __all__ = [
     "CatalogEntry",
@@ -139,5 +141,6 @@ __all__ = [
     "singular_values",
     "spatial_ftws",
     "task_fault_tolerance",
+    "view",
     "write_robot_file",
 ]

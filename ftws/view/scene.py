@@ -1,0 +1,286 @@
+"""What the viewer draws of a result, in numpy only: cells, their measures and volumes, points to show, arms.
+
+A :class:`ViewScene` is independent of the browser: the viewer
+(:mod:`ftws.view.viewer`) turns it into viser scene nodes, and the tests
+check it against the result it came from.  A result type is drawn by the
+builder registered for it in :data:`BUILDERS` (voxel maps, (rho, z) maps
+revolved about the base z axis, max-K curves revolved into their annuli);
+another kind of result (a platform's pose workspace, say) registers its own
+builder with :func:`register` and, when it draws something other than a
+serial arm, its own ``draw_robot`` in the scene.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ftws.io.results import load
+from ftws.kernel.measures import failure_label, relative_manipulability
+from ftws.kinematics.forward import joint_positions, position
+from ftws.kinematics.robots import DH, Planar
+from ftws.maps.curve import MaxKCurve
+from ftws.maps.max_k_map import MaxKMap
+from ftws.maps.voxels import MaxKVoxels
+
+# Points drawn for a solid of revolution, at most: enough for a smooth solid, few enough for a browser.
+MAX_POINTS = 100_000
+
+K_MEASURE = "K (sigma_min)"
+RHO_MEASURE = "relative manipulability"
+WORST_CASE = "worst case (K_k)"
+
+
+@dataclasses.dataclass
+class ViewScene:
+    """A result as the viewer draws it.
+
+    Cells (N of them, the result's bins that some configuration reaches):
+    ``cells`` (N, 3) centres in the base frame (length unit), ``volumes``
+    (N,) what each cell adds to W(tau) (``extent`` says which: "volume" in
+    length^3, "area" in length^2 for a planar arm, "width" in length for a
+    spatial max-K curve, whose W(tau) is a set of distances), ``sigmas``
+    (N, C) the sigma_min of the Jacobian without each of the C
+    ``failure_sets`` at ``configurations`` (N, n, radians), K the minimum
+    over the C columns.  Drawn points (P of them): ``points`` (P, 3),
+    ``owner`` (P,) the cell each belongs to, ``turn`` (P,) radians added to
+    joint 1 to move the cell's configuration onto the point (nonzero where a
+    cell stands for a ring about the base z axis), ``point_size`` in length.
+    ``reach`` the arm's reach bound (sets the axes), ``k_opt`` the design's
+    optimal K when known (the slider's start), ``title`` a line for the page.
+    """
+
+    title: str
+    robot: object
+    failures: int
+    failure_sets: tuple[tuple[int, ...], ...]
+    cells: np.ndarray
+    volumes: np.ndarray
+    sigmas: np.ndarray
+    configurations: np.ndarray
+    points: np.ndarray
+    owner: np.ndarray
+    turn: np.ndarray
+    point_size: float
+    reach: float
+    extent: str = "volume"
+    k_opt: float | None = None
+    _rho: np.ndarray | None = dataclasses.field(default=None, repr=False)
+
+    @property
+    def failure_choices(self) -> list[str]:
+        """The failure selector's entries: the worst case, then each failure set (``failure_sets`` order)."""
+        return [WORST_CASE] + [failure_label(f) for f in self.failure_sets]
+
+    @property
+    def measures(self) -> list[str]:
+        return [K_MEASURE, RHO_MEASURE]
+
+    def values(self, measure: str = K_MEASURE, failure: int = 0) -> np.ndarray:
+        """(N,): the ``measure`` per cell for ``failure`` (0: the worst case, j: ``failure_sets[j - 1]``).
+
+        K: sigma_min of the reduced Jacobian (length per radian); relative
+        manipulability: sqrt(det(^F J ^F J^T) / det(J J^T)) (unitless), both at
+        the cell's max-K configuration (relative manipulability is computed
+        there, once, when first asked for).
+        """
+        if measure == K_MEASURE:
+            table = self.sigmas
+        elif measure == RHO_MEASURE:
+            table = self.relative_manipulability()
+        else:
+            raise ValueError(f"measure must be one of {self.measures}, got {measure!r}")
+        if not 0 <= failure <= table.shape[1]:
+            raise ValueError(f"failure must be 0 (the worst case) .. {table.shape[1]}, got {failure!r}")
+        return table.min(axis=1) if failure == 0 else table[:, failure - 1]
+
+    def relative_manipulability(self) -> np.ndarray:
+        """(N, C): the relative manipulability of each failure set at the cells' configurations."""
+        if self._rho is None:
+            self._rho = np.asarray(relative_manipulability(self.robot, self.configurations, self.failures), float)
+        return self._rho
+
+    def region(self, tau: float, measure: str = K_MEASURE, failure: int = 0) -> tuple[np.ndarray, float, float]:
+        """W(tau) = the cells whose value is >= tau: their mask (N,), total ``extent`` and share of all cells'."""
+        if not (isinstance(tau, (int, float, np.floating)) and math.isfinite(tau)):
+            raise ValueError(f"tau must be a finite number, got {tau!r}")
+        mask = self.values(measure, failure) >= tau
+        total = float(self.volumes.sum())
+        inside = float(self.volumes[mask].sum())
+        return mask, inside, inside / total if total > 0 else float("nan")
+
+    def configuration_at(self, point: int) -> np.ndarray:
+        """(n,): the configuration drawn for drawn point ``point``: its cell's, joint 1 turned onto the point."""
+        q = np.array(self.configurations[self.owner[point]], float)
+        q[0] += self.turn[point]
+        return q
+
+    def arm_points(self, q) -> np.ndarray:
+        """(n + 1, 3): the joint origins and the tip at ``q``, in the base frame (z = 0 for a planar arm)."""
+        p = np.asarray(joint_positions(self.robot, np.asarray(q, float)), float)
+        return np.pad(p, ((0, 0), (0, 3 - p.shape[1])))
+
+    def best_point(self, measure: str = K_MEASURE, failure: int = 0) -> int:
+        """The drawn point of the cell with the largest value (the arm drawn when the page opens)."""
+        values = self.values(measure, failure)[self.owner]
+        return int(np.argmax(np.where(np.isfinite(values), values, -np.inf)))
+
+    def pick(self, origin, direction, shown: np.ndarray) -> int | None:
+        """The drawn point nearest the ray ``origin`` + t ``direction`` (t > 0) among ``shown`` (P,) bool.
+
+        Points within a point size of the ray compete by their distance along it (the first one hit wins);
+        None when no shown point is that close.
+        """
+        origin, direction = np.asarray(origin, float), np.asarray(direction, float)
+        direction = direction / np.linalg.norm(direction)
+        rel = self.points - origin
+        along = rel @ direction
+        off = np.linalg.norm(rel - along[:, None] * direction, axis=1)
+        hit = shown & (along > 0) & (off <= self.point_size)
+        if not hit.any():
+            return None
+        return int(np.flatnonzero(hit)[np.argmin(along[hit])])
+
+
+Builder = Callable[[Any], ViewScene]
+BUILDERS: dict[type, Builder] = {}
+
+
+def register(cls: type, builder: Builder) -> None:
+    """Draw results of type ``cls`` with ``builder(result) -> ViewScene`` (the extension point of new kinds)."""
+    BUILDERS[cls] = builder
+
+
+def view_scene(result_or_path) -> ViewScene:
+    """The :class:`ViewScene` of a result, or of the result file at a path (:func:`ftws.load`)."""
+    result = (
+        load(result_or_path)
+        if isinstance(result_or_path, (str, bytes)) or hasattr(result_or_path, "__fspath__")
+        else result_or_path
+    )
+    for cls, builder in BUILDERS.items():
+        if isinstance(result, cls):
+            return builder(result)
+    known = ", ".join(sorted(cls.__name__ for cls in BUILDERS))
+    raise TypeError(f"result must be one of {known} (or a path to one), got a {type(result).__name__}")
+
+
+def _title(result, what: str) -> str:
+    name = result.name or type(result.robot).__name__
+    return f"{name}: {what}, k = {result.failures}"
+
+
+# ------------------------------------------------------------ the builders
+def _voxel_scene(v: MaxKVoxels) -> ViewScene:
+    inside = np.flatnonzero(v.reachable.ravel())
+    x, y, z = np.meshgrid(*v.centres, indexing="ij")
+    cells = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)[inside]
+    n = v.robot.n_joints
+    return ViewScene(
+        title=_title(v, "max-K voxels"),
+        robot=v.robot,
+        failures=v.failures,
+        failure_sets=v.failure_sets,
+        cells=cells,
+        volumes=v.cell_volumes.ravel()[inside],
+        sigmas=v.sigmas.reshape(-1, v.sigmas.shape[-1])[inside].astype(float),
+        configurations=v.argmax_q.reshape(-1, n)[inside].astype(float),
+        points=cells,
+        owner=np.arange(len(inside)),
+        turn=np.zeros(len(inside)),
+        point_size=float(min(np.diff(e).min() for e in v.edges)),
+        reach=float(v.robot.reach()),
+        k_opt=v.k_opt,
+    )
+
+
+def _rings(rho: np.ndarray, z: np.ndarray, spacing: float, max_points: int = MAX_POINTS):
+    """Points on the circles of radius ``rho`` (N,) at heights ``z`` about the z axis, about ``spacing`` apart.
+
+    Returns points (P, 3), the circle each lies on (P,) and its azimuth (P,); the spacing grows where
+    ``max_points`` would be passed.
+    """
+    per_ring = np.maximum(1, np.ceil(2 * np.pi * rho / spacing)).astype(int)
+    if per_ring.sum() > max_points:
+        per_ring = np.maximum(1, np.ceil(per_ring * max_points / per_ring.sum())).astype(int)
+    owner = np.repeat(np.arange(len(rho)), per_ring)
+    start = np.cumsum(per_ring) - per_ring
+    phi = 2 * np.pi * (np.arange(len(owner)) - start[owner]) / per_ring[owner]
+    r = rho[owner]
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z[owner]], axis=1), owner, phi
+
+
+def _map_scene(m: MaxKMap) -> ViewScene:
+    rho_c, z_c = m.centres
+    inside = np.flatnonzero(m.reachable.ravel())
+    rho, z = (a.ravel()[inside] for a in np.meshgrid(rho_c, z_c, indexing="ij"))
+    n = m.robot.n_joints
+    q = m.argmax_q.reshape(-1, n)[inside].astype(float)
+    spacing = float(min(np.diff(m.rho_edges).min(), np.diff(m.z_edges).min()))
+    points, owner, phi = _rings(rho, z, spacing)
+    # The stored configurations hold joint 1 at 0; their tips lie at some azimuth, which the turn corrects.
+    tips = np.asarray(position(m.robot, q), float)
+    turn = phi - np.arctan2(tips[:, 1], tips[:, 0])[owner]
+    return ViewScene(
+        title=_title(m, "max-K map over (rho, z), revolved about z"),
+        robot=m.robot,
+        failures=m.failures,
+        failure_sets=m.failure_sets,
+        cells=np.stack([rho, np.zeros_like(rho), z], axis=1),
+        volumes=m.cell_volumes.ravel()[inside],
+        sigmas=m.sigmas.reshape(-1, m.sigmas.shape[-1])[inside].astype(float),
+        configurations=q,
+        points=points,
+        owner=owner,
+        turn=turn,
+        point_size=spacing,
+        reach=float(m.robot.reach()),
+        k_opt=m.k_opt,
+    )
+
+
+def _curve_scene(c: MaxKCurve) -> ViewScene:
+    inside = np.flatnonzero(np.isfinite(c.max_k))
+    q = c.argmax_q[inside].astype(float)
+    tips = np.asarray(position(c.robot, q), float)
+    tips = np.pad(tips, ((0, 0), (0, 3 - tips.shape[1])))
+    edges = c.bin_edges
+    planar = isinstance(c.robot, Planar)
+    revolve = c.center is None and isinstance(c.robot, (Planar, DH)) and c.robot.free_first_joint
+    width = float(np.diff(edges).min())
+    if revolve:
+        # Joint 1 turns the whole arm about the base z axis, K unchanged: each bin's best tip sweeps a circle.
+        points, owner, phi = _rings(np.hypot(tips[:, 0], tips[:, 1]), tips[:, 2], width)
+        turn = phi - np.arctan2(tips[:, 1], tips[:, 0])[owner]
+    else:
+        points, owner, turn = tips, np.arange(len(inside)), np.zeros(len(inside))
+    if planar:
+        volumes, extent = np.pi * (edges[inside + 1] ** 2 - edges[inside] ** 2), "area"
+    else:
+        volumes, extent = np.diff(edges)[inside], "width"
+    return ViewScene(
+        title=_title(c, "max-K curve, W(tau) revolved about z" if revolve else "max-K curve, best tips"),
+        robot=c.robot,
+        failures=c.failures,
+        failure_sets=c.failure_sets,
+        cells=tips,
+        volumes=volumes,
+        sigmas=c.sigmas[inside].astype(float),
+        configurations=q,
+        points=points,
+        owner=owner,
+        turn=turn,
+        point_size=width,
+        reach=float(c.robot.reach()),
+        extent=extent,
+        k_opt=c.k_opt,
+    )
+
+
+register(MaxKVoxels, _voxel_scene)
+register(MaxKMap, _map_scene)
+register(MaxKCurve, _curve_scene)

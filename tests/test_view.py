@@ -1,0 +1,254 @@
+"""The browser viewer (ftws view): its scenes against the results and numpy, and the page in headless Chromium."""
+
+import itertools
+import math
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftws
+from ftws.cli.main import main
+from ftws.view import browser, viewer
+from ftws.view.scene import K_MEASURE, RHO_MEASURE, view_scene
+
+F64 = np.float64
+RESULTS = Path(__file__).resolve().parent.parent / "results"
+
+# Joint 1 limited, so every joint is gridded and the voxels are a real 3-D map (as in test_voxels.py).
+ARM = ftws.DH(
+    d=[0.3, 0.1, -0.2, 0.15], a=[0.2, 1.0, 0.8, 0.6], alpha=[1.5, -0.7, 1.2, 0.0], offset=[0.05, 0.1, 0.2, 0],
+    limits=[(-1.0, 2.0), (-2.0, 2.5), None, None],
+)  # fmt: skip
+
+needs_viser = pytest.mark.skipif(not viewer.HAVE_VISER, reason="viser is not installed (pip install 'ftws[view]')")
+
+
+@pytest.fixture(scope="module")
+def voxel_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("view") / "voxels.h5"
+    ftws.max_k_voxels(ARM, 1, 6, (8, 8, 8), dtype=F64, progress=False, cache=path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def voxels(voxel_file):
+    return ftws.load(voxel_file)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_is_free(port: int) -> bool:
+    """Whether a server could listen on ``port`` now (closed connections may linger in TIME_WAIT, as servers allow)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+# ------------------------------------------------------------ scenes (numpy only)
+def test_voxel_scene_volumes_and_configurations(voxels):
+    scene = view_scene(voxels)
+    dx, dy, dz = (np.diff(e) for e in voxels.edges)
+    reached = np.isfinite(voxels.max_k)
+    assert len(scene.cells) == reached.sum() > 10
+    for tau in (0.0, 0.5 * np.nanmax(voxels.max_k), np.nanmax(voxels.max_k)):
+        # brute force: every voxel with M_k >= tau, its volume dx dy dz
+        expected = sum(
+            dx[i] * dy[j] * dz[k]
+            for i, j, k in itertools.product(*map(range, voxels.bins))
+            if reached[i, j, k] and voxels.max_k[i, j, k] >= tau
+        )
+        mask, volume, share = scene.region(tau)
+        assert volume == pytest.approx(expected, rel=1e-12)
+        assert share == pytest.approx(expected / np.sum((dx[:, None, None] * dy[:, None] * dz)[reached]), rel=1e-12)
+    # the arm drawn at a cell has its tip in that voxel
+    tips = scene.arm_points(scene.configurations[0])[-1], np.asarray(ftws.position(ARM, scene.configurations))
+    half = np.array([dx[0], dy[0], dz[0]]) / 2
+    assert np.all(np.abs(tips[1] - scene.cells) <= half + 1e-12)
+    np.testing.assert_allclose(tips[0], tips[1][0], atol=1e-12)
+
+
+def test_revolved_map_rings_and_turned_arm():
+    result = ftws.load(RESULTS / "pk1996-5dof-max-k-map-k1.h5")
+    scene = view_scene(result)
+    rho, _ = result.centres
+    drho, dz = np.diff(result.rho_edges)[0], np.diff(result.z_edges)[0]
+    # a (rho, z) cell stands for the ring it sweeps about z: volume 2 pi rho d_rho d_z
+    expected = sum(2 * np.pi * rho[i] * drho * dz for i, j in zip(*np.nonzero(np.isfinite(result.max_k))))
+    assert scene.region(0.0)[1] == pytest.approx(expected, rel=1e-9)
+    # every drawn point lies on its cell's ring, and joint 1 turned by the point's turn puts the tip on it
+    np.testing.assert_allclose(np.hypot(scene.points[:, 0], scene.points[:, 1]), scene.cells[scene.owner, 0], 1e-12)
+    some = np.random.default_rng(0).choice(len(scene.points), 20, replace=False)
+    q = np.array([scene.configuration_at(p) for p in some])
+    tips = np.asarray(ftws.position(result.robot, q), F64)
+    np.testing.assert_allclose(tips, scene.points[some], atol=0.51 * max(drho, dz) * math.sqrt(3))
+    azimuth = np.angle(np.exp(1j * (np.arctan2(tips[:, 1], tips[:, 0]) - np.arctan2(*scene.points[some, 1::-1].T))))
+    assert np.max(np.abs(azimuth)) < 1e-4
+
+
+def test_planar_curve_area_is_the_annuli_of_ft_regions():
+    curve = ftws.load(RESULTS / "bg2014-3r-1-k1.h5")
+    scene = view_scene(curve)
+    assert scene.extent == "area" and scene.k_opt == pytest.approx(1 / math.sqrt(3))
+    tau = 0.9 * curve.k_opt
+    annuli = ftws.ft_regions(curve, tau).annuli
+    assert scene.region(tau)[1] == pytest.approx(sum(np.pi * (b**2 - a**2) for a, b in annuli), rel=1e-9)
+    assert np.allclose(scene.points[:, 2], 0)
+
+
+def test_measures_against_numpy(voxels):
+    scene = view_scene(voxels)
+    q = scene.configurations[:5]
+    jac = np.asarray(ftws.jacobian(ARM, q), F64)  # (5, 3, 4)
+    for j, failed in enumerate(scene.failure_sets, start=1):
+        kept = [c for c in range(4) if c not in failed]
+        reduced = jac[:, :, kept]
+        sigma = np.linalg.svd(reduced, compute_uv=False)[:, -1]
+        np.testing.assert_allclose(scene.values(K_MEASURE, j)[:5], sigma, rtol=1e-9)
+        rho = np.sqrt(np.linalg.det(reduced @ reduced.transpose(0, 2, 1)) / np.linalg.det(jac @ jac.transpose(0, 2, 1)))
+        np.testing.assert_allclose(scene.values(RHO_MEASURE, j)[:5], rho, rtol=1e-9)
+    np.testing.assert_allclose(scene.values(K_MEASURE), voxels.max_k[np.isfinite(voxels.max_k)], rtol=1e-12)
+    with pytest.raises(ValueError, match="measure"):
+        scene.values("volume")
+    with pytest.raises(ValueError, match="failure"):
+        scene.values(K_MEASURE, 99)
+    with pytest.raises(ValueError, match="tau"):
+        scene.region(float("nan"))
+
+
+def test_pick_finds_the_point_a_ray_passes_through(voxels):
+    scene = view_scene(voxels)
+    target = len(scene.points) // 2
+    origin = scene.points[target] + np.array([0.0, 0.0, 10.0])
+    shown = np.ones(len(scene.points), bool)
+    hit = scene.pick(origin, (0.0, 0.0, -1.0), shown)
+    # the first point along the ray: the highest of the column through the target
+    column = np.flatnonzero(np.all(np.isclose(scene.points[:, :2], scene.points[target, :2]), axis=1))
+    assert hit == column[np.argmax(scene.points[column, 2])]
+    assert scene.pick(origin, (0.0, 0.0, 1.0), shown) is None  # pointing away
+
+
+def test_other_results_are_refused():
+    with pytest.raises(TypeError, match="MaxKCurve"):
+        view_scene(ftws.load(RESULTS / "pk1996-5dof-ftws-k1.h5"))
+
+
+def test_import_ftws_does_not_load_the_viewer_packages():
+    code = "import sys, ftws; print('viser' in sys.modules, 'playwright' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split() == [
+        "False",
+        "False",
+    ]
+
+
+def test_missing_viser_says_how_to_install(monkeypatch, voxel_file, capsys):
+    monkeypatch.setattr(viewer, "HAVE_VISER", False)
+    with pytest.raises(ImportError, match=r"pip install 'ftws\[view\]'"):
+        ftws.view(voxel_file, block=False)
+    from ftws.cli import view as view_command
+
+    monkeypatch.setattr(view_command, "HAVE_VISER", False)
+    assert main(["view", str(voxel_file)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("ftws: error:") and "pip install 'ftws[view]'" in err and err.count("\n") == 1
+
+
+# ------------------------------------------------------------ the server
+@needs_viser
+def test_html_export_and_cli_errors(voxel_file, tmp_path, capsys):
+    page = tmp_path / "scene.html"
+    assert main(["view", str(voxel_file), "--html", str(page)]) == 0
+    text = page.read_text()
+    assert "window.__VISER_EMBED_DATA__=" in text and len(text) > 100_000
+    assert main(["view", str(voxel_file), "--port", "70000"]) == 2
+    assert main(["view", str(tmp_path / "none.h5"), "--html", str(tmp_path / "x.html")]) == 1
+    assert main(["view", str(voxel_file), "--screenshot", str(tmp_path / "x.jpg")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 3 and all(line.startswith("ftws: error:") for line in err)
+    assert "--port" in err[0] and "70000" in err[0] and "none.h5" in err[1] and ".png" in err[2]
+
+
+@needs_viser
+def test_screenshot_without_a_browser_says_what_to_install(voxel_file, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FTWS_CHROMIUM", str(tmp_path / "no-such-browser"))
+    monkeypatch.setattr(browser, "HAVE_PLAYWRIGHT", True)
+    old = tmp_path / "old.png"
+    old.write_bytes(b"keep")
+    assert main(["view", str(voxel_file), "--screenshot", str(old)]) == 1
+    err = capsys.readouterr().err
+    assert "chromium" in err.lower() and err.count("\n") == 1
+    assert old.read_bytes() == b"keep"
+
+
+@needs_viser
+def test_viewer_state_follows_tau_and_the_failure(voxels):
+    v = ftws.view(voxels, port=free_port(), block=False, verbose=False)
+    try:
+        scene = v.scene
+        assert v.url.startswith("http://127.0.0.1:")
+        v.tau = 0.5 * np.nanmax(voxels.max_k)
+        assert v.shown[1] == pytest.approx(voxels.region(v.tau).volume, rel=1e-12)
+        v._failure.value = scene.failure_choices[2]
+        v._new_measure()
+        assert v.failure == 2
+        assert v.shown[1] == pytest.approx(scene.region(v.tau, K_MEASURE, 2)[1], rel=1e-12)
+        with pytest.raises(ValueError, match="tau"):
+            v.tau = -1.0
+    finally:
+        v.stop()
+
+
+# ------------------------------------------------------------ the page in headless Chromium
+def _browser_reason() -> str | None:
+    if not viewer.HAVE_VISER:
+        return "viser is not installed (pip install 'ftws[view]')"
+    return browser.missing()
+
+
+@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+def test_page_in_headless_chromium(voxels, tmp_path):
+    port = free_port()
+    v = ftws.view(voxels, port=port, block=False, verbose=False)
+    try:
+        assert v.port == port
+        with browser.page(v.url, size=(800, 600), timeout=90) as tab:
+            shot = browser.wait_for_colors(tab, v.drawn_colors(), timeout=90)
+            pixels = browser.png_pixels(shot)
+            # the cells are drawn in the colour map's colours, which the page has nowhere else
+            assert browser.has_colors(pixels, v.drawn_colors())
+            start = tab.get_by_text("W(tau =").first.inner_text()
+            assert f"{v.shown[1]:.4g}" in start
+            # move the slider in the page: its number box takes the new tau
+            boxes = tab.locator("input:visible")
+            box = next(boxes.nth(i) for i in range(boxes.count()) if boxes.nth(i).input_value() == f"{v.tau:g}")
+            tau = 0.75 * float(np.nanmax(voxels.max_k))
+            box.fill(f"{tau:.4f}")
+            box.press("Enter")
+            deadline = time.monotonic() + 30
+            while abs(v.tau - tau) > 1e-3 and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert v.tau == pytest.approx(tau, abs=1e-3)
+            expected = voxels.region(v.tau).volume
+            assert v.shown[1] == pytest.approx(expected, rel=1e-12) and expected < voxels.region(0.0).volume
+            tab.get_by_text(f"{expected:.4g}").first.wait_for(timeout=30_000)
+            assert tab.get_by_text("W(tau =").first.inner_text() != start
+            after = browser.wait_for_colors(tab, v.drawn_colors(), timeout=60)
+            assert after != shot
+    finally:
+        v.stop()
+    # the server is gone and its port free again
+    assert port_is_free(port)
+    with pytest.raises(OSError), socket.create_connection(("127.0.0.1", port), timeout=2):
+        pass
