@@ -46,6 +46,7 @@ nav:
       - Fault-tolerant regions and paths: regions.md
       - Locked-joint FTWS (planar): locked.md
       - Spatial cross-sections: spatial.md
+      - 'Viewing a map in 3-D (browser)': viewer.md
       - Critical values: critical.md
       - Task-specific fault tolerance: task.md
       - Designs, catalog, robot files: designs.md

@@ -1,5 +1,6 @@
 """The browser viewer (ftws view): its scenes against the results and numpy, and the page in headless Chromium."""
 
+import dataclasses
 import itertools
 import math
 import socket
@@ -252,3 +253,64 @@ def test_page_in_headless_chromium(voxels, tmp_path):
     assert port_is_free(port)
     with pytest.raises(OSError), socket.create_connection(("127.0.0.1", port), timeout=2):
         pass
+
+
+# A four-joint URDF arm with a mesh on its first link (the mesh file is written beside it) and one whose
+# file is missing: the meshes follow the picked configuration, the missing one is left out.
+URDF = """<robot name="view-arm">
+  <link name="base"><visual><geometry><mesh filename="link.stl"/></geometry></visual></link>
+  <link name="l1"><visual><geometry><mesh filename="missing.stl"/></geometry></visual></link>
+  <link name="l2"/><link name="l3"/><link name="l4"/><link name="tip"/>
+  <joint name="j1" type="continuous"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.1 0 0.2" rpy="1.5 0 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="j3" type="continuous"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.9 0 0" rpy="-0.7 0 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="j4" type="continuous"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0.7 0 0.1" rpy="1.2 0 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="tool" type="fixed"><parent link="l4"/><child link="tip"/><origin xyz="0.5 0 0"/></joint>
+</robot>
+"""
+
+STL = """solid t
+facet normal 0 0 1
+outer loop
+vertex 0 0 0
+vertex 0.1 0 0
+vertex 0 0.1 0
+endloop
+endfacet
+endsolid t
+"""
+
+
+@needs_viser
+def test_urdf_meshes_follow_the_picked_configuration(voxels, tmp_path):
+    pytest.importorskip("yourdfpy")
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF)
+    (tmp_path / "link.stl").write_text(STL)
+    chain = ftws.load_urdf(path)
+    assert chain.joint_names == ("j1", "j2", "j3", "j4")
+    # the voxel map's cells and configurations, drawn with this arm (four joints too)
+    scene = dataclasses.replace(view_scene(voxels), robot=chain)
+    v = viewer.Viewer(scene, port=free_port(), urdf=path)
+    try:
+        meshes, index = v._urdf
+        assert index == [meshes.get_actuated_joint_names().index(f"j{i}") for i in range(1, 5)]
+        for point in (v.picked, 0, len(scene.points) - 1):
+            v._pick(point)
+            q = scene.configuration_at(point)
+            # yourdfpy's forward kinematics of the file against ftws's of the chain read from it
+            tip = meshes._urdf.get_transform("tip", "base")[:3, 3]
+            np.testing.assert_allclose(tip, np.asarray(ftws.position(chain, q), F64), atol=1e-9)
+        assert len(meshes._meshes) == 1  # link.stl drawn; missing.stl left out
+    finally:
+        v.stop()
+    with pytest.raises(ValueError, match="did not come from a URDF"):
+        viewer.Viewer(view_scene(voxels), port=free_port(), urdf=path)
+    other = tmp_path / "other.urdf"
+    other.write_text(URDF.replace('"j3"', '"k3"'))
+    with pytest.raises(ValueError, match="has no joints j3"):
+        viewer.Viewer(scene, port=free_port(), urdf=other)

@@ -61,6 +61,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--host", default="127.0.0.1", help="the address to serve on (default 127.0.0.1: this machine only)")
     p.add_argument(
+        "--urdf",
+        metavar="URDF",
+        default=None,
+        help="the URDF the result's robot came from: draw its meshes too (those whose files exist)",
+    )
+    p.add_argument(
         "--tau", type=threshold, default=None, help="the threshold shown at first (default: K_opt when known, else 0)"
     )
     p.add_argument(
@@ -87,7 +93,7 @@ def run(args) -> int:
         raise RuntimeError(f"view: --screenshot needs a browser: {browser.missing()}")
     offline = args.screenshot is not None or args.html is not None
     port = args.port if args.port is not None else (0 if offline else DEFAULT_PORT)
-    viewer = view(args.file, port=port, host=args.host, block=False, verbose=not offline)
+    viewer = view(args.file, port=port, host=args.host, urdf=args.urdf, block=False, verbose=not offline)
     try:
         if args.tau is not None:
             viewer.tau = args.tau

@@ -116,7 +116,8 @@ class ViewScene:
     def configuration_at(self, point: int) -> np.ndarray:
         """(n,): the configuration drawn for drawn point ``point``: its cell's, joint 1 turned onto the point."""
         q = np.array(self.configurations[self.owner[point]], float)
-        q[0] += self.turn[point]
+        if self.turn[point] != 0:
+            q[0] = np.angle(np.exp(1j * (q[0] + self.turn[point])))  # the turned joint 1 in (-pi, pi]
         return q
 
     def arm_points(self, q) -> np.ndarray:
@@ -124,10 +125,25 @@ class ViewScene:
         p = np.asarray(joint_positions(self.robot, np.asarray(q, float)), float)
         return np.pad(p, ((0, 0), (0, 3 - p.shape[1])))
 
-    def best_point(self, measure: str = K_MEASURE, failure: int = 0) -> int:
-        """The drawn point of the cell with the largest value (the arm drawn when the page opens)."""
-        values = self.values(measure, failure)[self.owner]
-        return int(np.argmax(np.where(np.isfinite(values), values, -np.inf)))
+    def links(self, q) -> np.ndarray:
+        """(S, 2, 3): the segments drawn as cylinders for the mechanism at ``q``, the last one ending at the tip.
+
+        A serial arm's links, joint origin to joint origin (:meth:`arm_points`); a scene of another
+        mechanism (a platform's struts) overrides this.
+        """
+        p = self.arm_points(q)
+        return np.stack([p[:-1], p[1:]], axis=1)
+
+    def best_point(self, measure: str = K_MEASURE, failure: int = 0, azimuth: float = -math.pi / 4) -> int:
+        """A drawn point of the cell with the largest value (the arm drawn when the page opens).
+
+        Of a ring's points, the one nearest ``azimuth`` (radians about z; default -pi/4, the middle of
+        the quarter the viewer cuts away, so that the arm there is in plain view).
+        """
+        values = self.values(measure, failure)
+        best = np.flatnonzero(self.owner == int(np.argmax(np.where(np.isfinite(values), values, -np.inf))))
+        offset = np.angle(np.exp(1j * (np.arctan2(self.points[best, 1], self.points[best, 0]) - azimuth)))
+        return int(best[np.argmin(np.abs(offset))])
 
     def pick(self, origin, direction, shown: np.ndarray) -> int | None:
         """The drawn point nearest the ray ``origin`` + t ``direction`` (t > 0) among ``shown`` (P,) bool.

@@ -81,7 +81,9 @@ class Viewer:
     is shown; ``stop()`` shuts the server down.
     """
 
-    def __init__(self, scene: ViewScene, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT, verbose: bool = False):
+    def __init__(
+        self, scene: ViewScene, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT, urdf=None, verbose: bool = False
+    ):
         viser = require_viser()
         if not isinstance(host, str) or not host:
             raise ValueError(f"host must be a host name or address, got {host!r}")
@@ -95,7 +97,6 @@ class Viewer:
         reach = scene.reach
         self.server.initial_camera.position = (1.4 * reach, -1.8 * reach, 1.2 * reach)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
-        self._add_frame()
         gui = self.server.gui
         gui.add_markdown(f"**{scene.title}**")
         self._measure = gui.add_dropdown("measure", scene.measures, initial_value=K_MEASURE)
@@ -108,7 +109,13 @@ class Viewer:
         self._cutaway = gui.add_checkbox("cut away a quarter", initial_value=bool((scene.turn != 0).any()))
         self._picked_text = gui.add_markdown("")
         best = gui.add_button("show the arm at the best cell")
+        self._add_frame()
         self.picked = scene.best_point()
+        try:
+            self._urdf = None if urdf is None else self._add_urdf(Path(urdf))
+        except BaseException:
+            self.stop()  # a refused URDF leaves no server behind
+            raise
         self.shown: tuple[np.ndarray, float, float] = (np.zeros(len(scene.cells), bool), 0.0, 0.0)
         self._redraw()
         self._draw_arm()
@@ -228,25 +235,28 @@ class Viewer:
     def _add_frame(self) -> None:
         reach = self.scene.reach
         scene = self.server.scene
-        length = 0.25 * reach
+        length = float(f"{0.25 * reach:.2g}")
         scene.add_frame("/base", axes_length=length, axes_radius=0.01 * reach)
         for axis, name in enumerate("xyz"):
             tip = np.zeros(3)
-            tip[axis] = 1.1 * length
-            scene.add_label(f"/base/{name}", f"{name} ({length:.3g} length units)", position=tuple(tip))
+            tip[axis] = 1.15 * length
+            scene.add_label(f"/base/{name}", name, position=tuple(tip))
         spacing = 10 ** math.floor(math.log10(reach / 2))
         scene.add_grid(
             "/grid", width=2 * reach, height=2 * reach, cell_size=spacing / 10, section_size=spacing, plane="xy"
         )
-        scene.add_label("/grid/scale", f"grid: {spacing:g} per section", position=(reach, -reach, 0.0))
+        self.server.gui.add_markdown(
+            f"base frame: x red, y green, z blue, {length:g} long; grid in z = 0: {spacing:g} per section, "
+            f"{spacing / 10:g} per cell (the robot's length unit)"
+        )
 
     def _draw_arm(self) -> None:
         scene = self.scene
         q = scene.configuration_at(self.picked)
-        joints = scene.arm_points(q)
-        radius = 0.015 * scene.reach
+        links = scene.links(q)
+        radius = 0.02 * scene.reach
         self.server.scene.remove_by_name("/arm")
-        for i, (a, b) in enumerate(zip(joints[:-1], joints[1:])):
+        for i, (a, b) in enumerate(links):
             self.server.scene.add_icosphere(f"/arm/joint{i + 1}", radius=2 * radius, color=ARM_COLOR, position=a)
             length = float(np.linalg.norm(b - a))
             if length > 1e-9 * scene.reach:
@@ -258,13 +268,38 @@ class Viewer:
                     wxyz=_link_rotation((b - a) / length),
                     position=0.5 * (a + b),
                 )
-        self.server.scene.add_icosphere("/arm/tip", radius=2 * radius, color=TIP_COLOR, position=joints[-1])
+        if self._urdf is not None:
+            meshes, index = self._urdf
+            cfg = np.zeros(len(meshes.get_actuated_joint_names()))
+            cfg[index] = q
+            meshes.update_cfg(cfg)
+        tip = links[-1, 1]
+        self.server.scene.add_icosphere("/arm/tip", radius=2 * radius, color=TIP_COLOR, position=tip)
         cell = scene.owner[self.picked]
         value = scene.values(self.measure, self.failure)[cell]
         self._picked_text.content = (
-            f"arm at tip ({', '.join(f'{c:.3g}' for c in joints[-1])}): {self.measure} = {value:.4g}; "
+            f"arm at tip ({', '.join(f'{c:.3g}' for c in tip)}): {self.measure} = {value:.4g}; "
             f"q = ({', '.join(f'{a:.3f}' for a in q)}) rad"
         )
+
+    def _add_urdf(self, path: Path):
+        """The URDF's meshes (viser's ``ViserUrdf``) and where the result's joints sit in its joint order."""
+        names = getattr(self.scene.robot, "joint_names", None)
+        if names is None:
+            raise ValueError(f"urdf {path}: the result's robot did not come from a URDF (it has no joint names)")
+        if not path.is_file():
+            raise ValueError(f"urdf {path}: no such file")
+        from viser.extras import ViserUrdf  # deferred with viser (and yourdfpy, which it needs)
+
+        try:
+            meshes = ViserUrdf(self.server, path, root_node_name="/urdf")
+        except Exception as exc:  # yourdfpy raises many kinds for a malformed file
+            raise ValueError(f"urdf {path}: cannot read it ({type(exc).__name__}: {exc})") from None
+        actuated = list(meshes.get_actuated_joint_names())
+        missing = [name for name in names if name not in actuated]
+        if missing:  # the caller stops the server, meshes and all
+            raise ValueError(f"urdf {path} has no joints {', '.join(missing)} of the result's robot")
+        return meshes, [actuated.index(name) for name in names]
 
     def _pick(self, point: int | None) -> None:
         if point is None:
@@ -278,7 +313,9 @@ class Viewer:
         self._pick(self.scene.pick(event.ray_origin, event.ray_direction, shown))
 
 
-def view(result_or_path, *, port: int = DEFAULT_PORT, host: str = "127.0.0.1", block: bool = True, verbose=True):
+def view(
+    result_or_path, *, port: int = DEFAULT_PORT, host: str = "127.0.0.1", urdf=None, block: bool = True, verbose=True
+):
     """Show a result in 3-D in the browser: a local viser server at ``http://host:port``.
 
     ``result_or_path``: a :class:`ftws.MaxKVoxels`, :class:`ftws.MaxKMap`
@@ -296,12 +333,15 @@ def view(result_or_path, *, port: int = DEFAULT_PORT, host: str = "127.0.0.1", b
 
     ``port``: default 8080 (0: any free port; a taken one moves to the next
     free one, see the returned ``url``); ``host``: default ``127.0.0.1``
-    (this machine only).  ``block``: serve until Ctrl-C, then stop (default);
+    (this machine only).  ``urdf``: the URDF file the result's robot was
+    read from (:func:`ftws.load_urdf`, its root link the chain's base): its
+    visual meshes are drawn at the picked configuration too (mesh files that
+    do not exist are left out; needs ``yourdfpy``).  ``block``: serve until Ctrl-C, then stop (default);
     False returns the running :class:`ftws.view.viewer.Viewer` at once (call
     its ``stop()``).  ``verbose``: print the URL.  Needs ``viser``
     (``pip install 'ftws[view]'``); an ImportError says so otherwise.
     """
-    viewer = Viewer(view_scene(result_or_path), host=host, port=port, verbose=False)
+    viewer = Viewer(view_scene(result_or_path), host=host, port=port, urdf=urdf, verbose=False)
     if verbose:
         print(f"ftws viewer: {viewer.url} (Ctrl-C stops it)" if block else f"ftws viewer: {viewer.url}", flush=True)
     if block:
