@@ -75,7 +75,8 @@ class Viewer:
     """A running viewer of one :class:`ftws.view.scene.ViewScene` (see :func:`ftws.view`).
 
     ``url`` the page to open; ``tau``, ``measure``, ``failure`` the GUI's
-    current choices (settable from Python: the page follows); ``shown`` the
+    current choices (``tau`` settable from Python, the page follows; a tau
+    above the largest value shows the largest); ``shown`` the
     W(tau) now drawn: its cell mask (N,), extent (volume, area or width)
     and share of the reachable cells'; ``picked`` the drawn point whose arm
     is shown; ``stop()`` shuts the server down.
@@ -106,7 +107,9 @@ class Viewer:
         self._tau = gui.add_slider("tau", min=0.0, max=vmax, step=vmax / SLIDER_STEPS, initial_value=start)
         self._colorbar = gui.add_html(_colorbar_html(self._value_label(), vmax))
         self._volume = gui.add_markdown("")
-        self._cutaway = gui.add_checkbox("cut away a quarter", initial_value=bool((scene.turn != 0).any()))
+        # A solid of revolution hides its inside: open it at first (a planar annulus hides nothing).
+        solid = bool((scene.turn != 0).any()) and scene.extent != "area"
+        self._cutaway = gui.add_checkbox("cut away a quarter", initial_value=solid)
         self._picked_text = gui.add_markdown("")
         best = gui.add_button("show the arm at the best cell")
         self._add_frame()
