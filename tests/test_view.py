@@ -314,3 +314,30 @@ def test_urdf_meshes_follow_the_picked_configuration(voxels, tmp_path):
     other.write_text(URDF.replace('"j3"', '"k3"'))
     with pytest.raises(ValueError, match="has no joints j3"):
         viewer.Viewer(scene, port=free_port(), urdf=other)
+
+
+@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+def test_html_export_opens_offline_in_chromium(voxels, tmp_path):
+    v = ftws.view(voxels, port=free_port(), block=False, verbose=False)
+    try:
+        page = viewer.write_html(v, tmp_path / "scene.html")
+        colors = v.drawn_colors()
+    finally:
+        v.stop()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(executable_path=browser.find_browser(), args=list(browser.BROWSER_ARGS))
+        try:
+            tab = chromium.new_page(viewport={"width": 800, "height": 600})
+            tab.set_default_timeout(120_000)  # the page decodes its inlined scene first
+            requested = []
+            # offline: every request but the file itself fails, so the page must carry all it needs
+            tab.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else (
+                requested.append(route.request.url), route.abort()))  # fmt: skip
+            tab.goto(page.as_uri())
+            shot = browser.wait_for_colors(tab, colors, timeout=90)
+            assert browser.has_colors(browser.png_pixels(shot), colors)
+            assert requested == []  # it asked for nothing beyond the file
+        finally:
+            chromium.close()
