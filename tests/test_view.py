@@ -201,12 +201,16 @@ def test_viewer_state_follows_tau_and_the_failure(voxels):
         assert v.url.startswith("http://127.0.0.1:")
         v.tau = 0.5 * np.nanmax(voxels.max_k)
         assert v.shown[1] == pytest.approx(voxels.region(v.tau).volume, rel=1e-12)
-        v._failure.value = scene.failure_choices[2]
-        v._new_measure()
-        assert v.failure == 2
+        v.failure = 2
         assert v.shown[1] == pytest.approx(scene.region(v.tau, K_MEASURE, 2)[1], rel=1e-12)
-        with pytest.raises(ValueError, match="tau"):
-            v.tau = -1.0
+        worst = scene.relative_manipulability().min(axis=1)
+        v.measure, v.failure, v.tau = RHO_MEASURE, 0, 0.5 * worst.max()
+        # W(tau) of the relative manipulability by brute force: the cells whose worst failure keeps that much
+        kept = worst >= v.tau
+        assert v.shown[1] == pytest.approx(scene.volumes[kept].sum(), rel=1e-12) and 0 < kept.sum() < len(kept)
+        for name, bad in (("tau", -1.0), ("failure", 9), ("measure", "volume")):
+            with pytest.raises(ValueError, match=name):
+                setattr(v, name, bad)
     finally:
         v.stop()
 

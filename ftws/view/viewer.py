@@ -75,8 +75,8 @@ class Viewer:
     """A running viewer of one :class:`ftws.view.scene.ViewScene` (see :func:`ftws.view`).
 
     ``url`` the page to open; ``tau``, ``measure``, ``failure`` the GUI's
-    current choices (``tau`` settable from Python, the page follows; a tau
-    above the largest value shows the largest); ``shown`` the
+    current choices (settable from Python, the page follows; a tau above
+    the largest value shows the largest); ``shown`` the
     W(tau) now drawn: its cell mask (N,), extent (volume, area or width)
     and share of the reachable cells'; ``picked`` the drawn point whose arm
     is shown; ``stop()`` shuts the server down.
@@ -152,12 +152,28 @@ class Viewer:
 
     @property
     def measure(self) -> str:
+        """One of the scene's ``measures``: K or the relative manipulability."""
         return str(self._measure.value)
+
+    @measure.setter
+    def measure(self, value: str) -> None:
+        if value not in self.scene.measures:
+            raise ValueError(f"measure must be one of {self.scene.measures}, got {value!r}")
+        self._measure.value = value
+        self._new_measure()
 
     @property
     def failure(self) -> int:
         """0: the worst case over the failure sets; j: the scene's ``failure_sets[j - 1]``."""
         return self.scene.failure_choices.index(self._failure.value)
+
+    @failure.setter
+    def failure(self, value: int) -> None:
+        choices = self.scene.failure_choices
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < len(choices):
+            raise ValueError(f"failure must be 0 (the worst case) .. {len(choices) - 1}, got {value!r}")
+        self._failure.value = choices[value]
+        self._new_measure()
 
     def stop(self) -> None:
         """Shut the server down (its port is free again when this returns)."""
