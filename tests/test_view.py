@@ -215,6 +215,19 @@ def test_viewer_state_follows_tau_and_the_failure(voxels):
         v.stop()
 
 
+@needs_viser
+def test_a_design_curve_opens_on_its_annulus_w_k_opt():
+    curve = ftws.load(RESULTS / "bg2014-3r-1-k1.h5")
+    v = ftws.view(curve, port=free_port(), block=False, verbose=False)
+    try:
+        # the slider starts at K_opt (or the grid's best K, where rounding left it just below)
+        assert v.tau == pytest.approx(min(curve.k_opt, float(np.nanmax(curve.max_k))), rel=1e-12)
+        annuli = ftws.ft_regions(curve, v.tau).annuli
+        assert len(annuli) >= 1 and v.shown[1] == pytest.approx(sum(np.pi * (b**2 - a**2) for a, b in annuli), 1e-9)
+    finally:
+        v.stop()
+
+
 # ------------------------------------------------------------ the page in headless Chromium
 def _browser_reason() -> str | None:
     if not viewer.HAVE_VISER:

@@ -103,7 +103,8 @@ class Viewer:
         self._measure = gui.add_dropdown("measure", scene.measures, initial_value=K_MEASURE)
         self._failure = gui.add_dropdown("failure", scene.failure_choices, initial_value=WORST_CASE)
         vmax = self._vmax()
-        start = scene.k_opt if scene.k_opt is not None and scene.k_opt <= vmax else 0.0
+        # K_opt is the envelope's peak, so a grid's best K lies at or (by rounding) just below it.
+        start = min(scene.k_opt, vmax) if scene.k_opt is not None else 0.0
         self._tau = gui.add_slider("tau", min=0.0, max=vmax, step=vmax / SLIDER_STEPS, initial_value=start)
         self._colorbar = gui.add_html(_colorbar_html(self._value_label(), vmax))
         self._volume = gui.add_markdown("")
