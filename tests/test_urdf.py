@@ -88,7 +88,9 @@ def arm_file(tmp_path):
 
 
 def load(path, **kw):
-    with pytest.warns(UserWarning, match="left out: finger_a_joint, finger_b_joint, float"):
+    with pytest.warns(
+        UserWarning, match="3 moving joints on other branches left out: finger_a_joint, finger_b_joint, float"
+    ):
         return ftws.load_urdf(path, **kw)
 
 
@@ -111,7 +113,9 @@ def test_the_chain_from_base_to_tip_matches_the_file(arm_file):
 
 def test_base_tool_and_task(arm_file):
     tool = (0.0, 0.0, 0.05, 0.0, 0.0, 0.0)
-    with pytest.warns(UserWarning, match="l2 -> l5 .* left out: finger_a_joint, finger_b_joint$"):
+    with pytest.warns(
+        UserWarning, match=r"\(l2 -> l5\): 2 moving joints below the tip left out: finger_a_joint, finger_b_joint$"
+    ):
         arm = ftws.load_urdf(arm_file, base_link="l2", tip_link="l5", tool=tool, task="full", length_scale=0.5)
     assert arm.joint_names == ("j2", "j3", "j4") and arm.task_dim == 6
     q = np.array([0.2, 1.0, -0.5])
@@ -121,27 +125,89 @@ def test_base_tool_and_task(arm_file):
     np.testing.assert_allclose(ftws.position(arm, q), want[:3, 3] + want[:3, :3] @ [0, 0, 0.05], atol=1e-12)
 
 
-def test_default_tip_is_the_end_of_the_serial_chain(arm_file, tmp_path):
-    # Without the gripper the chain is serial (the floating branch moves nothing of it): its end is the tip.
+def test_default_tip_is_the_end_of_the_longest_chain_of_moving_joints(arm_file, tmp_path):
+    # Without the gripper the longest chain (j1..j4) ends at the tip frame; the floating branch moves nothing of it.
     path = tmp_path / "plain.urdf"
     fingers = re.compile(r'<link name="finger_a"/><link name="finger_b"/>|  <joint name="finger_.*?</joint>\n', re.S)
     path.write_text(fingers.sub("", ARM))
-    with pytest.warns(UserWarning, match="left out: float$"):
+    with pytest.warns(UserWarning, match=r"the tip is 'tip', the end of the longest chain .* \(4 joints\)") as said:
+        arm = ftws.load_urdf(path)
+    assert "1 moving joint on other branches left out: float" in str(said[0].message)
+    assert arm.joint_names == ("j1", "j2", "j3", "j4") and "the tip is 'tip'" in arm.notes[0]
+    np.testing.assert_allclose(ftws.position(arm, np.zeros(4)), reference(path, "tip", {})[:3, 3], atol=1e-12)
+    # With it, finger_a's chain has five (finger_b's mimic joint is not an independent one): the tip is finger_a.
+    with pytest.warns(UserWarning, match="the tip is 'finger_a'.*5 joints"):
+        arm = ftws.load_urdf(arm_file)
+    assert arm.joint_names == ("j1", "j2", "j3", "j4", "finger_a_joint")
+    # Two chains of equal length: the tip is the link where they part.
+    twin = ARM.replace('<mimic joint="finger_a_joint"/>', "")
+    path.write_text(twin)
+    with pytest.warns(
+        UserWarning, match=r"the tip is 'l5', where the longest chains .* \(5 joints, to finger_a, finger_b\)"
+    ):
         arm = ftws.load_urdf(path)
     assert arm.joint_names == ("j1", "j2", "j3", "j4")
-    np.testing.assert_allclose(ftws.position(arm, np.zeros(4)), reference(path, "tip", {})[:3, 3], atol=1e-12)
-    # With it, l5 branches into the tip frame and two fingers.
-    with pytest.raises(ValueError, match="branches at link 'l5'; .*: finger_a, finger_b, tip$"):
-        ftws.load_urdf(arm_file)
 
 
-def test_mimic_and_floating_joints_on_the_chain_are_held_and_reported(arm_file):
-    with pytest.warns(UserWarning, match=r"held at zero on the chain: finger_b_joint \(mimic\)"):
-        arm = ftws.load_urdf(arm_file, tip_link="finger_b")
-    assert arm.joint_names == ("j1", "j2", "j3", "j4")
+def test_joints_below_the_tip_are_reported_as_such(arm_file):
+    with pytest.warns(UserWarning) as said:
+        ftws.load_urdf(arm_file, base_link="l2", tip_link="l5")
+    (message,) = [str(w.message) for w in said]
+    assert "below the tip left out: finger_a_joint, finger_b_joint" in message and "other branches" not in message
+
+
+def test_mimic_joint_with_its_master_on_the_chain_is_refused_naming_both(tmp_path):
+    # finger_b hangs below finger_a and mimics it: both on the chain to finger_b.
+    text = ARM.replace(
+        '<joint name="finger_b_joint" type="prismatic"><parent link="l5"/>',
+        '<joint name="finger_b_joint" type="prismatic"><parent link="finger_a"/>',
+    )
+    text = text.replace(
+        '<mimic joint="finger_a_joint"/>', '<mimic joint="finger_a_joint" multiplier="-1" offset="0.01"/>'
+    )
+    path = tmp_path / "coupled.urdf"
+    path.write_text(text)
+    with pytest.raises(
+        ValueError,
+        match=r"'finger_b_joint' mimics joint 'finger_a_joint' \(multiplier -1, offset 0.01\)"
+        r".*both are on the chain base -> finger_b.*tip_link above 'finger_b_joint' .*'finger_a'",
+    ):
+        ftws.load_urdf(path, tip_link="finger_b")
+    with pytest.warns(UserWarning, match="below the tip left out: finger_a_joint, finger_b_joint"):
+        ftws.load_urdf(path, tip_link="l5")
+
+
+def test_mimic_joint_whose_master_is_off_the_chain_is_held_at_its_offset(tmp_path):
+    path = tmp_path / "offset.urdf"
+    path.write_text(
+        ARM.replace('<mimic joint="finger_a_joint"/>', '<mimic joint="finger_a_joint" multiplier="2" offset="0.03"/>')
+    )
+    with pytest.warns(
+        UserWarning, match=r"1 joint held on the chain: finger_b_joint \(mimic of finger_a_joint, at its offset 0.03\)"
+    ):
+        arm = ftws.load_urdf(path, tip_link="finger_b")
     q = np.array([0.3, 0.1, 0.2, -0.4])
-    want = reference(arm_file, "finger_b", dict(zip(arm.joint_names, q)))
+    # The master at 0 puts the mimic joint at 2 * 0 + 0.03 along its axis (0, -1, 0).
+    want = reference(path, "finger_b", {**dict(zip(arm.joint_names, q)), "finger_b_joint": 0.03})
     np.testing.assert_allclose(ftws.position(arm, q), want[:3, 3], atol=1e-12)
+
+
+def test_warning_names_the_first_few_of_many_joints(tmp_path):
+    fingers = "".join(
+        f'<link name="f{i}"/><joint name="finger_{i}" type="revolute"><parent link="l5"/><child link="f{i}"/>'
+        f'<axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>'
+        for i in range(40)
+    )
+    path = tmp_path / "hand.urdf"
+    path.write_text(ARM.replace("</robot>", fingers + "</robot>"))
+    with pytest.warns(UserWarning) as said:
+        arm = ftws.load_urdf(path, tip_link="tip")
+    (message,) = [str(w.message) for w in said]
+    assert (
+        "43 moving joints on other branches left out: finger_a_joint, finger_b_joint, float, finger_0 and 39 more"
+        in message
+    )
+    assert len(message) < 400 and "finger_39" in " ".join(arm.notes)  # the notes keep every name
 
 
 # ------------------------------------------------------------ robot files, CLI
@@ -198,8 +264,10 @@ def test_cli_takes_a_urdf_with_base_and_tip(arm_file, tmp_path, capsys):
 @pytest.mark.parametrize(
     "text, kw, match",
     [
-        ('<robot name="x"><link name="a"/><joint', {}, "cannot parse it"),
-        ("not xml at all", {}, "cannot parse it"),
+        ('<robot name="x"><link name="a"/><joint', {}, "not well-formed XML at line 1"),
+        ("not xml at all", {}, "not well-formed XML at line 1"),
+        ('<robot name="x">\n<xacro:property name="l" value="1"/>\n</robot>', {}, "line 2: .*run xacro on it first"),
+        ('<robot name="x"><link name="a"/></robot>', {}, "no moving joint below the base link 'a'"),
         (ARM, dict(tip_link="hand"), "unknown tip link 'hand'; its links are base, l1, l2"),
         (ARM, dict(base_link="nope", tip_link="tip"), "unknown base link 'nope'"),
         (ARM, dict(base_link="l4", tip_link="l1"), "tip link 'l1' is not downstream of the base link 'l4'"),
@@ -219,6 +287,20 @@ def test_bad_urdf_is_one_line_naming_the_problem(tmp_path, text, kw, match):
         warnings.simplefilter("ignore")  # what a good file's chain leaves out is not the point here
         ftws.load_urdf(path, **kw)
     assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_truncated_file_is_an_error_naming_its_line(arm_file, tmp_path):
+    """Cut inside the last (fixed) joint, the tool offset: a recovering parse loaded the arm without it."""
+    text = ARM[: ARM.index('<origin xyz="0 0 0.12"')]
+    path = tmp_path / "cut.urdf"
+    path.write_text(text)
+    line = text.count("\n") + 1
+    with pytest.raises(ValueError, match=rf"URDF {re.escape(str(path))}: not well-formed XML at line {line}"):
+        ftws.load_urdf(path, tip_link="l5")
+    # The CLI says the same in one line, and writes nothing.
+    out = tmp_path / "cut.h5"
+    assert main(["curve", str(path), "--tip", "l5", "-r", "3", "-b", "4", "-o", str(out), "--no-plot", "-q"]) == 2
+    assert not out.exists()
 
 
 def test_missing_file_and_missing_parser(tmp_path, monkeypatch):
