@@ -276,8 +276,12 @@ def joint_positions_single(robot, q):
     A DH joint's position is the origin of the frame on its axis: frame i-1
     for joint i in the standard convention, frame i in the modified one.
 
-    ``ftws.joint_positions(robot, q)`` takes q of shape (..., n) (radians)
-    and returns (..., n + 1, dim), in the robot's length unit.
+    ``ftws.joint_positions(robot, q, dtype=None)`` takes q of shape (..., n)
+    (radians) and returns (..., n + 1, dim), in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
     """
     if isinstance(robot, Planar):
         # Joint i sits at p - (p - p_i); the columns hold R90 (p - p_i).
@@ -302,9 +306,13 @@ def chain_pose_single(robot: Chain, q):
 def position_single(robot, q):
     """End-effector position p(q): (2,) planar or (3,) spatial, in the robot's length unit.
 
-    ``ftws.position(robot, q)`` takes a numpy or JAX array q of shape
-    (..., n) (radians; length for prismatic joints) and returns (..., 2) or
-    (..., 3).
+    ``ftws.position(robot, q, dtype=None)`` takes a numpy or JAX array q of
+    shape (..., n) (radians; length for prismatic joints) and returns
+    (..., 2) or (..., 3).
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
     """
     _, p = jacobian_columns(robot, _split(q))
     return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
@@ -313,9 +321,13 @@ def position_single(robot, q):
 def jacobian_single(robot, q):
     """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (m, n).
 
-    ``ftws.jacobian(robot, q)`` takes q of shape (..., n) and returns
-    (..., m, n); positional rows in length per radian, angular rows scaled
-    by the robot's ``length_scale``.
+    ``ftws.jacobian(robot, q, dtype=None)`` takes q of shape (..., n) and
+    returns (..., m, n); positional rows in length per radian, angular rows
+    scaled by the robot's ``length_scale``.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
 
     Example::
 
@@ -330,7 +342,11 @@ def jacobian_single(robot, q):
 def distance_single(robot, q):
     """|p|, the distance of the end effector from the base origin, in the robot's length unit.
 
-    ``ftws.distance(robot, q)`` takes q of shape (..., n) and returns (...).
+    ``ftws.distance(robot, q, dtype=None)`` takes q of shape (..., n) and
+    returns (...).  ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
     """
     return jnp.linalg.norm(position_single(robot, q))
 
@@ -360,12 +376,36 @@ def as_joint_values(robot, q):
     return q
 
 
+def working_dtype(dtype) -> np.dtype:
+    """``dtype=`` of the kinematics and the measures: float32 or float64; None is JAX's default float type
+    (float32, or float64 when x64 mode is on)."""
+    if dtype is None:
+        return np.dtype(jnp.result_type(float))
+    try:
+        out = np.dtype(dtype)
+    except TypeError:
+        raise TypeError(f"dtype must be float32 or float64, got {dtype!r}") from None
+    if out not in (np.float32, np.float64):
+        raise ValueError(f"dtype must be float32 or float64, got {out}")
+    return out
+
+
 def _public(single):
     lifted = batched(single)
 
     @functools.wraps(single)
-    def wrapper(robot, q):
-        return lifted(robot, as_joint_values(robot, q))
+    def wrapper(robot, q, *, dtype=None):
+        if dtype is None:
+            return lifted(robot, as_joint_values(robot, q))
+        dtype = working_dtype(dtype)
+        # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
+        # float32 by the next JAX operation on it.
+        if dtype == np.float32:
+            # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
+            # when x64 mode is on.
+            return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
+        with jax.enable_x64(True):
+            return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
 
     wrapper.__name__ = wrapper.__qualname__ = single.__name__.removesuffix("_single")
     return wrapper
@@ -405,8 +445,12 @@ def pose_single(robot, q):
     Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); modified: Rx(alpha_{i-1})
     Tx(a_{i-1}) Rz(theta_i) Tz(d_i)), independently of the Jacobian kernels.
 
-    ``ftws.pose(robot, q)`` takes q of shape (..., n) and returns
-    (..., 4, 4), positions in the robot's length unit.
+    ``ftws.pose(robot, q, dtype=None)`` takes q of shape (..., n) and
+    returns (..., 4, 4), positions in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
     """
     dtype = q.dtype
     if isinstance(robot, Planar):
