@@ -7,6 +7,7 @@ batched over any leading axes with ``jax.vmap`` by :func:`batched`.
 from __future__ import annotations
 
 import functools
+import math
 from typing import cast
 
 import jax
@@ -374,6 +375,21 @@ def as_joint_values(robot, q):
     if q.ndim < 1 or q.shape[-1] != n:
         raise ValueError(f"q must have shape (..., {n}) for this {n}-joint arm, got {q.shape}")
     return q
+
+
+def configuration_text(robot, q) -> tuple[str, str]:
+    """(label, text) of a configuration ``q`` (n,) as a summary prints it, each joint in its own unit.
+
+    Revolute joints in degrees; a prismatic joint (a torso, a finger) in the robot's length unit, which
+    degrees would turn from 0.261 into "15.0".
+    """
+    q = np.asarray(q, dtype=np.float64)
+    slides = tuple(getattr(robot, "prismatic", ()) or ()) or (False,) * q.shape[-1]
+    if not any(slides):
+        return "at q (deg)", np.array2string(np.degrees(q), precision=2, separator=", ", suppress_small=True)
+    values = [f"{v:.4g}" if slide else f"{math.degrees(v):.2f} deg" for v, slide in zip(q, slides)]
+    joints = ", ".join(str(j + 1) for j, slide in enumerate(slides) if slide)
+    return "at q", f"[{', '.join(values)}] (prismatic joint{'s' if joints.count(',') else ''} {joints} in length)"
 
 
 def working_dtype(dtype) -> np.dtype:

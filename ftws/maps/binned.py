@@ -272,12 +272,7 @@ def summary_lines(result, first: tuple[str, str], word: str, where) -> list[tupl
             f"{failure_label(result.failure_sets[result.critical_failure[index]])}",
         )
     )
-    lines.append(
-        (
-            "at q (deg)",
-            np.array2string(np.degrees(result.argmax_q[index]), precision=2, separator=", ", suppress_small=True),
-        )
-    )
+    lines.append(kinematics.configuration_text(result.robot, result.argmax_q[index]))
     if result.k_opt is not None:
         lines.append(("K_opt", f"{result.k_opt:.6g} (max K / K_opt = {best / result.k_opt:.6f})"))
     return lines + region_lines(result) + refine_lines(result)

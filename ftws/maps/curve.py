@@ -23,6 +23,7 @@ from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.joints import singular_failure_sets
 from ftws.kernel.measures import failure_label
+from ftws.kinematics.forward import configuration_text
 from ftws.kinematics.robots import DH, Planar, robot_from_description, robot_label
 from ftws.maps.curve_grid import evaluate_at, scan_grid
 from ftws.maps.refine import refine_curve
@@ -53,9 +54,11 @@ class MaxKCurve:
     Shapes, for B bins, n joints and C = C(n, k) failure sets:
     ``bin_edges`` (B + 1,) and ``distance`` (B,, the bin centres) in the
     robot's length unit; ``max_k`` (B,) and ``sigmas`` (B, C) in length per
-    radian; ``argmax_q`` (B, n) radians (NaN rows for empty bins);
-    ``argmax_distance`` (B,); ``critical_failure`` (B,) the row of
-    ``failure_sets`` attaining K (-1 for an empty bin).  ``center`` the
+    radian; ``argmax_q`` (B, n) radians, length for a prismatic joint (NaN
+    rows for empty bins), within the grid's ranges exactly, in any dtype;
+    ``argmax_distance`` (B,), within its bin exactly (float32 rounding put
+    back on the bound: :func:`within_bounds`); ``critical_failure`` (B,)
+    the row of ``failure_sets`` attaining K (-1 for an empty bin).  ``center`` the
     point the distances are measured from (None: the base origin).  ``grid`` the
     :class:`ftws.JointGrid` scanned, ``dtype`` the precision, ``k_opt`` and
     ``name`` the catalog's when known; ``metadata`` the provenance (versions,
@@ -126,9 +129,13 @@ def max_k_curve(
     length unit).
 
     ``robot``: a catalog entry (``ftws.catalog[name]``), a catalog name,
-    ``"planar:a1,a2,..."``, a JSON/TOML robot file, or an :class:`ftws.Planar`
-    / :class:`ftws.DH`.  ``failures`` (k, 1 <= k <= n - m) defaults to the
-    entry's design k, else 1; ``name`` to the entry's; ``k_opt`` (the
+    ``"planar:a1,a2,..."``, a JSON/TOML robot file (one may point to a URDF),
+    a ``.urdf`` file (the chain from its root to the default tip of
+    :func:`ftws.load_urdf`), or an :class:`ftws.Planar` / :class:`ftws.DH` /
+    :class:`ftws.Chain` (what :func:`ftws.load_urdf` returns).  ``failures``
+    (k, 1 <= k <= n - m) defaults to the entry's design k, else 1; ``name``
+    to the entry's (a URDF's ``<robot name>``, else its file's stem), else
+    the robot's ``name``; ``k_opt`` (the
     design's optimal K, drawn and used for regions) to the entry's when k is
     the design's, else None.
 
@@ -212,7 +219,7 @@ def max_k_curve(
         curve.metadata["dropped_joints"] = dropped
         if refine:
             curve = refine_curve(curve)
-        return curve
+        return within_bounds(curve)
 
     if cache is None:
         curve = compute()
@@ -220,6 +227,23 @@ def max_k_curve(
         curve = cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
     warn_if_never_tolerant(curve)
     return curve
+
+
+def within_bounds(curve: MaxKCurve) -> MaxKCurve:
+    """The curve with ``argmax_q`` inside the grid's ranges and ``argmax_distance`` inside its bin, in float64.
+
+    In float32 a grid's end points are the limits rounded to float32, up to 1e-7 rad outside them, and a
+    refined distance can end a rounding past its bin's edge; both are moved onto the bound, a change at
+    the level of the dtype's rounding, so that the promises "within the limits" and "in its bin" hold
+    exactly.
+    """
+    q = np.array(curve.argmax_q, dtype=np.float64)
+    for i, j in enumerate(curve.grid.joints):
+        if not curve.grid.periodic[i]:
+            q[:, j] = np.clip(q[:, j], curve.grid.lower[i], curve.grid.upper[i])
+    edges = np.asarray(curve.bin_edges, dtype=np.float64)
+    distance = np.clip(np.asarray(curve.argmax_distance, dtype=np.float64), edges[:-1], edges[1:])
+    return dataclasses.replace(curve, argmax_q=q, argmax_distance=distance)
 
 
 def never_tolerant(curve: MaxKCurve) -> tuple[tuple[int, ...], ...] | None:
@@ -481,7 +505,7 @@ def curve_summary(curve: MaxKCurve) -> list[tuple[str, str]]:
             f"critical {failure_label(curve.failure_sets[curve.critical_failure[best]])}",
         )
     )
-    lines.append(("at q (deg)", np.array2string(np.degrees(curve.argmax_q[best]), precision=2, separator=", ")))
+    lines.append(configuration_text(curve.robot, curve.argmax_q[best]))
     if curve.k_opt is not None:
         lines.append(("K_opt", f"{curve.k_opt:.6g} (max K / K_opt = {curve.max_k[best] / curve.k_opt:.6f})"))
     for entry in curve.metadata.get("dropped_joints", []):
