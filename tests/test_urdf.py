@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 import ftws
 from ftws.cli.main import main
 from ftws.kinematics import urdf as urdf_module
+from ftws.maps import curve as curve_module
 
 pytest.importorskip("yourdfpy")
 
@@ -109,6 +110,33 @@ def test_the_chain_from_base_to_tip_matches_the_file(arm_file):
     # The arm goes through the maps like any other.
     curve = ftws.max_k_curve(arm, failures=1, resolution=4, bins=8, dtype=np.float64, progress=False)
     assert curve.name == "demo-arm" and np.nanmax(curve.max_k) > 0
+
+
+def test_float32_curve_keeps_to_the_limits_and_prints_each_joint_in_its_unit(arm_file):
+    """j2 slides over [-0.1, 0.4], end points that float32 rounds outward (float32(-0.1) < -0.1)."""
+    arm = load(arm_file, tip_link="tip")
+    assert float(np.float32(-0.1)) < -0.1 and float(np.float32(0.4)) > 0.4
+    curve = ftws.max_k_curve(arm, failures=1, resolution=5, bins=6, dtype=np.float32, refine=False, progress=False)
+    q = curve.argmax_q[np.isfinite(curve.max_k)]
+    assert np.isin(q[:, 1], [-0.1, 0.4]).any()  # the end points are hit, and land exactly on the limits
+    assert q[:, 0].min() >= -2 and q[:, 0].max() <= 2 and q[:, 1].min() >= -0.1 and q[:, 1].max() <= 0.4
+    edges = curve.bin_edges
+    filled = np.isfinite(curve.argmax_distance)
+    assert np.all(curve.argmax_distance[filled] >= edges[:-1][filled])
+    assert np.all(curve.argmax_distance[filled] <= edges[1:][filled])
+    # A distance a rounding past its bin's edge (as refinement in float32 can leave it) is put on the edge.
+    b = int(np.flatnonzero(filled)[0])
+    curve.argmax_distance[b] = edges[b + 1] + 1e-8
+    assert curve_module.within_bounds(curve).argmax_distance[b] == edges[b + 1]
+    # The summary prints the prismatic joint in length, the others in degrees.
+    (label, text), best = _at_q(curve), curve.argmax_q[int(np.nanargmax(curve.max_k))]
+    assert label == "at q" and text.startswith(f"[{best[0] * 180 / math.pi:.2f} deg, {best[1]:.4g}, ")
+    assert text.endswith("(prismatic joint 2 in length)")
+
+
+def _at_q(curve):
+    (row,) = [row for row in curve_module.curve_summary(curve) if row[0].startswith("at q")]
+    return row
 
 
 def test_base_tool_and_task(arm_file):
@@ -258,6 +286,42 @@ def test_cli_takes_a_urdf_with_base_and_tip(arm_file, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "unknown tip link 'nowhere'" in err and "finger_a" in err
     assert main(["curve", "planar:1,1,1", "--tip", "tip", "-o", str(out)]) == 2
     assert "--base/--tip" in capsys.readouterr().err
+
+
+def test_cli_task_length_scale_and_name(tmp_path, capsys):
+    """--task / --length-scale give the pose task without a robot file; --name names the result."""
+    out = tmp_path / "pose.h5"
+    base = ["curve", "planar:1,1,1,1", "-r", "3", "-b", "4", "--no-plot", "--no-refine", "-q"]
+    assert main(base + ["--task", "pose", "--length-scale", "0.5", "--name", "four", "-o", str(out)]) == 0
+    curve = ftws.load(out)
+    assert curve.name == "four" and curve.robot.task == "pose" and curve.robot.length_scale == 0.5
+    assert curve.sigmas.shape[1] == 4  # C(4, 1) failure sets of a 3 x 4 Jacobian: the orientation row is there
+    capsys.readouterr()
+    for extra, said in [
+        (["--task", "pose"], "--task pose mixes lengths and radians: give --length-scale"),
+        (["--length-scale", "0.5"], "--length-scale weighs orientation rows: give it with --task full or pose"),
+        (["--task", "full", "--length-scale", "1"], "--task full: unknown task 'full' for a planar arm"),
+        (["--name", " "], "--name must not be empty"),
+    ]:
+        assert main(base + extra + ["-o", str(tmp_path / "x.h5")]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and said in err
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_cli_prints_a_robot_file_s_urdf_warning_in_its_one_line_format(arm_file, tmp_path, capsys):
+    doc = tmp_path / "demo.json"
+    doc.write_text(json.dumps({"urdf": "demo.urdf", "tip": "tip"}))
+    out = tmp_path / "c.h5"
+    args = ["curve", str(doc), "-r", "3", "-b", "4", "-o", str(out), "--no-plot", "--no-refine", "-q"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning that escaped the CLI's format would fail here
+        assert main(args) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"ftws: warning: URDF {arm_file} (base -> tip): 3 moving joints on other branches left out: "
+        "finger_a_joint, finger_b_joint, float"
+    ]
 
 
 # ------------------------------------------------------------ bad input

@@ -26,7 +26,11 @@ ROBOT is one of:
   planar:a1,a2,...      a planar nR arm with these link lengths, e.g. planar:1.0,0.8,0.5
   a JSON or TOML file   a robot description, e.g. a Denavit-Hartenberg table
   a URDF file           arm.urdf: the chain from --base LINK (default: the root link)
-                        to --tip LINK (default: the end of the serial chain)
+                        to --tip LINK (default: the end of the longest chain of moving
+                        joints, said in a warning)
+A robot is named (in plots, summaries and the default file names) by its catalog
+name, a robot file's name key (default: the file's stem, or a URDF's robot name),
+or a URDF's <robot name> (default: the file's stem); --name NAME sets another.
 """
 
 
@@ -131,13 +135,22 @@ def robot(text: str):
 
 
 def add_link_options(parser: argparse.ArgumentParser) -> None:
-    """``--base`` / ``--tip``: the links a URDF ROBOT's chain runs between."""
+    """``--base`` / ``--tip``: the links a URDF ROBOT's chain runs between; ``--name``: what the robot is called."""
     parser.add_argument("--base", metavar="LINK", help="a URDF ROBOT's base link (default: its root link)")
-    parser.add_argument("--tip", metavar="LINK", help="a URDF ROBOT's tip link (default: the end of the serial chain)")
+    parser.add_argument(
+        "--tip",
+        metavar="LINK",
+        help="a URDF ROBOT's tip link (default: the end of the longest chain of moving joints, said in a warning)",
+    )
+    parser.add_argument(
+        "--name",
+        metavar="NAME",
+        help="the robot's name in plots, summaries and the default file names (default: see ROBOT below)",
+    )
 
 
 def finish_robot(args: argparse.Namespace) -> None:
-    """Read a URDF ROBOT with its ``--base`` / ``--tip``; refuse those options for any other ROBOT."""
+    """Read a URDF ROBOT with its ``--base`` / ``--tip``; refuse those options for any other ROBOT; ``--name``."""
     if not hasattr(args, "robot"):
         return
     base, tip = getattr(args, "base", None), getattr(args, "tip", None)
@@ -148,6 +161,68 @@ def finish_robot(args: argparse.Namespace) -> None:
             raise UsageError(f"{args.command}: ROBOT {args.robot.path}: {exc}") from None
     elif base is not None or tip is not None:
         raise UsageError(f"{args.command}: --base/--tip name links of a .urdf ROBOT, got ROBOT {args.robot.name!r}")
+    name = getattr(args, "name", None)
+    if name is not None:
+        if not name.strip():
+            raise UsageError(f"{args.command}: --name must not be empty, got {name!r}")
+        args.robot = dataclasses.replace(args.robot, name=name)
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite positive number, got {text!r}")
+    return value
+
+
+def add_task_options(p: argparse.ArgumentParser) -> None:
+    """``--task`` and ``--length-scale``: the task the Jacobian maps to, for any ROBOT (read with :func:`with_task`)."""
+    p.add_argument(
+        "--task",
+        choices=("position", "full", "pose"),
+        default=None,
+        help="the task: position (the tip point), full (spatial arms: tip position and orientation, m = 6; needs "
+        "--length-scale) or pose (planar arms: tip position and angle, m = 3); default the robot's own",
+    )
+    p.add_argument(
+        "--length-scale",
+        type=positive_float,
+        default=None,
+        metavar="L",
+        help="length per radian weighing the orientation rows of --task full or pose against the position rows, "
+        "in the robot's length unit (e.g. 0.5 for 0.5 m/rad); default the robot's own",
+    )
+
+
+def with_task(command: str, entry, args: argparse.Namespace):
+    """The ROBOT entry with the ``--task`` / ``--length-scale`` it was given (the entry itself without them).
+
+    Another task is another Jacobian, so a design's K_opt and design configuration no longer apply and are
+    dropped, and its default result files get the task in their name (unless ``--name`` is given)."""
+    task, scale = args.task, args.length_scale
+    if task is None and scale is None:
+        return entry
+    robot = entry.robot
+    task = robot.task if task is None else task
+    if task == "position" and scale is not None:
+        raise UsageError(f"{command}: --length-scale weighs orientation rows: give it with --task full or pose")
+    if scale is None and task != "position":
+        scale = robot.length_scale if task == robot.task else None
+        if scale is None:
+            raise UsageError(
+                f"{command}: --task {task} mixes lengths and radians: give --length-scale L (length per radian)"
+            )
+    try:
+        changed = dataclasses.replace(robot, task=task, length_scale=None if task == "position" else scale)
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"{command}: --task {task}: {one_line(str(exc))}") from None
+    if task == robot.task:
+        return dataclasses.replace(entry, robot=changed)
+    name = entry.name if getattr(args, "name", None) is not None else f"{entry.name}-{task}"
+    return dataclasses.replace(entry, robot=changed, name=name, k_opt=None, design_q=None)
 
 
 # ------------------------------------------- options of the computing commands

@@ -15,6 +15,7 @@ from ftws.cli.common import (
     add_failures_option,
     add_output_options,
     add_robot_argument,
+    add_task_options,
     cached_in,
     check_result_size,
     dtype_of,
@@ -26,6 +27,7 @@ from ftws.cli.common import (
     resolution,
     usage_errors,
     warn,
+    with_task,
 )
 from ftws.maps.curve import DEFAULT_CHUNK, curve_summary, default_resolution, max_k_curve
 from ftws.maps.regions import ft_regions
@@ -40,6 +42,7 @@ OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dty
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot_argument(p, f"the arm (default {DEFAULT_ROBOT}); see ROBOT below", default=DEFAULT_ROBOT)
     add_failures_option(p)
+    add_task_options(p)
     p.add_argument(
         "--resolution",
         "-r",
@@ -82,7 +85,7 @@ def curve_file_bytes(robot, failures: int, bins: int) -> int:
 
 
 def run(args) -> int:
-    entry = args.robot
+    entry = with_task("curve", args.robot, args)
     dtype = dtype_of(args)
     with usage_errors("curve", OPTIONS):
         request = map_request(entry, args.failures, dtype=dtype)

@@ -69,14 +69,15 @@ def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     debug = bool(os.environ.get("FTWS_DEBUG"))
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if args.command is None:
-            raise UsageError("choose a command: " + ", ".join(c.name for c in COMMANDS) + " (see `ftws --help`)")
         with warnings.catch_warnings():
-            # A library warning (a damaged cache file recomputed, say) is one line like our own.
+            # A library warning (a damaged cache file recomputed, say) is one line like our own, also one
+            # raised while the arguments are read (a robot file that points to a URDF is loaded then).
             warnings.simplefilter("default")
             warnings.showwarning = _warning_line
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if args.command is None:
+                raise UsageError("choose a command: " + ", ".join(c.name for c in COMMANDS) + " (see `ftws --help`)")
             finish_robot(args)
             return int(args.run(args) or 0)
     except SystemExit as exc:  # --help, --version

@@ -16,6 +16,7 @@ from ftws.cli.common import (
     add_failures_option,
     add_output_options,
     add_robot_argument,
+    add_task_options,
     cached_in,
     check_result_size,
     dtype_of,
@@ -25,6 +26,7 @@ from ftws.cli.common import (
     report,
     resolution,
     usage_errors,
+    with_task,
 )
 from ftws.maps.max_k_map import DEFAULT_CELLS, map_summary, max_k_map
 from ftws.maps.request import map_request
@@ -46,6 +48,7 @@ def counts(text: str) -> tuple[int, ...]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot_argument(p, "the spatial arm; see ROBOT below")
     add_failures_option(p)
+    add_task_options(p)
     cells = ",".join(map(str, DEFAULT_CELLS))
     voxels = ",".join(map(str, DEFAULT_VOXELS))
     where = p.add_mutually_exclusive_group()
@@ -98,7 +101,7 @@ def map_file_bytes(robot, failures: int, bins) -> int:
 
 
 def run(args) -> int:
-    entry = args.robot
+    entry = with_task("map", args.robot, args)
     dtype = dtype_of(args)
     voxels = args.voxels is not None
     bins = args.voxels if voxels else (args.cells or DEFAULT_CELLS)
