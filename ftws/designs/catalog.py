@@ -684,7 +684,7 @@ def write_robot_file(entry, path) -> pathlib.Path:
 # ------------------------------------------------------------------ resolve
 def resolve(spec) -> CatalogEntry:
     """A :class:`CatalogEntry` from a catalog name, ``planar:a1,a2,...``, a JSON/TOML robot file
-    (:func:`load_robot_file`), a ``.urdf`` file (its chain from the root to the end of the serial chain,
+    (:func:`load_robot_file`), a ``.urdf`` file (its chain from the root to the default tip of :func:`ftws.load_urdf`,
     :func:`urdf_entry`), an :class:`ftws.Planar` / :class:`ftws.DH` / :class:`ftws.Chain` (named "custom") or an
     entry.
 

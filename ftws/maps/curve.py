@@ -57,7 +57,7 @@ class MaxKCurve:
     radian; ``argmax_q`` (B, n) radians, length for a prismatic joint (NaN
     rows for empty bins), within the grid's ranges exactly, in any dtype;
     ``argmax_distance`` (B,), within its bin exactly (float32 rounding put
-    back on the bound: :func:`within_bounds`); ``critical_failure`` (B,)
+    back on the bound); ``critical_failure`` (B,)
     the row of ``failure_sets`` attaining K (-1 for an empty bin).  ``center`` the
     point the distances are measured from (None: the base origin).  ``grid`` the
     :class:`ftws.JointGrid` scanned, ``dtype`` the precision, ``k_opt`` and
