@@ -272,18 +272,7 @@ def _split(q):
 
 # ------------------------------------------------------------------ public
 def joint_positions_single(robot, q):
-    """Positions of joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 (planar) or 3 (DH).
-
-    A DH joint's position is the origin of the frame on its axis: frame i-1
-    for joint i in the standard convention, frame i in the modified one.
-
-    ``ftws.joint_positions(robot, q, dtype=None)`` takes q of shape (..., n)
-    (radians) and returns (..., n + 1, dim), in the robot's length unit.
-    ``dtype``: default None, JAX's default float type (float32, or float64
-    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
-    float32 or float64 computes in that precision (float64 switches x64 on
-    for this call only) and returns a numpy array, as the measures do.
-    """
+    """:func:`joint_positions` of one configuration q of shape (n,)."""
     if isinstance(robot, Planar):
         # Joint i sits at p - (p - p_i); the columns hold R90 (p - p_i).
         columns, (px, py) = planar_columns(robot, _split(q))
@@ -305,35 +294,13 @@ def chain_pose_single(robot: Chain, q):
 
 
 def position_single(robot, q):
-    """End-effector position p(q): (2,) planar or (3,) spatial, in the robot's length unit.
-
-    ``ftws.position(robot, q, dtype=None)`` takes a numpy or JAX array q of
-    shape (..., n) (radians; length for prismatic joints) and returns
-    (..., 2) or (..., 3).
-    ``dtype``: default None, JAX's default float type (float32, or float64
-    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
-    float32 or float64 computes in that precision (float64 switches x64 on
-    for this call only) and returns a numpy array, as the measures do.
-    """
+    """:func:`position` of one configuration q of shape (n,)."""
     _, p = jacobian_columns(robot, _split(q))
     return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
 
 
 def jacobian_single(robot, q):
-    """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (m, n).
-
-    ``ftws.jacobian(robot, q, dtype=None)`` takes q of shape (..., n) and
-    returns (..., m, n); positional rows in length per radian, angular rows
-    scaled by the robot's ``length_scale``.
-    ``dtype``: default None, JAX's default float type (float32, or float64
-    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
-    float32 or float64 computes in that precision (float64 switches x64 on
-    for this call only) and returns a numpy array, as the measures do.
-
-    Example::
-
-        ftws.jacobian(ftws.Planar([1.0, 1.0]), np.zeros((1, 2)))  # (1, 2, 2): [[[0, 0], [2, 1]]]
-    """
+    """:func:`jacobian` of one configuration q of shape (n,)."""
     columns, _ = jacobian_columns(robot, _split(q))
     jac = stack_columns(columns, q.dtype)
     assert jac.shape == (robot.task_dim, robot.n_joints), jac.shape
@@ -341,14 +308,7 @@ def jacobian_single(robot, q):
 
 
 def distance_single(robot, q):
-    """|p|, the distance of the end effector from the base origin, in the robot's length unit.
-
-    ``ftws.distance(robot, q, dtype=None)`` takes q of shape (..., n) and
-    returns (...).  ``dtype``: default None, JAX's default float type (float32, or float64
-    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
-    float32 or float64 computes in that precision (float64 switches x64 on
-    for this call only) and returns a numpy array, as the measures do.
-    """
+    """:func:`distance` of one configuration q of shape (n,)."""
     return jnp.linalg.norm(position_single(robot, q))
 
 
@@ -406,31 +366,78 @@ def working_dtype(dtype) -> np.dtype:
     return out
 
 
-def _public(single):
+def _evaluate(single, robot, q, dtype):
+    """``single`` over q of shape (..., n), in ``dtype`` (see :func:`position`)."""
     lifted = batched(single)
-
-    @functools.wraps(single)
-    def wrapper(robot, q, *, dtype=None):
-        if dtype is None:
-            return lifted(robot, as_joint_values(robot, q))
-        dtype = working_dtype(dtype)
-        # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
-        # float32 by the next JAX operation on it.
-        if dtype == np.float32:
-            # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
-            # when x64 mode is on.
-            return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
-        with jax.enable_x64(True):
-            return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
-
-    wrapper.__name__ = wrapper.__qualname__ = single.__name__.removesuffix("_single")
-    return wrapper
+    if dtype is None:
+        return lifted(robot, as_joint_values(robot, q))
+    dtype = working_dtype(dtype)
+    # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
+    # float32 by the next JAX operation on it.
+    if dtype == np.float32:
+        # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
+        # when x64 mode is on.
+        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
+    with jax.enable_x64(True):
+        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
 
 
-position = _public(position_single)
-jacobian = _public(jacobian_single)
-joint_positions = _public(joint_positions_single)
-distance = _public(distance_single)
+def position(robot, q, *, dtype=None):
+    """End-effector position p(q): (..., 2) planar or (..., 3) spatial, in the robot's length unit.
+
+    ``q``: a numpy or JAX array of joint values, shape (..., n) (radians;
+    length for prismatic joints).
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(position_single, robot, q, dtype)
+
+
+def jacobian(robot, q, *, dtype=None):
+    """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (..., m, n).
+
+    ``q`` of shape (..., n); positional rows in length per radian, angular
+    rows scaled by the robot's ``length_scale``.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+
+    Example::
+
+        ftws.jacobian(ftws.Planar([1.0, 1.0]), np.zeros((1, 2)))  # (1, 2, 2): [[[0, 0], [2, 1]]]
+    """
+    return _evaluate(jacobian_single, robot, q, dtype)
+
+
+def joint_positions(robot, q, *, dtype=None):
+    """Positions of joint 1 .. joint n and the end effector: (..., n + 1, dim), dim 2 (planar) or 3 (spatial).
+
+    A DH joint's position is the origin of the frame on its axis: frame i-1
+    for joint i in the standard convention, frame i in the modified one.
+
+    ``q`` of shape (..., n) (radians; length for prismatic joints);
+    positions in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(joint_positions_single, robot, q, dtype)
+
+
+def distance(robot, q, *, dtype=None):
+    """|p|, the distance of the end effector from the base origin: (...), in the robot's length unit.
+
+    ``q`` of shape (..., n).
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(distance_single, robot, q, dtype)
 
 
 # ------------------------------------------------------------------- pose
@@ -452,22 +459,7 @@ def _rot_x(alpha):
 
 
 def pose_single(robot, q):
-    """The end-effector pose T(q): (4, 4), rotation and position of the last frame in the base frame.
-
-    A DH arm's last frame is frame n (the tool translation, if any, moves
-    its origin, not its axes); a chain's is its tool frame; a planar arm's is the last link's frame (x
-    along the link, z along the joint axes, the plane z = 0).  Built as the
-    product of the elementary transforms of the DH rows (standard:
-    Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); modified: Rx(alpha_{i-1})
-    Tx(a_{i-1}) Rz(theta_i) Tz(d_i)), independently of the Jacobian kernels.
-
-    ``ftws.pose(robot, q, dtype=None)`` takes q of shape (..., n) and
-    returns (..., 4, 4), positions in the robot's length unit.
-    ``dtype``: default None, JAX's default float type (float32, or float64
-    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
-    float32 or float64 computes in that precision (float64 switches x64 on
-    for this call only) and returns a numpy array, as the measures do.
-    """
+    """:func:`pose` of one configuration q of shape (n,)."""
     dtype = q.dtype
     if isinstance(robot, Planar):
         phi = jnp.cumsum(q)
@@ -494,4 +486,20 @@ def pose_single(robot, q):
     return _homogeneous(rot, trans)
 
 
-pose = _public(pose_single)
+def pose(robot, q, *, dtype=None):
+    """The end-effector pose T(q): (..., 4, 4), rotation and position of the last frame in the base frame.
+
+    A DH arm's last frame is frame n (the tool translation, if any, moves
+    its origin, not its axes); a chain's is its tool frame; a planar arm's is the last link's frame (x
+    along the link, z along the joint axes, the plane z = 0).  Built as the
+    product of the elementary transforms of the DH rows (standard:
+    Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); modified: Rx(alpha_{i-1})
+    Tx(a_{i-1}) Rz(theta_i) Tz(d_i)), independently of the Jacobian kernels.
+
+    ``q`` of shape (..., n); positions in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(pose_single, robot, q, dtype)
