@@ -7,6 +7,7 @@ batched over any leading axes with ``jax.vmap`` by :func:`batched`.
 from __future__ import annotations
 
 import functools
+import math
 from typing import cast
 
 import jax
@@ -271,14 +272,7 @@ def _split(q):
 
 # ------------------------------------------------------------------ public
 def joint_positions_single(robot, q):
-    """Positions of joint 1 .. joint n and the end effector: (n + 1, dim), dim = 2 (planar) or 3 (DH).
-
-    A DH joint's position is the origin of the frame on its axis: frame i-1
-    for joint i in the standard convention, frame i in the modified one.
-
-    ``ftws.joint_positions(robot, q)`` takes q of shape (..., n) (radians)
-    and returns (..., n + 1, dim), in the robot's length unit.
-    """
+    """:func:`joint_positions` of one configuration q of shape (n,)."""
     if isinstance(robot, Planar):
         # Joint i sits at p - (p - p_i); the columns hold R90 (p - p_i).
         columns, (px, py) = planar_columns(robot, _split(q))
@@ -300,27 +294,13 @@ def chain_pose_single(robot: Chain, q):
 
 
 def position_single(robot, q):
-    """End-effector position p(q): (2,) planar or (3,) spatial, in the robot's length unit.
-
-    ``ftws.position(robot, q)`` takes a numpy or JAX array q of shape
-    (..., n) (radians; length for prismatic joints) and returns (..., 2) or
-    (..., 3).
-    """
+    """:func:`position` of one configuration q of shape (n,)."""
     _, p = jacobian_columns(robot, _split(q))
     return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
 
 
 def jacobian_single(robot, q):
-    """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (m, n).
-
-    ``ftws.jacobian(robot, q)`` takes q of shape (..., n) and returns
-    (..., m, n); positional rows in length per radian, angular rows scaled
-    by the robot's ``length_scale``.
-
-    Example::
-
-        ftws.jacobian(ftws.Planar([1.0, 1.0]), np.zeros((1, 2)))  # (1, 2, 2): [[[0, 0], [2, 1]]]
-    """
+    """:func:`jacobian` of one configuration q of shape (n,)."""
     columns, _ = jacobian_columns(robot, _split(q))
     jac = stack_columns(columns, q.dtype)
     assert jac.shape == (robot.task_dim, robot.n_joints), jac.shape
@@ -328,10 +308,7 @@ def jacobian_single(robot, q):
 
 
 def distance_single(robot, q):
-    """|p|, the distance of the end effector from the base origin, in the robot's length unit.
-
-    ``ftws.distance(robot, q)`` takes q of shape (..., n) and returns (...).
-    """
+    """:func:`distance` of one configuration q of shape (n,)."""
     return jnp.linalg.norm(position_single(robot, q))
 
 
@@ -360,21 +337,107 @@ def as_joint_values(robot, q):
     return q
 
 
-def _public(single):
+def configuration_text(robot, q) -> tuple[str, str]:
+    """(label, text) of a configuration ``q`` (n,) as a summary prints it, each joint in its own unit.
+
+    Revolute joints in degrees; a prismatic joint (a torso, a finger) in the robot's length unit, which
+    degrees would turn from 0.261 into "15.0".
+    """
+    q = np.asarray(q, dtype=np.float64)
+    slides = tuple(getattr(robot, "prismatic", ()) or ()) or (False,) * q.shape[-1]
+    if not any(slides):
+        return "at q (deg)", np.array2string(np.degrees(q), precision=2, separator=", ", suppress_small=True)
+    values = [f"{v:.4g}" if slide else f"{math.degrees(v):.2f} deg" for v, slide in zip(q, slides)]
+    joints = ", ".join(str(j + 1) for j, slide in enumerate(slides) if slide)
+    return "at q", f"[{', '.join(values)}] (prismatic joint{'s' if joints.count(',') else ''} {joints} in length)"
+
+
+def working_dtype(dtype) -> np.dtype:
+    """``dtype=`` of the kinematics and the measures: float32 or float64; None is JAX's default float type
+    (float32, or float64 when x64 mode is on)."""
+    if dtype is None:
+        return np.dtype(jnp.result_type(float))
+    try:
+        out = np.dtype(dtype)
+    except TypeError:
+        raise TypeError(f"dtype must be float32 or float64, got {dtype!r}") from None
+    if out not in (np.float32, np.float64):
+        raise ValueError(f"dtype must be float32 or float64, got {out}")
+    return out
+
+
+def _evaluate(single, robot, q, dtype):
+    """``single`` over q of shape (..., n), in ``dtype`` (see :func:`position`)."""
     lifted = batched(single)
-
-    @functools.wraps(single)
-    def wrapper(robot, q):
+    if dtype is None:
         return lifted(robot, as_joint_values(robot, q))
+    dtype = working_dtype(dtype)
+    # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
+    # float32 by the next JAX operation on it.
+    if dtype == np.float32:
+        # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
+        # when x64 mode is on.
+        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
+    with jax.enable_x64(True):
+        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
 
-    wrapper.__name__ = wrapper.__qualname__ = single.__name__.removesuffix("_single")
-    return wrapper
+
+def position(robot, q, *, dtype=None):
+    """End-effector position p(q): (..., 2) planar or (..., 3) spatial, in the robot's length unit.
+
+    ``q``: a numpy or JAX array of joint values, shape (..., n) (radians;
+    length for prismatic joints).
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(position_single, robot, q, dtype)
 
 
-position = _public(position_single)
-jacobian = _public(jacobian_single)
-joint_positions = _public(joint_positions_single)
-distance = _public(distance_single)
+def jacobian(robot, q, *, dtype=None):
+    """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (..., m, n).
+
+    ``q`` of shape (..., n); positional rows in length per radian, angular
+    rows scaled by the robot's ``length_scale``.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+
+    Example::
+
+        ftws.jacobian(ftws.Planar([1.0, 1.0]), np.zeros((1, 2)))  # (1, 2, 2): [[[0, 0], [2, 1]]]
+    """
+    return _evaluate(jacobian_single, robot, q, dtype)
+
+
+def joint_positions(robot, q, *, dtype=None):
+    """Positions of joint 1 .. joint n and the end effector: (..., n + 1, dim), dim 2 (planar) or 3 (spatial).
+
+    A DH joint's position is the origin of the frame on its axis: frame i-1
+    for joint i in the standard convention, frame i in the modified one.
+
+    ``q`` of shape (..., n) (radians; length for prismatic joints);
+    positions in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(joint_positions_single, robot, q, dtype)
+
+
+def distance(robot, q, *, dtype=None):
+    """|p|, the distance of the end effector from the base origin: (...), in the robot's length unit.
+
+    ``q`` of shape (..., n).
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(distance_single, robot, q, dtype)
 
 
 # ------------------------------------------------------------------- pose
@@ -396,18 +459,7 @@ def _rot_x(alpha):
 
 
 def pose_single(robot, q):
-    """The end-effector pose T(q): (4, 4), rotation and position of the last frame in the base frame.
-
-    A DH arm's last frame is frame n (the tool translation, if any, moves
-    its origin, not its axes); a chain's is its tool frame; a planar arm's is the last link's frame (x
-    along the link, z along the joint axes, the plane z = 0).  Built as the
-    product of the elementary transforms of the DH rows (standard:
-    Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); modified: Rx(alpha_{i-1})
-    Tx(a_{i-1}) Rz(theta_i) Tz(d_i)), independently of the Jacobian kernels.
-
-    ``ftws.pose(robot, q)`` takes q of shape (..., n) and returns
-    (..., 4, 4), positions in the robot's length unit.
-    """
+    """:func:`pose` of one configuration q of shape (n,)."""
     dtype = q.dtype
     if isinstance(robot, Planar):
         phi = jnp.cumsum(q)
@@ -434,4 +486,20 @@ def pose_single(robot, q):
     return _homogeneous(rot, trans)
 
 
-pose = _public(pose_single)
+def pose(robot, q, *, dtype=None):
+    """The end-effector pose T(q): (..., 4, 4), rotation and position of the last frame in the base frame.
+
+    A DH arm's last frame is frame n (the tool translation, if any, moves
+    its origin, not its axes); a chain's is its tool frame; a planar arm's is the last link's frame (x
+    along the link, z along the joint axes, the plane z = 0).  Built as the
+    product of the elementary transforms of the DH rows (standard:
+    Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); modified: Rx(alpha_{i-1})
+    Tx(a_{i-1}) Rz(theta_i) Tz(d_i)), independently of the Jacobian kernels.
+
+    ``q`` of shape (..., n); positions in the robot's length unit.
+    ``dtype``: default None, JAX's default float type (float32, or float64
+    in x64 mode), returning a JAX array that jit, grad and vmap can trace;
+    float32 or float64 computes in that precision (float64 switches x64 on
+    for this call only) and returns a numpy array, as the measures do.
+    """
+    return _evaluate(pose_single, robot, q, dtype)
