@@ -5,14 +5,17 @@ module named after it, in a subpackage by layer:
 
 * ``ftws.kinematics``: robot models, forward kinematics, Jacobians;
 * ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
-* ``ftws.maps``: max-K curves, refinement, regions, paths, locked-joint FTWS, critical values,
-  spatial cross-sections;
 * ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
-* ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
-* ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
+* ``ftws.io``: the HDF5 result format (checksums, digest), the cache, atomic writes, provenance;
+* ``ftws.results``: the result types, their field tables, summaries and regions, ``save``, ``load``;
+* ``ftws.maps``: max-K curves and maps, refinement, paths, locked-joint FTWS, critical values,
+  spatial cross-sections, task fault tolerance;
+* ``ftws.plot``: figures;  ``ftws.study``: reproduced studies;  ``ftws.cli``: the command line.
 
-Each layer imports only the ones before it in this list.  ``ftws.kernel.devices`` comes first:
-it gives JAX one CPU device per core before JAX starts its backends.
+Each layer imports only the ones before it in this list (one exception until the validators move
+to a module of their own: ``ftws.results`` takes ``finite_number`` from ``ftws.maps.request``).
+``ftws.kernel.devices`` comes first: it gives JAX one CPU device per core before JAX starts its
+backends.
 """
 
 # isort: off
@@ -34,7 +37,6 @@ from ftws.designs.gram import (
 )
 from ftws.designs.reliability import reliability
 from ftws.designs.screws import ScrewDesign, arm_from_jacobian
-from ftws.io.results import load, save
 from ftws.kernel.grid import JointGrid, joint_grid
 from ftws.kernel.measures import (
     failure_sets,
@@ -51,20 +53,26 @@ from ftws.kinematics.forward import distance, jacobian, joint_positions, pose, p
 from ftws.kinematics.robots import DH, Planar
 from ftws.kinematics.urdf import load_urdf
 from ftws.maps.critical import SingularImage, critical_radii, singular_image
-from ftws.maps.curve import MaxKCurve, max_k_curve
+from ftws.maps.curve import max_k_curve
 from ftws.maps.ik import LockedReach, reach_with_locked
-from ftws.maps.locked import LockedJointFTWS, closure_values, locked_joint_ftws
-from ftws.maps.max_k_map import MaxKMap, Region, max_k_map
+from ftws.maps.locked import closure_values, locked_joint_ftws
+from ftws.maps.max_k_map import max_k_map
 from ftws.maps.paths import MinimumMotion, RadialPath, minimum_joint_motion, radial_path
 from ftws.maps.refine import max_k_at, refine_curve
-from ftws.maps.regions import FTRegions, ft_regions
-from ftws.maps.spatial import SpatialFTWS, spatial_ftws
-from ftws.maps.task import TaskFaultTolerance, task_fault_tolerance
-from ftws.maps.voxels import MaxKVoxels, max_k_voxels
+from ftws.maps.spatial import spatial_ftws
+from ftws.maps.task import task_fault_tolerance
+from ftws.maps.voxels import max_k_voxels
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+from ftws.results.binned import MaxKMap, MaxKVoxels, Region
+from ftws.results.curve import MaxKCurve
+from ftws.results.kinds import load, save
+from ftws.results.locked import LockedJointFTWS
+from ftws.results.regions import FTRegions, ft_regions
+from ftws.results.spatial import SpatialFTWS
+from ftws.results.task import TaskFaultTolerance
 
 __all__ = [
     "CatalogEntry",

@@ -10,7 +10,7 @@ from helpers import numpy_reduced_sigmas
 import ftws
 from ftws.kernel.grid import FREE_FIRST
 from ftws.kernel.joints import ON_AXIS, ZERO_COLUMN, idle_joints
-from ftws.maps.curve import curve_summary as summary
+from ftws.results.summaries import curve_summary as summary
 
 IIWA_D = [0.36, 0, 0.42, 0, 0.4, 0, 0.126]
 IIWA_ALPHA = [-math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, 0]

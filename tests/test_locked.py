@@ -13,7 +13,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 import ftws
-from ftws.maps.locked import locked_summary
+from ftws.results.summaries import locked_summary
 
 # Small grids shared by the tests: one compiled shape per (n, k).
 LOCKS = {1: 240, 2: 48}

@@ -14,8 +14,9 @@ import xarray
 from matplotlib.figure import Figure
 
 import ftws
-from ftws.maps.max_k_map import tip_rho_z
 from ftws.plot.results import plot
+from ftws.results.binned import tip_rho_z
+from ftws.results.summaries import map_summary
 
 F64 = np.float64
 
@@ -296,7 +297,7 @@ def test_refined_map_round_trips_with_its_grid_check_and_summary(refined, tmp_pa
     loaded = ftws.load(path)
     for field in ("max_k", "argmax_q", "grid_max_k", "coarse_max_k"):
         np.testing.assert_array_equal(getattr(loaded, field), getattr(refined, field), err_msg=field)
-    rows = dict(ftws.maps.max_k_map.map_summary(loaded))
+    rows = dict(map_summary(loaded))
     assert "cells raised" in rows["refined"] and "agree" in rows["grid check"]
 
 
@@ -328,7 +329,7 @@ def test_regions_weigh_cells_by_the_rings_they_sweep():
     np.testing.assert_allclose(w.fraction, ring[w.mask].sum() / ring[result.reachable].sum(), rtol=1e-12)
     np.testing.assert_allclose(result.cell_volumes.sum(), np.pi * robot.reach() ** 2 * 2 * robot.reach())
     assert result.region(0).fraction == 1.0
-    rows = dict(ftws.maps.max_k_map.map_summary(result))
+    rows = dict(map_summary(result))
     assert "of the reachable volume" in rows["W(0.9 max K)"]
 
 

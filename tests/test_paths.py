@@ -9,7 +9,7 @@ from test_refine import BINS, numpy_k, planar_fk
 
 import ftws
 from ftws.maps import paths as _paths
-from ftws.maps.curve import MaxKCurve
+from ftws.results.curve import MaxKCurve
 
 
 @pytest.fixture(scope="module")

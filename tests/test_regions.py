@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws.maps.curve import MaxKCurve
+from ftws.results.curve import MaxKCurve
 
 
 def synthetic_curve(values, reach, k_opt=None, name=None):

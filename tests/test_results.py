@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 
 import ftws
-from ftws.io import cache, hdf5, results
+from ftws.io import cache, hdf5
 from ftws.io.provenance import provenance
 from ftws.kernel.grid import joint_grid
-from ftws.maps.curve import MaxKCurve, curve_request
+from ftws.maps.curve import curve_request
+from ftws.results import kinds as results
+from ftws.results.curve import MaxKCurve
 
 # A 3R arm whose reach disk has a hole (|p| >= 0.6): the bins below are empty (NaN).
 HOLE = ftws.Planar([1.0, 0.2, 0.2])

@@ -255,7 +255,7 @@ def as_format_1(path):
     old = path.with_name("v1.h5")
     with h5py.File(path, "r") as src, h5py.File(old, "w") as dst:
         for key, value in src.attrs.items():
-            if key != "ftws_revision":
+            if key not in ("ftws_revision", hdf5.DIGEST, hdf5.DIGEST_PARTS):
                 dst.attrs[key] = value
         dst.attrs["ftws_format_version"] = np.int64(1)
 
@@ -288,7 +288,8 @@ class TestRevision:
         want = small_curve(cache=path, k_opt=0.3)
         as_format_1(path)
         assert hdf5.read_header(path).format_version == 1
-        old = ftws.load(path)
+        with pytest.warns(hdf5.UnverifiedResultWarning, match="no digest"):
+            old = ftws.load(path)
         for name in ("max_k", "sigmas", "argmax_q", "bin_edges"):
             np.testing.assert_array_equal(getattr(old, name), getattr(want, name))
         with pytest.warns(cache.CacheWarning, match="revision"):
@@ -372,7 +373,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
 import ftws
-from ftws.maps import curve as curve_module
+from ftws.results import fields as curve_module  # the one writer of every kind's datasets
 
 path, signame = sys.argv[1], sys.argv[2]
 write_dataset = curve_module.write_dataset

@@ -11,7 +11,7 @@ from test_refine import BINS, numpy_k, planar_fk
 
 import ftws
 from ftws.cli import main as cli
-from ftws.maps.regions import read_regions
+from ftws.results.regions import read_regions
 from ftws.study.planar import run_study
 
 DESIGNS = ["bg2014-3r-1", "bg2014-3r-4"]

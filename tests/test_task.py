@@ -18,6 +18,7 @@ import ftws
 from ftws.cli import main as cli
 from ftws.maps import task
 from ftws.plot.results import plot
+from ftws.results.summaries import task_summary
 
 UNIT = [1.0, 1.0, 1.0]
 FOLLOWABLE = np.column_stack([np.linspace(0.8, 1.8, 24), np.full(24, 0.5)])
@@ -142,7 +143,7 @@ def test_a_path_through_the_base_has_no_fault_tolerant_trajectory():
     assert result.trajectory is None and result.intervals is None
     assert result.failure_alpha == 0.0 and result.blocked_alpha == 0.0
     assert not result.acceptable[:, :12].any()
-    assert "no fault-tolerant trajectory exists" in dict(task.task_summary(result))["trajectory"]
+    assert "no fault-tolerant trajectory exists" in dict(task_summary(result))["trajectory"]
     # Joint 2 locked: the simulation gets stuck before the base point, whatever the posture.
     for b in range(0, 48, 12):
         q = result.theta[0, 0, b]

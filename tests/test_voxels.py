@@ -9,9 +9,9 @@ import pytest
 import xarray
 
 import ftws
-from ftws.maps.max_k_map import tip_rho_z
-from ftws.maps.voxels import voxels_summary
 from ftws.plot.results import plot
+from ftws.results.binned import tip_rho_z
+from ftws.results.summaries import voxels_summary
 
 F64 = np.float64
 

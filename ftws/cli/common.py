@@ -222,6 +222,12 @@ def output_files(
             f"{command}: -o names the HDF5 result file (e.g. {output.with_suffix('.h5')}); the plot {beside}"
         )
     drawn = [] if args.no_plot else [output.with_name(output.stem + name + ".png") for name in figures]
+    if output.is_file() and not getattr(args, "force", False) and not _takes_files(output.parent):
+        # A result on read-only media is served from the cache (reading needs no lock); only the figures
+        # beside it cannot be drawn.  A file that does not hold this request fails when it is written.
+        if drawn:
+            warn(f"{command}: {output.parent} is read-only: {output} is read from the cache, no figure is drawn")
+        return output, []
     for path in [output, *drawn]:
         check_output_file(command, "-o", path, inputs=inputs)
     return output, drawn
@@ -311,6 +317,15 @@ def usage_errors(command: str, options: dict):
 
 
 # --------------------------------------------------------- output checks
+def _takes_files(directory: Path) -> bool:
+    """Whether a new file can be written in ``directory`` (a real write: it also sees read-only media, and root)."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=directory, prefix=".ftws-probe-"):
+            return True
+    except OSError:
+        return False
+
+
 def _writable_directory(command: str, flag: str, path: Path, directory: Path) -> None:
     """The directory ``directory`` (made if missing) for ``path`` can take new files."""
     ancestor = directory

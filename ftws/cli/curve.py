@@ -27,10 +27,11 @@ from ftws.cli.common import (
     usage_errors,
     warn,
 )
-from ftws.maps.curve import DEFAULT_CHUNK, curve_summary, default_resolution, max_k_curve
-from ftws.maps.regions import ft_regions
+from ftws.maps.curve import DEFAULT_CHUNK, default_resolution, max_k_curve
 from ftws.maps.request import RequestError, grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
+from ftws.results.regions import ft_regions
+from ftws.results.summaries import curve_summary
 
 # The Python parameters of max_k_curve that an option sets.
 OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dtype": "--dtype"}

@@ -1,4 +1,4 @@
-"""``ftws info FILE``: what a result file holds: inputs, provenance, summary numbers, datasets."""
+"""``ftws info FILE``: what a result file holds: inputs, provenance, summary numbers, datasets; ``--verify``."""
 
 from __future__ import annotations
 
@@ -6,12 +6,20 @@ import argparse
 import json
 
 from ftws.cli.common import Command, out
-from ftws.io.results import KINDS, load, read_header
+from ftws.io.hdf5 import check_file
+from ftws.results.kinds import KINDS, load, read_header
 
 
 # ----------------------------------------------------------------- info
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="an ftws HDF5 result file")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="check the file and say what each check found: the datasets' checksums and invariants, the digest "
+        "part by part (which attribute group or dataset differs from what was written), the shapes and the "
+        "inputs against the stored request; exit status 1 when a check fails",
+    )
 
 
 def _format_value(value) -> str:
@@ -23,6 +31,8 @@ def _format_value(value) -> str:
 
 
 def run(args) -> int:
+    if args.verify:
+        return _verify(args.file)
     header = read_header(args.file)
     out(f"{header.path}: ftws result of kind {header.kind!r} (format version {header.format_version})")
     out("inputs:")
@@ -32,14 +42,32 @@ def run(args) -> int:
     for key, value in header.metadata.items():
         out(f"  {key + ':':<16} {_format_value(value)}")
     entry = KINDS.get(header.kind)
+    result = load(args.file)  # every check of the file (ValueError naming what failed), whatever its kind
     if entry is not None and entry.summary is not None:
         out("summary:")
-        for label, text in entry.summary(load(args.file)):
+        for label, text in entry.summary(result):
             out(f"  {label + ':':<16} {text}")
     out("datasets:")
     for name, (shape, dtype) in header.datasets.items():
         out(f"  {name + ':':<16} {dtype} {shape}")
+    out(f"digest:           {header.digest or 'none (written before format 3): attributes not verified'}")
     return 0
 
 
-COMMAND = Command("info", "describe a result file: inputs, provenance, summary numbers", add_arguments, run)
+def _verify(path) -> int:
+    lines = check_file(path, KINDS)
+    out(f"{path}:")
+    for label, outcome in lines:
+        out(f"  {label + ':':<16} {outcome}")
+    failed = [f"{label}: {outcome[len('FAILED: ') :]}" for label, outcome in lines if outcome.startswith("FAILED")]
+    if failed:
+        raise ValueError(f"{path} fails verification ({'; '.join(failed)})")
+    return 0
+
+
+COMMAND = Command(
+    "info",
+    "describe a result file: inputs, provenance, summary numbers; --verify checks it part by part",
+    add_arguments,
+    run,
+)

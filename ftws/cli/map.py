@@ -26,10 +26,12 @@ from ftws.cli.common import (
     resolution,
     usage_errors,
 )
-from ftws.maps.max_k_map import DEFAULT_CELLS, map_summary, max_k_map
+from ftws.maps.max_k_map import DEFAULT_CELLS, max_k_map
 from ftws.maps.request import map_request
-from ftws.maps.voxels import DEFAULT_VOXELS, MaxKVoxels, max_k_voxels, voxels_summary
+from ftws.maps.voxels import DEFAULT_VOXELS, max_k_voxels
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
+from ftws.results.binned import MaxKVoxels
+from ftws.results.summaries import map_summary, voxels_summary
 
 # The Python parameters of max_k_map / max_k_voxels that an option sets.
 OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "cells": "--cells", "voxels": "--voxels", "dtype": "--dtype"}

@@ -6,13 +6,14 @@ import argparse
 from pathlib import Path
 
 from ftws.cli.common import Command, UsageError, check_output_file, out, usage_errors
-from ftws.io.results import load
-from ftws.maps.curve import MaxKCurve
 from ftws.maps.paths import radial_path
-from ftws.maps.regions import design_distance_of, ft_regions
 from ftws.plot.paths import plot_path
 from ftws.plot.regions import plot_curve_regions
 from ftws.plot.results import plot
+from ftws.results.catalog import design_distance_of
+from ftws.results.curve import MaxKCurve
+from ftws.results.kinds import load
+from ftws.results.regions import ft_regions
 
 
 # ----------------------------------------------------------------- plot

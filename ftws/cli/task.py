@@ -23,8 +23,9 @@ from ftws.cli.common import (
     report,
     usage_errors,
 )
-from ftws.maps.task import DEFAULT_BETA, DEFAULT_MAX_STEP, METHODS, task_fault_tolerance, task_summary
+from ftws.maps.task import DEFAULT_BETA, DEFAULT_MAX_STEP, METHODS, task_fault_tolerance
 from ftws.plot.task import plot_task
+from ftws.results.summaries import task_summary
 
 # The Python parameters of task_fault_tolerance that an argument sets.
 OPTIONS = {

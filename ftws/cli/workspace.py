@@ -33,10 +33,11 @@ from ftws.cli.common import (
     warn,
 )
 from ftws.kinematics.chain import SPATIAL_ROBOTS
-from ftws.maps.locked import locked_joint_ftws, locked_summary
+from ftws.maps.locked import locked_joint_ftws
 from ftws.maps.request import map_request
-from ftws.maps.spatial import spatial_ftws, spatial_summary
+from ftws.maps.spatial import spatial_ftws
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+from ftws.results.summaries import locked_summary, spatial_summary
 
 # The Python parameters of locked_joint_ftws and spatial_ftws that an option sets.
 PLANAR_OPTIONS = {**ROBOT_OPTIONS, "lock_resolution": "--lock-resolution", "radii": "--radii", "dtype": "--dtype"}

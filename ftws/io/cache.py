@@ -2,10 +2,11 @@
 
 The cache key is the request (everything that determines the values) and
 :data:`ftws.io.hdf5.RESULT_REVISION` (the numerics that computed them).  A
-file is reused only when both match and it passes :func:`ftws.io.hdf5.verify`
-(checksums, invariants); a damaged file or one of another revision is
-recomputed with a :class:`CacheWarning`, a file holding another request is
-an error.
+file is reused only when both match and it passes every check of
+:func:`ftws.io.hdf5.read_result` (checksums, invariants, its digest, the
+shapes and the inputs against the request); a damaged file, one of another
+revision or one without a digest (formats 1 and 2) is recomputed with a
+:class:`CacheWarning`, a file holding another request is an error.
 """
 
 from __future__ import annotations
@@ -74,10 +75,21 @@ def _reuse(path: Path, request: dict, kind: hdf5.ResultKind):
             f"{path} was computed by an ftws of result revision {header.revision or 'before 1'}, this one "
             f"computes revision {hdf5.RESULT_REVISION}"
         )
+    if header.digest is None:
+        return (
+            f"{path} has no digest (result format {header.format_version}, before {hdf5.DIGEST_VERSION}), so its "
+            "attributes (robot, inputs, request) cannot be verified"
+        )
     try:
         return hdf5.read_result(path, {kind.kind: kind})
     except hdf5.CorruptResultError as exc:
         return str(exc)
+
+
+def _hit(result):
+    CACHE_EVENTS["hit"] += 1
+    result.metadata["cache"] = "hit"
+    return result
 
 
 def cached(path, request: dict, compute: Callable[[], Any], kind: hdf5.ResultKind, overwrite: bool = False):
@@ -95,19 +107,24 @@ def cached(path, request: dict, compute: Callable[[], Any], kind: hdf5.ResultKin
     this request but is damaged, or was computed by other numerics
     (another result revision), is recomputed with a :class:`CacheWarning`.
 
-    The file's lock is held from the check to the write, so a second run
-    on the same file is refused (:class:`ftws.io.atomic.ConcurrentWriteError`)
-    rather than racing this one.
+    Reading needs no lock, so a valid file on read-only media is served.
+    Otherwise the file's lock is held from the check to the write, so a
+    second run on the same file is refused
+    (:class:`ftws.io.atomic.ConcurrentWriteError`) rather than racing this
+    one.
     """
     path = Path(path).expanduser()
+    hdf5.refuse_non_hdf5(path)  # before computing: not even overwrite=True replaces a robot file
+    if path.exists() and not overwrite:
+        found = _reuse(path, request, kind)  # an atomic write replaces a file whole: no lock to read it
+        if not isinstance(found, str):
+            return _hit(found)
     with target_lock(path):
-        hdf5.refuse_non_hdf5(path)  # before computing: not even overwrite=True replaces a robot file
+        hdf5.refuse_non_hdf5(path)
         if path.exists() and not overwrite:
-            found = _reuse(path, request, kind)
+            found = _reuse(path, request, kind)  # again under the lock: another run may have written it
             if not isinstance(found, str):
-                CACHE_EVENTS["hit"] += 1
-                found.metadata["cache"] = "hit"
-                return found
+                return _hit(found)
             warnings.warn(f"{found}; recomputing it", CacheWarning, stacklevel=2)
         status = "overwrite" if path.exists() else "miss"
         CACHE_EVENTS[status] += 1

@@ -4,7 +4,8 @@ Layout of every file (any kind of result)::
 
     /                   attrs  ftws_format = "ftws-result", ftws_format_version,
                                kind, request (JSON: the cache key),
-                               ftws_revision (the numerics that computed it)
+                               ftws_revision (the numerics that computed it),
+                               ftws_digest, ftws_digest_parts (see "Trust")
     /inputs             attrs  every input of the computation (kind-specific)
     /provenance         attrs  what produced it: versions, devices, wall time ...
     /<datasets>                the arrays of the result (kind-specific)
@@ -15,21 +16,33 @@ its name listed in the object's ``json_attrs`` attribute, so
 :func:`read_attrs` restores exactly what :func:`write_attrs` was given.
 
 Each kind of result describes its own ``inputs`` and datasets with a
-:class:`ResultKind`, defined next to the result's class; the table of all
-kinds is :data:`ftws.io.results.KINDS`.
+:class:`ResultKind`, built from the kind's field table in :mod:`ftws.results`;
+the table of all kinds is :data:`ftws.results.kinds.KINDS`.
 
 Trust: every non-empty array dataset carries HDF5's Fletcher-32 checksum
 filter, which HDF5 verifies whenever it is read; :func:`read_result` reads
 every dataset once and checks cheap invariants of the values (``max_k`` is
-the row minimum of ``sigmas``, K >= 0), so a damaged file is a
-:class:`CorruptResultError` (a ValueError naming the file), never a result.
+the row minimum of ``sigmas``, K >= 0).  Fletcher-32 covers dataset chunks
+only, and h5py rewrites it with any edit, so format 3 adds a digest: a
+SHA-256 of every part of the file (the attributes of each group, each
+dataset's dtype, shape, values and attributes) in ``ftws_digest_parts``
+(JSON, part name -> hex digest) and one SHA-256 over those in
+``ftws_digest``, computed from the file as written and checked on every
+read (:func:`digest_differences` names the parts that differ).  The digest
+guards against damage and careless edits, not against someone who rewrites
+it on purpose.  A damaged file is a :class:`CorruptResultError` (a
+ValueError naming the file), never a result.  Files of formats 1 and 2 have
+no digest: :func:`read_result` reads them with an
+:class:`UnverifiedResultWarning` saying what was not verified.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -40,8 +53,10 @@ import numpy as np
 from ftws.io.atomic import atomic_write
 
 FORMAT = "ftws-result"
-# 2: Fletcher-32 checksums on the datasets, the ftws_revision attribute.  Version 1 files still load.
-FORMAT_VERSION = 2
+# 2: Fletcher-32 checksums on the datasets, the ftws_revision attribute.  3: the digest over every attribute
+# and dataset.  Files of versions 1 and 2 still load, unverified.
+FORMAT_VERSION = 3
+DIGEST_VERSION = 3  # the first format version that carries a digest
 # The revision of the numerics behind stored values: bump it whenever a change to a kernel, the
 # refinement or a map changes the numbers a request gives (not for speed-ups that keep them).
 # It is part of the cache key: a file of another revision is recomputed, never reused.
@@ -51,6 +66,10 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 class CorruptResultError(ValueError):
     """A file that is an ftws result, or starts as one, but whose contents cannot be trusted."""
+
+
+class UnverifiedResultWarning(UserWarning):
+    """A result file was read without a digest (formats 1 and 2): its attributes could not be verified."""
 
 
 # ------------------------------------------------------- kinds of result
@@ -143,11 +162,6 @@ def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.
     return ds
 
 
-def dataset_reader(group: h5py.Group) -> Callable[[str], np.ndarray]:
-    """``read(name)``: the dataset ``name`` of ``group``, read whole into a numpy array."""
-    return lambda name: np.asarray(group[name][()])
-
-
 # ------------------------------------------------------------ save / load
 @dataclasses.dataclass(frozen=True)
 class Header:
@@ -161,6 +175,7 @@ class Header:
     metadata: dict
     datasets: dict  # name -> (shape, dtype)
     revision: int | None = None  # RESULT_REVISION of the ftws that wrote it; None before format 2
+    digest: str | None = None  # the file's SHA-256 digest (ftws_digest); None before format 3
 
 
 def write_result(result, path, entry: ResultKind) -> Path:
@@ -187,6 +202,7 @@ def write_result(result, path, entry: ResultKind) -> Path:
             f.attrs["ftws_revision"] = np.int64(RESULT_REVISION)
             write_attrs(f.create_group("provenance"), metadata)
             entry.to_h5(result, f)
+            write_digest(f)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
     return path
@@ -259,6 +275,7 @@ def read_header(path) -> Header:
 
             f.visititems(note)
             revision = int(f.attrs["ftws_revision"]) if "ftws_revision" in f.attrs else None
+            digest = str(f.attrs[DIGEST]) if DIGEST in f.attrs else None
             return Header(
                 path,
                 str(f.attrs["kind"]),
@@ -268,6 +285,7 @@ def read_header(path) -> Header:
                 metadata,
                 datasets,
                 revision,
+                digest,
             )
         except (KeyError, OSError, TypeError, json.JSONDecodeError) as exc:
             raise _corrupt(path, exc) from None
@@ -275,15 +293,37 @@ def read_header(path) -> Header:
 
 def read_result(path, kinds: dict[str, ResultKind]):
     """The result stored in ``path``, read by its entry in ``kinds`` (a ValueError naming the path if it is
-    not an ftws result or of a kind not in ``kinds``)."""
+    not an ftws result or of a kind not in ``kinds``, or if it fails its checks: checksums, invariants,
+    digest, the kind's own checks of shapes and inputs).
+
+    A file without a digest (formats 1 and 2) is read with an :class:`UnverifiedResultWarning`.
+    """
     path = Path(path).expanduser()
     with _open(path) as f:
         kind = f.attrs.get("kind")
         if kind not in kinds:
             known = ", ".join(sorted(kinds))
+            differences = _safe_differences(f)
+            if differences:  # a damaged kind attribute, not a kind from another ftws
+                failed = "; ".join(differences)
+                raise CorruptResultError(
+                    f"{path} is a corrupt or incomplete ftws result file: it fails its digest ({failed})"
+                )
             raise ValueError(f"{path} holds a result of kind {kind!r}, which this ftws cannot read (known: {known})")
         try:
             verify(f)
+            differences = digest_differences(f)
+            if differences:
+                raise CorruptResultError(f"corrupt or incomplete: it fails its digest ({'; '.join(differences)})")
+            if DIGEST not in f.attrs:
+                warnings.warn(
+                    f"{path} has no digest (result format {int(f.attrs['ftws_format_version'])}, before "
+                    f"{DIGEST_VERSION}): its datasets' checksums and invariants were verified, its attributes "
+                    "(robot, inputs, request, provenance) were not; re-save it to add one "
+                    "(ftws.save(ftws.load(path), path))",
+                    UnverifiedResultWarning,
+                    stacklevel=3,
+                )
             metadata = read_attrs(f["provenance"])
             request = json.loads(f.attrs["request"])
             if request is not None:
@@ -293,6 +333,165 @@ def read_result(path, kinds: dict[str, ResultKind]):
             raise CorruptResultError(f"{path}: {exc}") from None
         except (KeyError, OSError, TypeError, ValueError, json.JSONDecodeError) as exc:
             raise _corrupt(path, exc) from None
+
+
+# ------------------------------------------------------------------ digest
+DIGEST = "ftws_digest"
+DIGEST_PARTS = "ftws_digest_parts"
+# Attributes that only link dimension scales to datasets (object references, which have no stable bytes).
+_LINKS = frozenset({"DIMENSION_LIST", "REFERENCE_LIST"})
+
+
+def _framed(hasher, data: bytes) -> None:
+    """Feed ``data`` with its length first, so that no two different sequences of pieces hash alike."""
+    hasher.update(len(data).to_bytes(8, "little"))
+    hasher.update(data)
+
+
+def _value_bytes(hasher, value) -> None:
+    if isinstance(value, str):
+        _framed(hasher, b"str:" + value.encode())
+    elif isinstance(value, bytes):
+        _framed(hasher, b"bytes:" + value)
+    else:
+        array = np.asarray(value)
+        _framed(hasher, f"{array.dtype.str}{array.shape}".encode())
+        if array.dtype.kind == "O":  # variable-length strings (or bytes)
+            for item in array.ravel():
+                _value_bytes(hasher, item.decode() if isinstance(item, bytes) else str(item))
+        else:
+            _framed(hasher, np.ascontiguousarray(array).tobytes())
+
+
+def _attrs_digest(hasher, obj, skip=frozenset()) -> None:
+    for key in sorted(obj.attrs.keys()):
+        if key in skip or key in _LINKS:
+            continue
+        _framed(hasher, key.encode())
+        _value_bytes(hasher, obj.attrs[key])
+
+
+def digest_parts(f: h5py.File) -> dict[str, str]:
+    """The SHA-256 of every part of an open result file: each group's attributes, each dataset whole.
+
+    Part names are HDF5 paths ("/", "/inputs", "/max_k", ...).  The digest
+    attributes themselves are left out, and so are the attributes that only
+    link dimension scales (``DIMENSION_LIST``, ``REFERENCE_LIST``).
+    """
+    parts = {}
+    root = hashlib.sha256()
+    _attrs_digest(root, f, skip=frozenset({DIGEST, DIGEST_PARTS}))
+    parts["/"] = root.hexdigest()
+
+    def visit(name, obj):
+        hasher = hashlib.sha256()
+        if isinstance(obj, h5py.Dataset):
+            _framed(hasher, b"dataset")
+            _value_bytes(hasher, obj[()])
+        else:
+            _framed(hasher, b"group")
+        _attrs_digest(hasher, obj)
+        parts["/" + name] = hasher.hexdigest()
+
+    f.visititems(visit)
+    return dict(sorted(parts.items()))
+
+
+def digest_of(parts: dict[str, str]) -> str:
+    """The one digest of a file: the SHA-256 of its parts' digests."""
+    return hashlib.sha256(to_json(parts).encode()).hexdigest()
+
+
+def write_digest(f: h5py.File) -> None:
+    """Store the digest of an open result file, computed from the file as written (module doc)."""
+    parts = digest_parts(f)
+    f.attrs[DIGEST_PARTS] = to_json(parts)
+    f.attrs[DIGEST] = digest_of(parts)
+
+
+def _part_name(name: str) -> str:
+    if name == "/":
+        return "the root attributes (kind, request, format)"
+    return f"{name[1:]!r}"
+
+
+def digest_differences(f: h5py.File) -> list[str]:
+    """What in an open result file differs from its digest: one line per part (empty when it matches).
+
+    A file of a format before the digest has nothing to check (empty); a
+    format-3 file without its digest is one difference.
+    """
+    version = int(f.attrs.get("ftws_format_version", 1))
+    if DIGEST not in f.attrs and DIGEST_PARTS not in f.attrs:
+        return [] if version < DIGEST_VERSION else ["the digest is missing (it was removed after writing)"]
+    try:
+        stored = json.loads(f.attrs[DIGEST_PARTS])
+        total = str(f.attrs[DIGEST])
+    except (KeyError, TypeError, ValueError):
+        return ["the digest attributes are damaged"]
+    if not isinstance(stored, dict):
+        return ["the digest attributes are damaged"]
+    found = digest_parts(f)
+    out = []
+    for name in sorted(set(stored) | set(found)):
+        if name not in found:
+            out.append(f"{_part_name(name)} is missing")
+        elif name not in stored:
+            out.append(f"{_part_name(name)} was added after writing")
+        elif stored[name] != found[name]:
+            out.append(f"{_part_name(name)} differs from what was written")
+    if not out and digest_of(stored) != total:
+        out.append("the digest of the parts (ftws_digest) differs from what was written")
+    return out
+
+
+def check_file(path, kinds: dict[str, ResultKind]) -> list[tuple[str, str]]:
+    """Every check of a result file, one (check, outcome) line each, for ``ftws info --verify``.
+
+    The outcome starts with "ok", "not checked" or "FAILED".  Checked: the
+    datasets' checksums and invariants, the digest (part by part), and the
+    kind's own reading (shapes, inputs against the request).
+    """
+    path = Path(path).expanduser()
+    lines: list[tuple[str, str]] = []
+    with _open(path) as f:
+        try:
+            verify(f)
+            lines.append(("checksums", "ok: every dataset reads back whole and its values are consistent"))
+        except (CorruptResultError, OSError, KeyError, TypeError, ValueError) as exc:
+            lines.append(("checksums", f"FAILED: {exc}"))
+        if DIGEST not in f.attrs and int(f.attrs.get("ftws_format_version", 1)) < DIGEST_VERSION:
+            lines.append(
+                (
+                    "digest",
+                    f"not checked: format {int(f.attrs.get('ftws_format_version', 1))} files have none, so the "
+                    "attributes (robot, inputs, request, provenance) are unverified",
+                )
+            )
+        else:
+            differences = _safe_differences(f)
+            if differences:
+                lines.extend(("digest", f"FAILED: {line}") for line in differences)
+            else:
+                lines.append(("digest", f"ok: {len(json.loads(f.attrs[DIGEST_PARTS]))} parts, {f.attrs[DIGEST]}"))
+    if any(outcome.startswith("FAILED") for _, outcome in lines):
+        lines.append(("contents", "not checked: the file failed the checks above"))
+        return lines
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UnverifiedResultWarning)  # said above, line "digest"
+            read_result(path, kinds)
+        lines.append(("contents", "ok: shapes agree with the grid and failure sets, inputs with the request"))
+    except ValueError as exc:
+        lines.append(("contents", f"FAILED: {exc}"))
+    return lines
+
+
+def _safe_differences(f: h5py.File) -> list[str]:
+    try:
+        return digest_differences(f)
+    except (KeyError, OSError, TypeError, ValueError) as exc:
+        return [f"it cannot be read whole ({type(exc).__name__}: {exc})"]
 
 
 def verify(f: h5py.File) -> None:

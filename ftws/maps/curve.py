@@ -7,26 +7,18 @@ running carry, so memory does not grow with the grid.
 
 from __future__ import annotations
 
-import collections
-import dataclasses
 import time
 import warnings
 
-import h5py
 import numpy as np
 
-from ftws.io import hdf5
-from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
-from ftws.kernel.grid import JointGrid, grid_from_description
-from ftws.kernel.joints import singular_failure_sets
+from ftws.kernel.grid import JointGrid
 from ftws.kernel.measures import failure_label
-from ftws.kinematics.robots import DH, Planar, robot_from_description, robot_label
+from ftws.kinematics.robots import Planar, robot_label
 from ftws.maps.curve_grid import evaluate_at, scan_grid
 from ftws.maps.refine import refine_curve
-from ftws.maps.regions import write_regions
 from ftws.maps.request import (
     InvalidValue,
     MapRequest,
@@ -36,68 +28,10 @@ from ftws.maps.request import (
     map_request,
     positive_int,
 )
+from ftws.results.curve import MaxKCurve, never_tolerant
+from ftws.results.kinds import obtained
 
 DEFAULT_CHUNK = 1 << 15
-
-
-@dataclasses.dataclass
-class MaxKCurve:
-    """A max-K curve over ``bins`` distance bins of equal width on [0, reach].
-
-    Per bin: ``max_k`` (NaN where no grid point falls in the bin), the
-    configuration ``argmax_q`` (all n angles) attaining it, its exact
-    distance ``argmax_distance``, and ``sigmas``, the per-failure-set
-    sigma_min at ``argmax_q`` (columns in ``failure_sets`` order).
-    ``max_k`` is K evaluated at ``argmax_q``, not a separate estimate.
-
-    Shapes, for B bins, n joints and C = C(n, k) failure sets:
-    ``bin_edges`` (B + 1,) and ``distance`` (B,, the bin centres) in the
-    robot's length unit; ``max_k`` (B,) and ``sigmas`` (B, C) in length per
-    radian; ``argmax_q`` (B, n) radians (NaN rows for empty bins);
-    ``argmax_distance`` (B,); ``critical_failure`` (B,) the row of
-    ``failure_sets`` attaining K (-1 for an empty bin).  ``center`` the
-    point the distances are measured from (None: the base origin).  ``grid`` the
-    :class:`ftws.JointGrid` scanned, ``dtype`` the precision, ``k_opt`` and
-    ``name`` the catalog's when known; ``metadata`` the provenance (versions,
-    devices, wall time, refinement settings) and, after a ``cache=`` call,
-    ``metadata["cache"]``: ``"hit"``, ``"miss"`` or ``"overwrite"``.
-    """
-
-    robot: Planar | DH
-    failures: int
-    bin_edges: np.ndarray  # (B + 1,)
-    max_k: np.ndarray  # (B,)
-    argmax_q: np.ndarray  # (B, n)
-    argmax_distance: np.ndarray  # (B,)
-    sigmas: np.ndarray  # (B, C)
-    grid: JointGrid
-    dtype: str
-    metadata: dict = dataclasses.field(default_factory=dict)
-    k_opt: float | None = None  # the design's optimal K, when known
-    name: str | None = None  # catalog name, when it has one
-    # The point distances are measured from (2 or 3 coordinates); None: the base origin.
-    center: np.ndarray | None = None
-
-    @property
-    def bins(self) -> int:
-        return self.max_k.shape[0]
-
-    @property
-    def distance(self) -> np.ndarray:
-        """Bin centres."""
-        return 0.5 * (self.bin_edges[:-1] + self.bin_edges[1:])
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def critical_failure(self) -> np.ndarray:
-        """Index into ``failure_sets`` of the set attaining K per bin (-1 where empty)."""
-        valid = np.isfinite(self.max_k)
-        out = np.full(self.bins, -1)
-        out[valid] = np.argmin(self.sigmas[valid], axis=1)
-        return out
 
 
 def max_k_curve(
@@ -208,47 +142,14 @@ def max_k_curve(
         curve = _grid_curve(
             robot, failures, grid, bins, dtype, chunk_size, progress, request.k_opt, request.name, center
         )
-        curve.metadata["request"] = key
         curve.metadata["dropped_joints"] = dropped
         if refine:
             curve = refine_curve(curve)
         return curve
 
-    if cache is None:
-        curve = compute()
-    else:
-        curve = cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    curve = obtained(MaxKCurve, key, compute, cache=cache, overwrite=overwrite)
     warn_if_never_tolerant(curve)
     return curve
-
-
-def never_tolerant(curve: MaxKCurve) -> tuple[tuple[int, ...], ...] | None:
-    """The failure sets that make K_k zero everywhere, when it is zero in every bin and that is structural.
-
-    max_k is the largest K of the grid points in each bin, so zero in every
-    bin is zero on every configuration evaluated (up to the rounding of a
-    singular value in the curve's dtype, relative to the reach).  A coarse
-    grid can hit only singular configurations, so the sets are confirmed at
-    random configurations within the grid's ranges
-    (:func:`ftws.kernel.joints.singular_failure_sets`); None when K is not
-    zero everywhere or no set is singular everywhere.
-    """
-    valid = np.isfinite(curve.max_k)
-    if not valid.any():
-        return None
-    tol = 8 * np.sqrt(np.finfo(np.dtype(curve.dtype)).eps) * float(curve.bin_edges[-1])
-    if np.nanmax(curve.max_k) > tol:
-        return None
-    return singular_failure_sets(curve.robot, curve.failures, grid_ranges(curve.grid)) or None
-
-
-def grid_ranges(grid: JointGrid) -> list:
-    """Per joint, the (lo, hi) a grid runs over (None: a full turn or a joint held fixed)."""
-    ranges: list = [None] * grid.n_joints
-    for i, j in enumerate(grid.joints):
-        if not grid.periodic[i]:
-            ranges[j] = (grid.lower[i], grid.upper[i])
-    return ranges
 
 
 def warn_if_never_tolerant(curve: MaxKCurve) -> None:
@@ -385,122 +286,3 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
         name=name,
         center=center,
     )
-
-
-def _curve_to_h5(curve: MaxKCurve, root: h5py.Group) -> None:
-    robot = curve.robot
-    write_inputs(
-        root,
-        robot,
-        {
-            "task_dim": robot.task_dim,
-            "failures": curve.failures,
-            "grid": curve.grid.describe(),
-            "grid_size": curve.grid.size,
-            "bins": curve.bins,
-            "dtype": curve.dtype,
-            "name": curve.name,
-            "k_opt": curve.k_opt,
-            **({} if curve.center is None else {"center": np.asarray(curve.center).tolist()}),
-        },
-    )
-    write_dataset(
-        root,
-        "bin_edges",
-        curve.bin_edges,
-        "edges of the distance bins on [0, reach] (reach + |center| with a center), (B + 1,)",
-    )
-    write_dataset(root, "distance", curve.distance, "bin centres d, (B,)")
-    write_dataset(
-        root,
-        "max_k",
-        curve.max_k,
-        "M_k(d): the largest K_k = min_F sigma_min(^F J) over the grid points in the bin; NaN "
-        "where the bin holds no grid point, (B,)",
-    )
-    write_dataset(
-        root, "argmax_q", curve.argmax_q, "the configuration (all n joint angles, rad) attaining max_k, (B, n)"
-    )
-    write_dataset(root, "argmax_distance", curve.argmax_distance, "|p| at argmax_q, inside its bin, (B,)")
-    write_dataset(
-        root,
-        "sigmas",
-        curve.sigmas,
-        "^F sigma_m at argmax_q for every failure set F (columns in failure_sets order), (B, C)",
-    )
-    write_dataset(
-        root,
-        "failure_sets",
-        np.asarray(curve.failure_sets, dtype=np.int64).reshape(-1, curve.failures),
-        "the C(n, k) failure sets, 0-based joint indices, in itertools.combinations order, (C, k)",
-    )
-    write_dataset(
-        root,
-        "critical_failure",
-        curve.critical_failure,
-        "index into failure_sets of the set attaining K at argmax_q; -1 for empty bins, (B,)",
-    )
-
-    write_regions(curve, root)  # W(K_opt), W(0.9 K_opt) under /ft_regions, when K_opt is known
-
-
-def _curve_from_h5(root: h5py.Group, metadata: dict) -> MaxKCurve:
-    inputs = read_attrs(root["inputs"])
-
-    array = dataset_reader(root)
-
-    return MaxKCurve(
-        robot=robot_from_description(inputs["robot"]),
-        failures=int(inputs["failures"]),
-        bin_edges=array("bin_edges"),
-        max_k=array("max_k"),
-        argmax_q=array("argmax_q"),
-        argmax_distance=array("argmax_distance"),
-        sigmas=array("sigmas"),
-        grid=grid_from_description(inputs["grid"]),
-        dtype=str(inputs["dtype"]),
-        metadata=metadata,
-        k_opt=inputs["k_opt"],
-        name=inputs["name"],
-        center=None if inputs.get("center") is None else np.asarray(inputs["center"], np.float64),
-    )
-
-
-def curve_summary(curve: MaxKCurve) -> list[tuple[str, str]]:
-    """The numbers a user reads first: max K, where it peaks, which failure is critical."""
-    valid = np.isfinite(curve.max_k)
-    lines = [("bins", f"{curve.bins} on [0, {curve.bin_edges[-1]:.6g}], {int(valid.sum())} hold grid points")]
-    if not valid.any():
-        return lines + [("max K", "none: no bin holds a grid point")]
-    best = int(np.nanargmax(curve.max_k))
-    lines.append(
-        (
-            "max K",
-            f"{curve.max_k[best]:.6g} at |p| = {curve.argmax_distance[best]:.6g} "
-            f"(bin {curve.bin_edges[best]:.4g}..{curve.bin_edges[best + 1]:.4g}), "
-            f"critical {failure_label(curve.failure_sets[curve.critical_failure[best]])}",
-        )
-    )
-    lines.append(("at q (deg)", np.array2string(np.degrees(curve.argmax_q[best]), precision=2, separator=", ")))
-    if curve.k_opt is not None:
-        lines.append(("K_opt", f"{curve.k_opt:.6g} (max K / K_opt = {curve.max_k[best] / curve.k_opt:.6f})"))
-    for entry in curve.metadata.get("dropped_joints", []):
-        lines.append((f"joint {entry['joint']} off the grid", entry["reason"]))
-    culprits = never_tolerant(curve)
-    if culprits is not None:
-        sets = ", ".join(failure_label(fs) for fs in culprits)
-        lines.append(("not tolerant", f"K is zero everywhere: with {sets} locked the Jacobian is rank-deficient"))
-    counts = collections.Counter(curve.critical_failure[valid].tolist())
-    lines.append(
-        (
-            "critical sets",
-            ", ".join(
-                f"{failure_label(curve.failure_sets[i])}: {c} bin{'s' if c > 1 else ''}"
-                for i, c in sorted(counts.items())
-            ),
-        )
-    )
-    return lines
-
-
-RESULT_KIND = hdf5.ResultKind("max_k_curve", MaxKCurve, _curve_to_h5, _curve_from_h5, summary=curve_summary)

@@ -36,151 +36,33 @@ reported (a boundary with no such value nearby is left as the grid gave it).
 
 All of this assumes every joint turns fully.  With joint limits a reduced
 arm reaches no whole annulus, and its reach is found from a grid of its free
-joints within their ranges instead (see "joint limits" below); joint 1 must
-still turn fully, which keeps the FTWS a set of distances.
+joints within their ranges instead (:mod:`ftws.maps.locked_limits`); joint 1
+must still turn fully, which keeps the FTWS a set of distances.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import itertools
 import math
 import time
-from typing import cast
 
-import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.io import hdf5
-from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid
-from ftws.kernel.measures import failure_label
-from ftws.kinematics.robots import Planar, robot_from_description
+from ftws.kinematics.robots import Planar
 from ftws.maps.critical import critical_radii, signed_sums
+from ftws.maps.locked_limits import limited_margins, lock_ranges
 from ftws.maps.request import InvalidValue, finite_number, integer_at_least, map_request, positive_int
+from ftws.results.kinds import obtained
+from ftws.results.locked import LockedJointFTWS
 
 # Elements of the (chunk, failure sets, radii) margin block evaluated at once.
 _BLOCK = 1 << 21
-
-
-@dataclasses.dataclass
-class LockedJointFTWS:
-    """The k-fault-tolerant workspace of a planar arm: a union of annuli.
-
-    ``annuli`` (P, 2): each piece (r_in, r_out), r_in <= r_out, boundaries
-    snapped onto critical or closure values; r_in = r_out is a single circle
-    (no area); r_in = 0 is a disk (0 is then its centre, not a boundary).
-    ``raw_annuli`` the same pieces as the grid gave them, before snapping;
-    ``boundary_kind`` (P, 2) what each boundary was snapped to: "critical"
-    (a critical value of the intact arm), "closure" (see the module doc),
-    "centre" (a disk's r_in = 0) or "grid" (nothing within ``snap_tol``, a
-    dict of the window per kind: left as the grid gave it).
-    ``critical_radii`` the closed-form critical values, ``closure_values``
-    the closure values that are not critical values.
-
-    ``radii`` (R,) the radii sampled and ``margin`` (C, R) per failure set F
-    (``failure_sets`` order) the smallest signed margin over the lock-angle
-    grid: >= 0 where every lock of F leaves the radius reachable.
-    ``binding_locks`` (C, R, k) the lock angles (rad, in F's joint order)
-    attaining it.  The FTWS is where min over F of ``margin`` >= 0.
-    """
-
-    robot: Planar
-    failures: int
-    annuli: np.ndarray
-    raw_annuli: np.ndarray
-    boundary_kind: np.ndarray
-    critical_radii: np.ndarray
-    closure_values: np.ndarray
-    radii: np.ndarray
-    margin: np.ndarray
-    binding_locks: np.ndarray
-    lock_resolution: int
-    snap_tol: dict
-    dtype: str
-    metadata: dict = dataclasses.field(default_factory=dict)
-    name: str | None = None
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def reach(self) -> float:
-        return self.robot.reach()
-
-    @property
-    def workspace(self) -> tuple[float, float]:
-        """The intact arm's annulus (r_min, r_max)."""
-        a = np.asarray(self.robot.lengths, dtype=np.float64)
-        return max(0.0, 2 * a.max() - a.sum()), float(a.sum())
-
-    @property
-    def pieces(self) -> int:
-        return int(self.annuli.shape[0])
-
-    @property
-    def area(self) -> float:
-        """pi sum (r_out^2 - r_in^2)."""
-        return float(np.pi * np.sum(self.annuli[:, 1] ** 2 - self.annuli[:, 0] ** 2))
-
-    @property
-    def area_fraction(self) -> float:
-        """FTWS area over the area of the full reach disk."""
-        return self.area / (np.pi * self.reach**2)
-
-    @property
-    def has_area(self) -> bool:
-        return bool(np.any(self.annuli[:, 1] > self.annuli[:, 0]))
-
-    @property
-    def boundary_radii(self) -> np.ndarray:
-        """Distinct boundary radii of the FTWS (a disk's centre r = 0 excluded)."""
-        values = self.annuli.ravel()
-        centre = np.zeros_like(self.annuli, dtype=bool)
-        centre[:, 0] = self.annuli[:, 0] == 0
-        return np.unique(values[~centre.ravel()])
-
-    @property
-    def snapped(self) -> np.ndarray:
-        """(P, 2) whether each boundary sits on an exact value (critical, closure or a disk's centre)."""
-        return self.boundary_kind != "grid"
-
-    @property
-    def snap_distance(self) -> float:
-        """Largest move of a boundary onto its critical value (0 when there is none)."""
-        moved = np.abs(self.annuli - self.raw_annuli)[self.snapped]
-        return float(moved.max()) if moved.size else 0.0
-
-    @property
-    def binding_failure(self) -> np.ndarray:
-        """Per sampled radius, the index into ``failure_sets`` of the set with the smallest margin."""
-        return np.argmin(self.margin, axis=0)
-
-    def contains(self, r) -> np.ndarray:
-        """Whether distances ``r`` lie in the FTWS (by its snapped annuli)."""
-        r = np.asarray(r, dtype=np.float64)
-        lo, hi = self.annuli[:, 0], self.annuli[:, 1]
-        return np.any((r[..., None] >= lo) & (r[..., None] <= hi), axis=-1)
-
-    def describe(self) -> str:
-        if not self.pieces:
-            return "empty"
-        parts = []
-        for lo, hi in self.annuli:
-            if lo == hi:
-                parts.append(f"circle r = {lo:.6g}")
-            elif lo == 0:
-                parts.append(f"disk r <= {hi:.6g}")
-            else:
-                parts.append(f"annulus {lo:.6g} <= r <= {hi:.6g}")
-        return ", ".join(parts)
 
 
 # ------------------------------------------------------------ structure
@@ -547,15 +429,10 @@ def locked_joint_ftws(
 
     def compute():
         if limited:
-            result = _compute_limited(robot, failures, ranges, lock_resolution, radii, resolution, dtype, name)
-        else:
-            result = _compute(robot, failures, lock_resolution, radii, snap_tol, dtype, chunk_size, progress, name)
-        result.metadata["request"] = key
-        return result
+            return _compute_limited(robot, failures, ranges, lock_resolution, radii, resolution, dtype, name)
+        return _compute(robot, failures, lock_resolution, radii, snap_tol, dtype, chunk_size, progress, name)
 
-    if cache is None:
-        return compute()
-    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    return obtained(LockedJointFTWS, key, compute, cache=cache, overwrite=overwrite)
 
 
 REFINE_ROUNDS = 16
@@ -648,189 +525,12 @@ def _compute(robot, k, resolution, n_radii, snap_tol, dtype, chunk_size, progres
     )
 
 
-# ------------------------------------------------------- joint limits
-# With joint limits the reduced arms no longer reach whole annuli, so the closed form above does not
-# apply.  Joint 1 must still turn fully (checked by the caller): the FTWS is then still a set of
-# distances, since a free joint 1 sweeps every circle and a locked one may lock at any angle.
-#   * A failure set that leaves joint 1 free reaches, at a lock, every distance between the smallest
-#     and largest |p| over its other free joints within their ranges (a connected set of joint values
-#     has a connected image): the margin is min(d_max - r, r - d_min), from a grid of those joints.
-#   * A failure set that locks joint 1 needs the whole circle |p| = r inside the set S its other free
-#     joints reach (joint 1 held at 0; at other lock angles S turns with it): S is marked on square
-#     cells from a grid of its free joints, dilated by a cell, and tested at points along each circle.
-# Every locked joint locks on a grid of its own range (the endpoints included) or of a full turn.
-
-# Points of the free-joint grids of a failure set over all its locks, and per block computed at once.
-_FREE_POINTS = 1 << 24
-_LIMITED_BLOCK = 1 << 21
-
-
-def lock_ranges(robot: Planar) -> list:
-    """Per joint (lo, hi) when its limits leave it less than a full turn, else None."""
-    limits = robot.limits or (None,) * robot.n_joints
-    return [None if rng is None or rng[1] - rng[0] >= 2 * math.pi else (float(rng[0]), float(rng[1])) for rng in limits]
-
-
-def _axis_values(rng, count: int) -> np.ndarray:
-    """``count`` values of a joint: a full turn [-pi, pi) without its end, or the closed range."""
-    if rng is None:
-        return -math.pi + 2 * math.pi * np.arange(count) / count
-    return np.linspace(rng[0], rng[1], count)
-
-
-def _mesh(axes) -> list[np.ndarray]:
-    """Flattened meshgrid (one (P,) array per axis); one point when there is no axis."""
-    if not axes:
-        return []
-    return [m.ravel() for m in np.meshgrid(*axes, indexing="ij")]
-
-
-def default_free_resolution(free: int, locks: int) -> int:
-    """Grid points per free joint of the limited path: about ``_FREE_POINTS`` over all ``locks`` in all."""
-    return int(min(4096, max(8, round((_FREE_POINTS / locks) ** (1 / max(free, 1))))))
-
-
-def _tips(lengths, lock_factors, free_factors):
-    """Tip positions (complex) of a planar arm, the sum of a_j exp(i phi_j) over its links.
-
-    phi_j, the cumulative angle of link j, is a sum of lock angles and free angles, so exp(i phi_j)
-    is a product of one factor per joint up to j: ``lock_factors[j]`` exp(i lambda_j) as an (L, 1)
-    array and ``free_factors[j]`` exp(i q_j) broadcastable to the free grid (1 for the other kind).
-    The work on the whole grid is then products and sums, with no trigonometry.
-    """
-    lock_phase, free_phase, tip = 1.0, 1.0, 0.0
-    for a, lam, q in zip(lengths, lock_factors, free_factors):
-        lock_phase, free_phase = lock_phase * lam, free_phase * q
-        tip = tip + (a * lock_phase) * free_phase
-    return tip
-
-
-def _signed_distance(inside: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Per sampled radius (uniform), a signed distance to the edge of ``inside`` (R,): >= 0 inside.
-
-    The edge is taken halfway between a radius inside and its neighbour outside.
-    """
-    half = 0.5 * (radii[1] - radii[0])
-    out = np.empty(radii.shape)
-    for flag, sign in ((True, 1.0), (False, -1.0)):
-        mine, other = radii[inside == flag], radii[inside != flag]
-        if other.size == 0:
-            out[inside == flag] = sign * (radii[-1] + half)
-            continue
-        pos = np.searchsorted(other, mine)
-        left = np.abs(mine - other[np.clip(pos - 1, 0, other.size - 1)])
-        right = np.abs(other[np.clip(pos, 0, other.size - 1)] - mine)
-        out[inside == flag] = sign * (np.minimum(left, right) - half)
-    return out
-
-
-def _limited_set(lengths, failed, ranges, lock_resolution, radii, resolution):
-    """Margin (R,), binding locks (R, k) and the free joints' grid of one failure set of a limited arm.
-
-    See the block comment above.  A set that locks joint 1 has NaN binding
-    locks where the margin is >= 0, and always for joint 1 (any of its lock
-    angles).  The grid is (points per free joint, occupancy cells per side or 0).
-    """
-    n, k = lengths.size, len(failed)
-    based = 0 in failed
-    # Joint 1's lock angle only turns S about the base, so a set that locks it grids the others' locks only.
-    locked = [j for j in failed if j != 0]
-    locks = _mesh([_axis_values(ranges[j], lock_resolution) for j in locked])
-    n_locks = locks[0].size if locks else 1
-    lock_table = np.full((n_locks, k), np.nan)
-    for i, j in enumerate(locked):
-        lock_table[:, failed.index(j)] = locks[i]
-    free = [j for j in range(n) if j not in failed and j != 0]
-    res = resolution or default_free_resolution(len(free), n_locks)
-    axes = [_axis_values(ranges[j], res) for j in free]
-    n_points = res ** len(free)
-    reach = lengths.sum()
-    # A block: some locks by some values of the first free joint by all values of the others.
-    inner = res ** max(len(free) - 1, 0)
-    first_rows = res if free else 1
-    rows = max(1, min(n_locks, _LIMITED_BLOCK // n_points))
-    cols = max(1, min(first_rows, _LIMITED_BLOCK // (rows * inner)))
-
-    def tips(lock_block, point_block):
-        """Tips (count, points) of the locks in ``lock_block`` and the block of the first free joint's values."""
-        count = np.arange(n_locks)[lock_block].size
-        values = [axes[0][point_block]] + axes[1:] if free else []
-        trailing = (1,) * len(free)
-        lock_factors, free_factors = [np.ones((1,) + trailing)] * n, [np.ones((1,) + trailing)] * n
-        for i, j in enumerate(locked):
-            lock_factors[j] = np.exp(1j * locks[i][lock_block]).reshape((count,) + trailing)
-        for i, j in enumerate(free):
-            shape = [1] * (1 + len(free))
-            shape[1 + i] = values[i].size
-            free_factors[j] = np.exp(1j * values[i]).reshape(shape)
-        tip = _tips(lengths, lock_factors, free_factors)
-        return np.broadcast_to(tip, (count,) + tuple(v.size for v in values)).reshape(count, -1)
-
-    def blocks(count, size):
-        return [slice(start, start + size) for start in range(0, count, size)]
-
-    if not based:
-        d_min, d_max = np.full(n_locks, np.inf), np.full(n_locks, -np.inf)
-        for lock_block in blocks(n_locks, rows):
-            for point_block in blocks(first_rows, cols):
-                d = np.abs(tips(lock_block, point_block))
-                d_min[lock_block] = np.minimum(d_min[lock_block], d.min(axis=1))
-                d_max[lock_block] = np.maximum(d_max[lock_block], d.max(axis=1))
-        per_lock = np.minimum(d_max[:, None] - radii[None, :], radii[None, :] - d_min[:, None])  # (L, R)
-        worst = np.argmin(per_lock, axis=0)
-        return per_lock[worst, np.arange(radii.size)], lock_table[worst], (res, 0)
-    # Joint 1 locked: is the circle r inside S?  Square cells on [-reach, reach]^2, about as wide as
-    # neighbouring grid points lie apart at most (a step times the reach).
-    cells = int(min(1024, max(16, 2 * res / max(_width(ranges[j]) for j in free)) if free else 16))
-    size = 2 * reach / cells
-    circle = np.exp(2j * np.pi * np.arange(4 * cells) / (4 * cells))
-
-    def cell_of(z):
-        return (
-            np.clip(((z.real + reach) / size).astype(np.int64), 0, cells - 1),
-            np.clip(((z.imag + reach) / size).astype(np.int64), 0, cells - 1),
-        )
-
-    ring = cell_of(radii[:, None] * circle[None, :])  # (R, M) each
-    inside = np.ones(radii.size, bool)
-    binding = np.full((radii.size, k), np.nan)
-    rows = max(1, min(rows, (1 << 26) // (cells * cells)))
-    cols = max(1, min(first_rows, _LIMITED_BLOCK // (rows * inner)))
-    for lock_block in blocks(n_locks, rows):
-        count = np.arange(n_locks)[lock_block].size
-        occupied = np.zeros((count, cells, cells), bool)
-        for point_block in blocks(first_rows, cols):
-            ix, iy = cell_of(tips(lock_block, point_block))
-            occupied[np.arange(count)[:, None], ix, iy] = True
-        grown = occupied.copy()  # dilation by one cell: neighbouring grid points are up to a cell apart
-        grown[:, 1:, :] |= occupied[:, :-1, :]
-        grown[:, :-1, :] |= occupied[:, 1:, :]
-        grown[:, :, 1:] |= grown[:, :, :-1].copy()
-        grown[:, :, :-1] |= grown[:, :, 1:].copy()
-        reached = grown[:, ring[0], ring[1]].all(axis=2)  # (count, R)
-        lost = inside & ~reached.all(axis=0)
-        if lost.any():
-            binding[lost] = lock_table[lock_block][np.argmin(reached[:, lost], axis=0)]
-        inside &= reached.all(axis=0)
-    return _signed_distance(inside, radii), binding, (res, cells)
-
-
-def _width(rng) -> float:
-    return 2 * math.pi if rng is None else rng[1] - rng[0]
-
-
 def _compute_limited(robot, k, ranges, lock_resolution, n_radii, resolution, dtype, name):
     start = time.perf_counter()
     lengths = np.asarray(robot.lengths, dtype=np.float64)
     reach = float(lengths.sum())
     radii = np.linspace(0.0, reach, n_radii)
-    sets = measures.failure_sets(robot.n_joints, k)
-    margin = np.empty((len(sets), radii.size))
-    binding = np.empty((len(sets), radii.size, k))
-    grids = []
-    for c, failed in enumerate(sets):
-        margin[c], binding[c], grid = _limited_set(lengths, failed, ranges, lock_resolution, radii, resolution)
-        grids.append(list(grid))
+    margin, binding, grids = limited_margins(lengths, k, ranges, lock_resolution, radii, resolution)
     g = margin.min(axis=0)
     raw, edges = _pieces(radii, g, 64 * np.finfo(np.float64).eps * reach)
     annuli = raw.copy()
@@ -860,127 +560,3 @@ def _compute_limited(robot, k, ranges, lock_resolution, n_radii, resolution, dty
         metadata=meta,
         name=name,
     )
-
-
-# --------------------------------------------------------- planar FTWS
-def _locked_to_h5(result: LockedJointFTWS, root: h5py.Group) -> None:
-    robot = result.robot
-    write_inputs(
-        root,
-        robot,
-        {
-            "failures": result.failures,
-            "lock_resolution": result.lock_resolution,
-            "snap_tol": result.snap_tol,
-            "dtype": result.dtype,
-            "name": result.name,
-        },
-    )
-    write_dataset(
-        root,
-        "annuli",
-        result.annuli,
-        "the FTWS: pieces (r_in, r_out) of |p|, boundaries snapped onto critical or closure values; "
-        "r_in = r_out a single circle, r_in = 0 a disk, (P, 2)",
-    )
-    write_dataset(root, "raw_annuli", result.raw_annuli, "the same pieces as the lock grid gave them, (P, 2)")
-    write_dataset(
-        root,
-        "boundary_kind",
-        np.asarray(result.boundary_kind, dtype="S8"),
-        "what each boundary sits on: critical (|a_1 +- ... +- a_n|), closure (a run of links "
-        "closing), centre (a disk's r = 0) or grid (nothing near: left as found), (P, 2)",
-    )
-    write_dataset(
-        root,
-        "critical_radii",
-        result.critical_radii,
-        "critical values of the intact arm, the circles |a_1 +- ... +- a_n|, sorted",
-    )
-    write_dataset(
-        root,
-        "closure_values",
-        result.closure_values,
-        "closure values that are not critical values (possible boundaries for k >= 2), sorted",
-    )
-    write_dataset(root, "radii", result.radii, "the distances |p| sampled, (R,)")
-    write_dataset(
-        root,
-        "margin",
-        result.margin,
-        "per failure set, the smallest signed reach margin over the lock grid: >= 0 where every "
-        "lock leaves the distance reachable, (C, R)",
-    )
-    write_dataset(
-        root,
-        "binding_locks",
-        result.binding_locks,
-        "the lock angles (rad, in the set's joint order) attaining the margin, (C, R, k)",
-    )
-    write_dataset(
-        root,
-        "failure_sets",
-        np.asarray(result.failure_sets, dtype=np.int64).reshape(-1, result.failures),
-        "the C(n, k) failure sets, 0-based joint indices, (C, k)",
-    )
-
-
-def _locked_from_h5(root: h5py.Group, metadata: dict) -> LockedJointFTWS:
-    inputs = read_attrs(root["inputs"])
-
-    array = dataset_reader(root)
-
-    return LockedJointFTWS(
-        robot=cast(Planar, robot_from_description(inputs["robot"])),
-        failures=int(inputs["failures"]),
-        annuli=array("annuli").reshape(-1, 2),
-        raw_annuli=array("raw_annuli").reshape(-1, 2),
-        boundary_kind=array("boundary_kind").astype(str).reshape(-1, 2),
-        critical_radii=array("critical_radii"),
-        closure_values=array("closure_values"),
-        radii=array("radii"),
-        margin=array("margin"),
-        binding_locks=array("binding_locks"),
-        lock_resolution=int(inputs["lock_resolution"]),
-        snap_tol=dict(inputs["snap_tol"]),
-        dtype=str(inputs["dtype"]),
-        metadata=metadata,
-        name=inputs["name"],
-    )
-
-
-def locked_summary(result: LockedJointFTWS) -> list[tuple[str, str]]:
-    lines = [("FTWS", f"{result.describe()} ({result.pieces} piece{'s' if result.pieces != 1 else ''})")]
-    if result.pieces:
-        kinds = ", ".join(
-            f"{value:.6g} {kind}"
-            for value, kind in zip(result.annuli.ravel(), result.boundary_kind.ravel())
-            if kind != "centre"
-        )
-        lines.append(("boundaries", kinds or "none (a disk out to the reach)"))
-        lines.append(("area", f"{result.area:.6g} = {100 * result.area_fraction:.4g}% of the reach disk"))
-    grids = result.metadata.get("free_grids")
-    if grids:
-        cells = [c for _, c in grids if c]
-        coarsest = f"; joint 1 locked: cells of {2 * result.reach / min(cells):.3g}" if cells else ""
-        lines.append(
-            (
-                "joint limits",
-                f"reach of the reduced arms from grids of their free joints (>= {min(r for r, _ in grids)} "
-                f"points per joint){coarsest}; boundaries within about two cells or a grid step times the reach",
-            )
-        )
-    lo, hi = result.workspace
-    lines.append(("workspace", f"{lo:.6g} <= r <= {hi:.6g} (intact arm)"))
-    lines.append(("critical radii", np.array2string(result.critical_radii, precision=6, separator=", ")))
-    if result.closure_values.size:
-        lines.append(("closure values", np.array2string(result.closure_values, precision=6, separator=", ")))
-    binding = sorted(set(result.binding_failure[result.margin.min(axis=0) < 0].tolist()))
-    if binding:
-        lines.append(("limiting sets", ", ".join(failure_label(result.failure_sets[c]) for c in binding)))
-    return lines
-
-
-RESULT_KIND = hdf5.ResultKind(
-    "locked_joint_ftws", LockedJointFTWS, _locked_to_h5, _locked_from_h5, summary=locked_summary
-)

@@ -12,99 +12,22 @@ spatial analogue of the max-K curve, which bins by |p| only.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from typing import cast
 
-import h5py
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.io import hdf5
-from ftws.kernel import measures
-from ftws.kernel.grid import JointGrid
 from ftws.kinematics.robots import DH, Planar
 from ftws.maps import binned
-from ftws.maps.binned import Region
 from ftws.maps.curve import default_resolution
 from ftws.maps.refine.cells import ROUNDS
 from ftws.maps.refine.sqp import ITERATIONS
 from ftws.maps.request import InvalidValue, grid_for, integers, map_request, positive_int
+from ftws.results.binned import MaxKMap
 
 DEFAULT_CHUNK = 1 << 15
 DEFAULT_CELLS = (64, 128)
-
-
-@dataclasses.dataclass
-class MaxKMap:
-    """Per (rho, z) cell, the largest K_k on the joint grid and a configuration attaining it.
-
-    Cells cover rho in [0, R] and z in [-R, R] (``rho_edges``, ``z_edges``,
-    R the arm's reach bound ``robot.reach()``, as for :func:`ftws.spatial_ftws`),
-    B_rho x B_z of them, ``bins`` = (B_rho, B_z).  For n joints and
-    C = C(n, k) failure sets: ``max_k`` (B_rho, B_z), length per radian, NaN
-    where no grid point's tip falls in the cell; ``argmax_q`` (B_rho, B_z, n)
-    radians, NaN where empty; ``sigmas`` (B_rho, B_z, C) the sigma_min of the
-    Jacobian without each failure set at ``argmax_q`` (columns in
-    ``failure_sets`` order), ``max_k`` their minimum; ``sigma_min``
-    (B_rho, B_z) the intact Jacobian's smallest singular value there.  All
-    are evaluated in the map's ``dtype`` at ``argmax_q``.  ``reachable``
-    (B_rho, B_z) bool: a grid point's tip lies in the cell (not dilated, so a
-    cell the arm reaches only through a thin set of configurations may be
-    missed at a coarse grid).  ``grid`` the :class:`ftws.JointGrid` scanned
-    (joint 1 held at 0), ``k_opt`` and ``name`` the catalog's when known,
-    ``metadata`` the provenance and, after a ``cache=`` call,
-    ``metadata["cache"]``.
-    """
-
-    robot: DH
-    failures: int
-    rho_edges: np.ndarray  # (B_rho + 1,)
-    z_edges: np.ndarray  # (B_z + 1,)
-    max_k: np.ndarray  # (B_rho, B_z)
-    argmax_q: np.ndarray  # (B_rho, B_z, n)
-    sigmas: np.ndarray  # (B_rho, B_z, C)
-    sigma_min: np.ndarray  # (B_rho, B_z)
-    grid: JointGrid
-    dtype: str
-    metadata: dict = dataclasses.field(default_factory=dict)
-    k_opt: float | None = None
-    name: str | None = None
-    grid_max_k: np.ndarray | None = None  # (B_rho, B_z): the grid's values, when refined
-    coarse_max_k: np.ndarray | None = None  # (B_rho, B_z): refined from a coarser grid, when checked
-
-    @property
-    def bins(self) -> tuple[int, int]:
-        return cast(tuple[int, int], self.max_k.shape)
-
-    @property
-    def cell_volumes(self) -> np.ndarray:
-        """(B_rho, B_z): the volume of the ring each cell sweeps about the z axis, 2 pi rho_centre d_rho d_z."""
-        rho, _ = self.centres
-        return np.outer(2 * np.pi * rho * np.diff(self.rho_edges), np.diff(self.z_edges))
-
-    def region(self, tau: float) -> Region:
-        """W(tau): the cells with M_k >= tau, their volume (solid of revolution) and share of the reachable one."""
-        return binned.region_of(self.max_k, self.cell_volumes, tau)
-
-    @property
-    def centres(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cell centres rho (B_rho,), z (B_z,)."""
-        return 0.5 * (self.rho_edges[1:] + self.rho_edges[:-1]), 0.5 * (self.z_edges[1:] + self.z_edges[:-1])
-
-    @property
-    def reachable(self) -> np.ndarray:
-        """(B_rho, B_z): some grid configuration puts the tip in the cell."""
-        return np.isfinite(self.max_k)
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def critical_failure(self) -> np.ndarray:
-        """(B_rho, B_z): index into ``failure_sets`` of the set attaining K (-1 where empty)."""
-        return binned.critical_failure(self.sigmas, self.reachable)
 
 
 # ------------------------------------------------------------ the scan
@@ -202,7 +125,7 @@ def max_k_map(
     key = request.key("max_k_map", grid=grid.describe(), cells=list(cells), **extra)
     grid_map = functools.partial(_compute, cast(DH, robot), failures, cells, dtype, chunk_size, request.k_opt, name)
     return binned.computed(
-        grid_map, refine_map, grid, key, RESULT_KIND, refine=refine, grid_check=grid_check, progress=progress,
+        grid_map, refine_map, grid, key, MaxKMap, refine=refine, grid_check=grid_check, progress=progress,
         cache=cache, overwrite=overwrite,
     )  # fmt: skip
 
@@ -240,55 +163,3 @@ def refine_map(result: MaxKMap, *, rounds: int = ROUNDS, iterations: int = ITERA
     """
     lower, upper = cell_boxes(result)
     return binned.refine_bins(result, lower, upper, "rho2_z", "rho^2, z", rounds, iterations)
-
-
-def tip_rho_z(robot, q, dtype=np.float64) -> np.ndarray:
-    """(rho, z) of the tip at configurations q (..., n): (..., 2), NaN rows stay NaN."""
-    p = binned.tip_position(robot, q, dtype)
-    return np.stack([np.hypot(p[..., 0], p[..., 1]), p[..., 2]], axis=-1)
-
-
-# ------------------------------------------------------------------ HDF5
-def _map_to_h5(result: MaxKMap, root: h5py.Group) -> None:
-    rho_centres, z_centres = result.centres
-    scales = {
-        "rho": (rho_centres, "cell centres in rho, (B_rho,)", binned.LENGTH),
-        "z": (z_centres, "cell centres in z, (B_z,)", binned.LENGTH),
-        "rho_edges": (result.rho_edges, "cell edges in rho = sqrt(x^2 + y^2) on [0, R], (B_rho + 1,)", binned.LENGTH),
-        "z_edges": (result.z_edges, "cell edges in z on [-R, R], (B_z + 1,)", binned.LENGTH),
-    }
-    text = dict(
-        bin="cell",
-        shape="B_rho, B_z",
-        joints="all n joint angles; joint 1 held at 0",
-        max_k="M_k(rho, z): the largest K_k = min_F sigma_min(^F J) over the configurations found whose tip lies in "
-        "the cell, evaluated at argmax_q; NaN where none falls in the cell, (B_rho, B_z)",
-    )
-    binned.write_binned(root, result, "cells", scales, ("rho", "z"), text)
-
-
-def _map_from_h5(root: h5py.Group, metadata: dict) -> MaxKMap:
-    return MaxKMap(**binned.read_binned(root, metadata, ("rho_edges", "z_edges")))
-
-
-def map_summary(result: MaxKMap) -> list[tuple[str, str]]:
-    """The numbers a user reads first: the best K and where, and how much of the section is near it."""
-    b_rho, b_z = result.bins
-    cells = (
-        "cells",
-        f"{b_rho} x {b_z} on rho in [0, {result.rho_edges[-1]:.4g}], z in [{result.z_edges[0]:.4g}, "
-        f"{result.z_edges[-1]:.4g}], {int(result.reachable.sum())} reached",
-    )
-
-    def where(index) -> str:
-        i, j = index
-        rho_tip, z_tip = tip_rho_z(result.robot, result.argmax_q[i, j])
-        return (
-            f"rho = {rho_tip:.4g}, z = {z_tip:.4g} (cell {result.rho_edges[i]:.4g}..{result.rho_edges[i + 1]:.4g} "
-            f"x {result.z_edges[j]:.4g}..{result.z_edges[j + 1]:.4g})"
-        )
-
-    return binned.summary_lines(result, cells, "cell", where)
-
-
-RESULT_KIND = hdf5.ResultKind("max_k_map", MaxKMap, _map_to_h5, _map_from_h5, summary=map_summary)

@@ -41,8 +41,9 @@ from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import Planar
 from ftws.maps.refine import follow_branch, max_k_at
 from ftws.maps.refine.sqp import maximize_k
-from ftws.maps.regions import FTRegions, ft_regions
-from ftws.maps.request import catalog_design, finite_number, integer_at_least, positive_int
+from ftws.maps.request import finite_number, integer_at_least, positive_int
+from ftws.results.catalog import catalog_design
+from ftws.results.regions import FTRegions, ft_regions
 
 DEFAULT_JUMP_RTOL = 1e-6
 DEFAULT_JUMP_ANGLE = 0.1  # radians

@@ -22,11 +22,12 @@ import os
 
 import numpy as np
 
-from ftws.designs.catalog import CatalogEntry, catalog, resolve
+from ftws.designs.catalog import CatalogEntry, resolve
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_joints, joint_grid
 from ftws.kinematics.chain import ROBOTS, AnyRobot
 from ftws.kinematics.robots import Planar, kinematic_description
+from ftws.results.catalog import catalog_design  # noqa: F401  (where callers of the request module look)
 
 # Chunk indices are int32 on the device, so a streamed grid has fewer than 2**31 chunks.
 MAX_CHUNKS = 2**31 - 1
@@ -328,20 +329,3 @@ def map_request(
     if k_opt is not None:
         facts["k_opt"] = finite_number("k_opt", k_opt, above=0)
     return MapRequest(robot=arm, failures=failures, dtype=dtype_of(dtype), name=name, **facts)
-
-
-def catalog_design(result) -> CatalogEntry | None:
-    """The catalog entry a result (a curve, an FTWS, ...) was computed for, if it names one.
-
-    It must be that very design: the same robot and the design's own k, since
-    what is known about a design (its K_opt, its design point) holds for its
-    k only.
-    """
-    entry = catalog.get(getattr(result, "name", None) or "")
-    if (
-        entry is None
-        or entry.failures != result.failures
-        or kinematic_description(entry.robot) != kinematic_description(result.robot)
-    ):
-        return None
-    return entry

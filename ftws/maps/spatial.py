@@ -26,85 +26,24 @@ process as for :func:`ftws.max_k_curve` (:mod:`ftws.kernel.engine`).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from typing import cast
 
-import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.io import hdf5
-from ftws.io.cache import cached
-from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
-from ftws.kernel.grid import JointGrid, grid_from_description
+from ftws.kernel.grid import JointGrid
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.chain import SPATIAL_ROBOTS
-from ftws.kinematics.robots import DH, robot_from_description
 from ftws.maps.critical import cell_index, singular_image
 from ftws.maps.request import InvalidValue, grid_for, integer_at_least, integers, map_request, positive_int
+from ftws.results.kinds import obtained
+from ftws.results.spatial import SpatialFTWS
 
 DEFAULT_CHUNK = 1 << 15
-
-
-@dataclasses.dataclass
-class SpatialFTWS:
-    """Cross-sections (rho, z) of a spatial arm's workspaces on a ``bins`` = (B_rho, B_z) cell grid.
-
-    Cells cover rho in [0, R], z in [-R, R] (``rho_edges``, ``z_edges``; R
-    an upper bound of the reach).  ``reachable`` (B_rho, B_z): the intact
-    arm reaches the cell (its grid points' cells, dilated like the others);
-    ``tolerant`` (n, B_rho, B_z): it still does with joint j (row j - 1)
-    locked at any grid angle; ``ftws``: with any one joint locked at any angle (the single-failure FTWS, = all of
-    ``tolerant``).  ``critical`` (P, 2): (rho, z) points of the critical-value
-    curves (end-effector positions of singular configurations).  All cell
-    sets are bool arrays; edges and points in the robot's length unit.
-    """
-
-    robot: DH
-    failures: int
-    rho_edges: np.ndarray
-    z_edges: np.ndarray
-    reachable: np.ndarray
-    tolerant: np.ndarray
-    ftws: np.ndarray
-    critical: np.ndarray
-    grid: JointGrid
-    phi_bins: int
-    dilation: int
-    dtype: str
-    metadata: dict = dataclasses.field(default_factory=dict)
-    name: str | None = None
-
-    @property
-    def bins(self) -> tuple[int, int]:
-        return self.ftws.shape
-
-    @property
-    def cell(self) -> tuple[float, float]:
-        """Cell size (d rho, d z)."""
-        return float(self.rho_edges[1] - self.rho_edges[0]), float(self.z_edges[1] - self.z_edges[0])
-
-    @property
-    def centres(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cell centres rho (B_rho,), z (B_z,)."""
-        return 0.5 * (self.rho_edges[1:] + self.rho_edges[:-1]), 0.5 * (self.z_edges[1:] + self.z_edges[:-1])
-
-    def volume(self, which: str = "ftws") -> float:
-        """Volume of the solid of revolution of a cross-section: sum of 2 pi rho d rho d z over its cells."""
-        cells = getattr(self, which)
-        rho, _ = self.centres
-        d_rho, d_z = self.cell
-        return float(np.sum(cells * (2 * np.pi * rho * d_rho * d_z)[:, None]))
-
-    @property
-    def volume_fraction(self) -> float:
-        """FTWS volume over the intact arm's reachable volume."""
-        return self.volume("ftws") / self.volume("reachable")
 
 
 # ------------------------------------------------------------ the kernel
@@ -336,7 +275,7 @@ def spatial_ftws(
     )
 
     def compute():
-        result = _compute(
+        return _compute(
             robot,
             grid,
             bins,
@@ -349,12 +288,8 @@ def spatial_ftws(
             progress,
             name,
         )
-        result.metadata["request"] = key
-        return result
 
-    if cache is None:
-        return compute()
-    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    return obtained(SpatialFTWS, key, compute, cache=cache, overwrite=overwrite)
 
 
 def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
@@ -435,96 +370,3 @@ def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolutio
         metadata=meta,
         name=name,
     )
-
-
-# -------------------------------------------------------- spatial FTWS
-def _spatial_to_h5(result: SpatialFTWS, root: h5py.Group) -> None:
-    robot = result.robot
-    write_inputs(
-        root,
-        robot,
-        {
-            "failures": result.failures,
-            "grid": result.grid.describe(),
-            "grid_size": result.grid.size,
-            "bins": list(result.bins),
-            "phi_bins": result.phi_bins,
-            "dilation": result.dilation,
-            "dtype": result.dtype,
-            "name": result.name,
-        },
-    )
-    write_dataset(root, "rho_edges", result.rho_edges, "cell edges in rho = sqrt(x^2 + y^2), (B_rho + 1,)")
-    write_dataset(root, "z_edges", result.z_edges, "cell edges in z, (B_z + 1,)")
-    write_dataset(root, "reachable", result.reachable, "the intact arm reaches the (rho, z) cell, (B_rho, B_z)")
-    write_dataset(
-        root,
-        "tolerant",
-        result.tolerant,
-        "the arm still reaches the cell with joint j (row j - 1) locked at any grid angle, (n, B_rho, B_z)",
-    )
-    write_dataset(root, "ftws", result.ftws, "the single-failure FTWS: every row of tolerant, (B_rho, B_z)")
-    write_dataset(
-        root,
-        "critical",
-        result.critical,
-        "(rho, z) points of the critical-value curves (tips of singular configurations), (P, 2)",
-    )
-
-
-def _spatial_from_h5(root: h5py.Group, metadata: dict) -> SpatialFTWS:
-    inputs = read_attrs(root["inputs"])
-
-    array = dataset_reader(root)
-
-    return SpatialFTWS(
-        robot=cast(DH, robot_from_description(inputs["robot"])),
-        failures=int(inputs["failures"]),
-        rho_edges=array("rho_edges"),
-        z_edges=array("z_edges"),
-        reachable=array("reachable"),
-        tolerant=array("tolerant"),
-        ftws=array("ftws"),
-        critical=array("critical").reshape(-1, 2),
-        grid=grid_from_description(inputs["grid"]),
-        phi_bins=int(inputs["phi_bins"]),
-        dilation=int(inputs["dilation"]),
-        dtype=str(inputs["dtype"]),
-        metadata=metadata,
-        name=inputs["name"],
-    )
-
-
-def spatial_summary(result: SpatialFTWS) -> list[tuple[str, str]]:
-    d_rho, d_z = result.cell
-    lines = [
-        ("cells", f"{result.bins[0]} x {result.bins[1]} of {d_rho:.4g} x {d_z:.4g} in (rho, z)"),
-        ("reachable", f"{int(result.reachable.sum())} cells, volume {result.volume('reachable'):.5g}"),
-        (
-            "FTWS",
-            f"{int(result.ftws.sum())} cells, volume {result.volume('ftws'):.5g} = "
-            f"{100 * result.volume_fraction:.4g}% of the reachable volume",
-        ),
-    ]
-    if result.ftws.any():
-        rho, z = result.centres
-        inside = np.nonzero(result.ftws)
-        lines.append(
-            (
-                "FTWS extent",
-                f"rho <= {rho[inside[0]].max() + d_rho / 2:.4g}, "
-                f"{z[inside[1]].min() - d_z / 2:.4g} <= z <= {z[inside[1]].max() + d_z / 2:.4g}",
-            )
-        )
-    lines.append(
-        (
-            "per joint",
-            ", ".join(f"{j + 1}: {int(t.sum())}" for j, t in enumerate(result.tolerant))
-            + " cells kept with that joint locked",
-        )
-    )
-    lines.append(("critical", f"{result.critical.shape[0]} points on the critical-value curves"))
-    return lines
-
-
-RESULT_KIND = hdf5.ResultKind("spatial_ftws", SpatialFTWS, _spatial_to_h5, _spatial_from_h5, summary=spatial_summary)

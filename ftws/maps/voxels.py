@@ -13,98 +13,22 @@ voxel arrays; the joint grid is never materialized.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from typing import cast
 
-import h5py
 import numpy as np
 
-from ftws.io import hdf5
-from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, joint_grid
 from ftws.kinematics.robots import DH, Planar
 from ftws.maps import binned
 from ftws.maps.refine.cells import ROUNDS
 from ftws.maps.refine.sqp import ITERATIONS
 from ftws.maps.request import MAX_CHUNKS, InvalidType, InvalidValue, integers, map_request, positive_int
+from ftws.results.binned import MaxKVoxels
 
 DEFAULT_CHUNK = 1 << 15
 DEFAULT_VOXELS = (32, 32, 32)
-AXES = ("x", "y", "z")
-
-
-@dataclasses.dataclass
-class MaxKVoxels:
-    """Per (x, y, z) voxel, the largest K_k found and a configuration attaining it.
-
-    Voxels cover [-R, R]^3 (``x_edges``, ``y_edges``, ``z_edges``, R the
-    arm's reach bound ``robot.reach()``), ``bins`` = (B_x, B_y, B_z) of them,
-    in the base frame.  For n joints and C = C(n, k) failure sets:
-    ``max_k`` (B_x, B_y, B_z), length per radian, NaN where no configuration
-    found has its tip in the voxel; ``argmax_q`` (..., n) radians (all n
-    joints, joint 1 included), NaN where empty; ``sigmas`` (..., C) the
-    sigma_min of the Jacobian without each failure set at ``argmax_q``
-    (``failure_sets`` order), ``max_k`` their minimum; ``sigma_min`` the
-    intact Jacobian's smallest singular value there; ``reachable`` (bool)
-    where ``max_k`` is a number.  ``grid`` the :class:`ftws.JointGrid`
-    scanned (every joint), ``grid_max_k`` and ``coarse_max_k`` as for
-    :class:`ftws.MaxKMap` after refinement.
-    """
-
-    robot: DH
-    failures: int
-    x_edges: np.ndarray
-    y_edges: np.ndarray
-    z_edges: np.ndarray
-    max_k: np.ndarray
-    argmax_q: np.ndarray
-    sigmas: np.ndarray
-    sigma_min: np.ndarray
-    grid: JointGrid
-    dtype: str
-    metadata: dict = dataclasses.field(default_factory=dict)
-    k_opt: float | None = None
-    name: str | None = None
-    grid_max_k: np.ndarray | None = None
-    coarse_max_k: np.ndarray | None = None
-
-    @property
-    def bins(self) -> tuple[int, int, int]:
-        return cast(tuple[int, int, int], self.max_k.shape)
-
-    @property
-    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.x_edges, self.y_edges, self.z_edges
-
-    @property
-    def centres(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Voxel centres x (B_x,), y (B_y,), z (B_z,)."""
-        return cast(tuple[np.ndarray, np.ndarray, np.ndarray], tuple(0.5 * (e[1:] + e[:-1]) for e in self.edges))
-
-    @property
-    def reachable(self) -> np.ndarray:
-        return np.isfinite(self.max_k)
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def critical_failure(self) -> np.ndarray:
-        """Index into ``failure_sets`` of the set attaining K per voxel (-1 where empty)."""
-        return binned.critical_failure(self.sigmas, self.reachable)
-
-    @property
-    def cell_volumes(self) -> np.ndarray:
-        """(B_x, B_y, B_z): each voxel's volume dx dy dz."""
-        dx, dy, dz = (np.diff(e) for e in self.edges)
-        return dx[:, None, None] * dy[None, :, None] * dz[None, None, :]
-
-    def region(self, tau: float) -> binned.Region:
-        """W(tau): the voxels with M_k >= tau, their volume and share of the reachable voxels' volume."""
-        return binned.region_of(self.max_k, self.cell_volumes, tau)
 
 
 # ------------------------------------------------------------ the grid
@@ -214,7 +138,7 @@ def max_k_voxels(
     key = request.key("max_k_voxels", grid=grid.describe(), voxels=list(voxels), **extra)
     grid_map = functools.partial(_compute, cast(DH, robot), failures, voxels, dtype, chunk_size, request.k_opt, name)
     return binned.computed(
-        grid_map, refine_voxels, grid, key, RESULT_KIND, refine=refine, grid_check=grid_check, progress=progress,
+        grid_map, refine_voxels, grid, key, MaxKVoxels, refine=refine, grid_check=grid_check, progress=progress,
         cache=cache, overwrite=overwrite,
     )  # fmt: skip
 
@@ -238,47 +162,3 @@ def refine_voxels(result: MaxKVoxels, *, rounds: int = ROUNDS, iterations: int =
     """The voxel map with each voxel raised to the best local maximum of K with the tip in the voxel found."""
     lower, upper = voxel_boxes(result)
     return binned.refine_bins(result, lower, upper, "xyz", "x, y, z", rounds, iterations)
-
-
-def tip_xyz(robot, q) -> np.ndarray:
-    """The tip (..., 3) at configurations q (..., n), float64; NaN rows stay NaN."""
-    return binned.tip_position(robot, q, np.float64)
-
-
-# ------------------------------------------------------------------ HDF5
-def _voxels_to_h5(result: MaxKVoxels, root: h5py.Group) -> None:
-    scales: dict = {}
-    for axis, centres, edges in zip(AXES, result.centres, result.edges):
-        scales[axis] = (centres, f"voxel centres in {axis} (base frame), (B_{axis},)", binned.LENGTH)
-        scales[f"{axis}_edges"] = (edges, f"voxel edges in {axis} on [-R, R], (B_{axis} + 1,)", binned.LENGTH)
-    text = dict(
-        bin="voxel",
-        shape="B_x, B_y, B_z",
-        joints="all n joint angles",
-        max_k="M_k(x, y, z): the largest K_k = min_F sigma_min(^F J) over the configurations found whose tip lies in "
-        "the voxel, evaluated at argmax_q; NaN where none does, (B_x, B_y, B_z)",
-    )
-    binned.write_binned(root, result, "voxels", scales, AXES, text)
-
-
-def _voxels_from_h5(root: h5py.Group, metadata: dict) -> MaxKVoxels:
-    return MaxKVoxels(**binned.read_binned(root, metadata, ("x_edges", "y_edges", "z_edges")))
-
-
-def voxels_summary(result: MaxKVoxels) -> list[tuple[str, str]]:
-    """The best K and where, how much of the reachable volume is near it, and what refinement did."""
-    reach = result.x_edges[-1]
-    voxels = (
-        "voxels",
-        "x".join(str(b) for b in result.bins)
-        + f" on [{-reach:.4g}, {reach:.4g}]^3, {int(result.reachable.sum())} reached",
-    )
-
-    def where(index) -> str:
-        tip = tip_xyz(result.robot, result.argmax_q[index])
-        return f"(x, y, z) = ({tip[0]:.4g}, {tip[1]:.4g}, {tip[2]:.4g})"
-
-    return binned.summary_lines(result, voxels, "voxel", where)
-
-
-RESULT_KIND = hdf5.ResultKind("max_k_voxels", MaxKVoxels, _voxels_to_h5, _voxels_from_h5, summary=voxels_summary)

@@ -7,8 +7,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ftws.kernel.measures import failure_label
-from ftws.maps.curve import MaxKCurve
 from ftws.plot.style import STYLE, failure_colours, k_unit, length_unit, new_figure, result_label, save_figure
+from ftws.results.curve import MaxKCurve
 
 
 def _grid_text(grid) -> str:

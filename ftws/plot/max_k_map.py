@@ -7,11 +7,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ftws.maps.critical import SingularImage
-from ftws.maps.max_k_map import MaxKMap
 from ftws.maps.request import InvalidType, finite_number
-from ftws.maps.spatial import SpatialFTWS
-from ftws.maps.voxels import MaxKVoxels
 from ftws.plot.style import STYLE, k_unit, length_unit, new_figure, result_label, save_figure
+from ftws.results.binned import MaxKMap, MaxKVoxels
+from ftws.results.spatial import SpatialFTWS
 
 
 def _critical_points(critical) -> np.ndarray:

@@ -7,9 +7,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Annulus, Circle
 
-from ftws.maps.regions import FTRegions, ft_regions
 from ftws.plot.curve import plot_curve
 from ftws.plot.style import STYLE, UNKNOWN_LENGTH_UNIT, length_unit, new_figure, save_figure
+from ftws.results.regions import FTRegions, ft_regions
 
 
 # ----------------------------------------------------------------- figures

@@ -13,16 +13,15 @@ from collections.abc import Callable
 
 from matplotlib.figure import Figure
 
-from ftws.maps.curve import MaxKCurve
-from ftws.maps.locked import LockedJointFTWS
-from ftws.maps.max_k_map import MaxKMap
-from ftws.maps.spatial import SpatialFTWS
-from ftws.maps.task import TaskFaultTolerance
-from ftws.maps.voxels import MaxKVoxels
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
+from ftws.results.binned import MaxKMap, MaxKVoxels
+from ftws.results.curve import MaxKCurve
+from ftws.results.locked import LockedJointFTWS
+from ftws.results.spatial import SpatialFTWS
+from ftws.results.task import TaskFaultTolerance
 
 PLOTTERS: dict[type, Callable[..., Figure]] = {
     MaxKCurve: plot_curve,

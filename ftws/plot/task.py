@@ -13,8 +13,8 @@ from matplotlib.patches import Patch
 
 from ftws.kernel.grid import wrap_angle
 from ftws.kinematics import forward as kinematics
-from ftws.maps.task import TaskFaultTolerance, describe_robot
 from ftws.plot.style import STYLE, failure_colours, save_figure
+from ftws.results.task import TaskFaultTolerance, describe_robot
 
 # Cell classes: unreachable (no posture on this sheet), unacceptable, acceptable.
 CELL_COLOURS = ListedColormap(["0.35", "0.72", "1.0"])

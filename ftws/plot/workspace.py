@@ -11,9 +11,9 @@ import numpy as np
 from matplotlib.patches import Circle, Wedge
 
 from ftws.kernel.measures import failure_label
-from ftws.maps.locked import LockedJointFTWS
-from ftws.maps.spatial import SpatialFTWS
 from ftws.plot.style import STYLE, failure_colours, length_unit, new_figure, result_label, save_figure
+from ftws.results.locked import LockedJointFTWS
+from ftws.results.spatial import SpatialFTWS
 
 FTWS_COLOUR = "tab:blue"
 WORKSPACE_COLOUR = "0.88"

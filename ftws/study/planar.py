@@ -45,11 +45,11 @@ from ftws.maps.paths import (
     radial_path,
 )
 from ftws.maps.refine import max_k_at
-from ftws.maps.regions import ft_regions
 from ftws.plot.curve import plot_curve
 from ftws.plot.paths import plot_minimum_motion, plot_path
 from ftws.plot.regions import plot_regions, shade_regions
 from ftws.plot.style import STYLE, save_figure
+from ftws.results.regions import ft_regions
 
 DESIGNS_3R = tuple(f"bg2014-3r-{i}" for i in range(1, 5))
 DESIGNS_4R = tuple(f"bg2014-4r-{i}" for i in range(1, 15))

@@ -1,4 +1,4 @@
-"""Fault-tolerant regions at a threshold (Ben-Gharbia, Maciejewski & Roberts 2014).
+"""Fault-tolerant regions W(tau) of a max-K curve, and how a curve file stores them (Ben-Gharbia et al. 2014).
 
 W(tau) = { p : M_k(|p|) >= tau } is, for a planar arm, a union of annuli
 around the base.  On a curve of B distance bins a bin belongs to W when
@@ -17,7 +17,10 @@ import h5py
 import numpy as np
 
 from ftws.io.hdf5 import read_attrs, write_attrs, write_dataset
-from ftws.maps.request import catalog_design, finite_number
+
+# The one validator of the request module; it moves to the bottom validation module with the api work.
+from ftws.maps.request import finite_number
+from ftws.results.catalog import design_distance_of
 
 # Refined float64 curves sit on a K_opt plateau to ~1e-15; float32 ones to a few float32 eps.
 DEFAULT_RTOL = {"float64": 1e-9, "float32": 1e-6}
@@ -90,14 +93,6 @@ class FTRegions:
             "reach": self.reach,
             "bin_width": self.bin_width,
         }
-
-
-def design_distance_of(curve) -> float | None:
-    """The design distance of the catalog design a curve was computed for (same robot, same k), else None."""
-    entry = catalog_design(curve)
-    if getattr(curve, "center", None) is not None:
-        return None  # the catalog's design distance is from the base, not from the curve's centre
-    return None if entry is None or entry.design_distance is None else float(entry.design_distance)
 
 
 def ft_regions(curve, threshold=None, *, fraction=None, rtol: float | None = None, design_distance=None) -> FTRegions:
