@@ -52,12 +52,12 @@ from ftws.kinematics.chain import Chain
 from ftws.kinematics.forward import distance, jacobian, joint_positions, pose, position
 from ftws.kinematics.robots import DH, Planar
 from ftws.kinematics.urdf import load_urdf
-from ftws.maps.critical import SingularImage, critical_radii, singular_image
+from ftws.maps.critical import critical_radii, singular_image
 from ftws.maps.curve import max_k_curve
 from ftws.maps.ik import LockedReach, reach_with_locked
 from ftws.maps.locked import closure_values, locked_joint_ftws
 from ftws.maps.max_k_map import max_k_map
-from ftws.maps.paths import MinimumMotion, RadialPath, minimum_joint_motion, radial_path
+from ftws.maps.paths import minimum_joint_motion, radial_path
 from ftws.maps.refine import max_k_at, refine_curve
 from ftws.maps.spatial import spatial_ftws
 from ftws.maps.task import task_fault_tolerance
@@ -67,9 +67,11 @@ from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_s
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 from ftws.results.binned import MaxKMap, MaxKVoxels, Region
+from ftws.results.critical import SingularImage
 from ftws.results.curve import MaxKCurve
 from ftws.results.kinds import load, save
 from ftws.results.locked import LockedJointFTWS
+from ftws.results.paths import MinimumMotion, RadialPath
 from ftws.results.regions import FTRegions, ft_regions
 from ftws.results.spatial import SpatialFTWS
 from ftws.results.task import TaskFaultTolerance

@@ -6,7 +6,7 @@ import argparse
 import json
 
 from ftws.cli.common import Command, out
-from ftws.io.hdf5 import check_file
+from ftws.io.hdf5 import check_file, file_digest_differences
 from ftws.results.kinds import KINDS, load, read_header
 
 
@@ -42,11 +42,16 @@ def run(args) -> int:
     for key, value in header.metadata.items():
         out(f"  {key + ':':<16} {_format_value(value)}")
     entry = KINDS.get(header.kind)
-    result = load(args.file)  # every check of the file (ValueError naming what failed), whatever its kind
-    if entry is not None and entry.summary is not None:
-        out("summary:")
-        for label, text in entry.summary(result):
-            out(f"  {label + ':':<16} {text}")
+    if entry is None:  # a kind of another ftws: its digest is still checked
+        differences = file_digest_differences(args.file)
+        if differences:
+            raise ValueError(f"{header.path} fails its digest ({'; '.join(differences)})")
+    else:
+        result = load(args.file)  # every check of the file (a ValueError naming what failed)
+        if entry.summary is not None:
+            out("summary:")
+            for label, text in entry.summary(result):
+                out(f"  {label + ':':<16} {text}")
     out("datasets:")
     for name, (shape, dtype) in header.datasets.items():
         out(f"  {name + ':':<16} {dtype} {shape}")

@@ -445,6 +445,12 @@ def digest_differences(f: h5py.File) -> list[str]:
     return out
 
 
+def file_digest_differences(path) -> list[str]:
+    """:func:`digest_differences` of the result file ``path`` (empty when it matches, or has no digest)."""
+    with _open(Path(path).expanduser()) as f:
+        return _safe_differences(f)
+
+
 def check_file(path, kinds: dict[str, ResultKind]) -> list[tuple[str, str]]:
     """Every check of a result file, one (check, outcome) line each, for ``ftws info --verify``.
 

@@ -10,8 +10,8 @@ from matplotlib.patches import Arc
 from ftws.kernel import measures
 from ftws.kernel.grid import wrap_angle
 from ftws.kinematics import forward as kinematics
-from ftws.maps.paths import MinimumMotion, RadialPath
 from ftws.plot.style import STYLE, length_unit, new_figure, result_label, save_figure
+from ftws.results.paths import MinimumMotion, RadialPath
 
 
 # ----------------------------------------------------------------- figure
