@@ -19,13 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from ftws.io.results import load
 from ftws.kernel.measures import failure_label, relative_manipulability
 from ftws.kinematics.forward import joint_positions, position
 from ftws.kinematics.robots import DH, Planar
-from ftws.maps.curve import MaxKCurve
-from ftws.maps.max_k_map import MaxKMap
-from ftws.maps.voxels import MaxKVoxels
+from ftws.results.binned import MaxKMap, MaxKVoxels
+from ftws.results.curve import MaxKCurve
+from ftws.results.kinds import load
 
 # Points drawn for a solid of revolution, at most: enough for a smooth solid, few enough for a browser.
 MAX_POINTS = 100_000
