@@ -8,6 +8,7 @@ module named after it, in a subpackage by layer:
 * ``ftws.maps``: max-K curves, refinement, regions, paths, locked-joint FTWS, critical values,
   spatial cross-sections;
 * ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
+* ``ftws.platforms``: Gough-Stewart platforms, their designs and pose-workspace maps;
 * ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
 * ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
 
@@ -61,8 +62,12 @@ from ftws.maps.regions import FTRegions, ft_regions
 from ftws.maps.spatial import SpatialFTWS, spatial_ftws
 from ftws.maps.task import TaskFaultTolerance, task_fault_tolerance
 from ftws.maps.voxels import MaxKVoxels, max_k_voxels
+from ftws.platforms.maps import platform_map
+from ftws.platforms.model import StewartPlatform
+from ftws.platforms.results import PlatformMap
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
+from ftws.plot.platform import plot_platform_3d, plot_platform_comparison, plot_platform_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
@@ -79,12 +84,14 @@ __all__ = [
     "MaxKVoxels",
     "MinimumMotion",
     "Planar",
+    "PlatformMap",
     "PlanarDesign",
     "RadialPath",
     "Region",
     "ScrewDesign",
     "SingularImage",
     "SpatialFTWS",
+    "StewartPlatform",
     "TaskFaultTolerance",
     "__version__",
     "arm_from_jacobian",
@@ -115,9 +122,13 @@ __all__ = [
     "optimal_jacobian_4r",
     "optimal_relative_manipulability",
     "planar_design",
+    "platform_map",
     "plot_curve",
     "plot_locked_ftws",
     "plot_max_k_map",
+    "plot_platform_3d",
+    "plot_platform_comparison",
+    "plot_platform_slices",
     "plot_spatial_ftws",
     "plot_task",
     "plot_voxel_scatter",

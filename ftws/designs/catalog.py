@@ -29,6 +29,8 @@ from ftws.designs import screws
 from ftws.kinematics.chain import ROBOTS, AnyRobot, Chain
 from ftws.kinematics.robots import DH, Planar, check_failures
 from ftws.kinematics.urdf import URDF_SUFFIX, load_urdf
+from ftws.platforms.designs import catalog_platforms
+from ftws.platforms.model import StewartPlatform
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -216,6 +218,9 @@ def _entries() -> dict[str, CatalogEntry]:
             ),
         )
     )
+    # Gough-Stewart platforms (ftws.platforms): robot is a StewartPlatform, failures are struts lost.
+    for fields in catalog_platforms():
+        add(CatalogEntry(**fields))
     return out
 
 
@@ -341,7 +346,9 @@ paper's Robot numbers: ``bg2014-4r-3`` is its Robot 3, (L_d, L_a, L_a, L_b)), ``
 ``bg2014-8dof`` (the spatial 8R design of Ben-Gharbia et al. 2014, Section VI, read off their published
 6 x 8 Jacobian), ``pk1996-8dof`` (the dextrous 8-DOF arm of Paredis & Khosla 1996, Table 2), and the real
 arms ``franka-panda`` (the Franka Emika Panda, a modified DH table), ``kuka-iiwa14``, ``ur5``, ``ur5e`` and
-``kinova-gen3`` (the manufacturers' tables, each entry's ``reference`` names it).
+``kinova-gen3`` (the manufacturers' tables, each entry's ``reference`` names it), and the Gough-Stewart
+platforms ``ogsp-4-4``, ``ogsp-5-4``, ``ogsp-5-3``, ``ogsp-4-3`` (7 struts), ``ogsp-3-3`` and ``hexapod-6-6``
+(:class:`ftws.StewartPlatform`; ``failures`` counts struts lost).
 ``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
 
 
@@ -363,6 +370,7 @@ _TOP_KEYS = (
     "urdf",
     "base",
     "tip",
+    "platform",
 )
 _DH_KEYS = (
     "convention",
@@ -377,6 +385,7 @@ _DH_KEYS = (
     "tool",
 )
 _PLANAR_KEYS = ("lengths",)
+_PLATFORM_KEYS = ("base", "platform", "stroke", "home", "length_scale")
 
 
 def _number(where: str, value, *, positive=False) -> float:
@@ -465,7 +474,26 @@ def urdf_entry(path, base_link=None, tip_link=None) -> CatalogEntry:
     return CatalogEntry(name=name, robot=robot, description="; ".join(robot.notes), source=os.fspath(path))
 
 
+def _platform_from_table(doc: dict) -> StewartPlatform:
+    table = _table("platform", doc["platform"], _PLATFORM_KEYS)
+    for key in ("base", "platform", "stroke"):
+        if key not in table:
+            raise ValueError(f"platform.{key} is missing")
+    try:
+        return StewartPlatform(
+            base=table["base"],
+            platform=table["platform"],
+            stroke=tuple(table["stroke"]),
+            home=table.get("home"),
+            length_scale=table.get("length_scale", 1.0),
+        )
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"platform: {exc}") from None
+
+
 def _robot_from_table(doc: dict, folder: pathlib.Path | None = None) -> AnyRobot:
+    if "platform" in doc:
+        return _platform_from_table(doc)  # type: ignore[return-value]
     if "urdf" in doc and folder is not None:
         return _robot_from_urdf(doc, folder)
     for key in ("urdf", "base", "tip"):
@@ -536,6 +564,16 @@ def _entry_from_table(doc, default_name: str, folder: pathlib.Path | None = None
     failures = doc.get("failures", 1)
     if isinstance(failures, bool) or not isinstance(failures, int):
         raise ValueError(f"failures must be an integer, got {failures!r}")
+    if isinstance(robot, StewartPlatform):
+        if failures or robot.n_struts > 6:
+            robot.check_failures(failures)
+        return CatalogEntry(
+            name=_text("name", doc.get("name", default_name)),
+            robot=robot,
+            failures=failures,
+            reference=_text("reference", doc.get("reference", "")),
+            description=_text("description", doc.get("description", "")),
+        )
     if robot.n_joints <= robot.task_dim:
         raise ValueError(
             f"the arm is not redundant: {robot.n_joints} joint{'s' if robot.n_joints > 1 else ''} for a "
@@ -611,6 +649,12 @@ def load_robot_file(path) -> CatalogEntry:
 def robot_file_dict(entry: CatalogEntry) -> dict:
     """The robot-file document of an entry (angles in radians); :func:`load_robot_file` inverts it."""
     robot = entry.robot
+    if isinstance(robot, StewartPlatform):
+        desc = robot.describe()
+        table = {key: desc[key] for key in ("base", "platform", "home", "length_scale")}
+        table["stroke"] = [desc["l_min"], desc["l_max"]]
+        about = {key: getattr(entry, key) for key in ("reference", "description") if getattr(entry, key)}
+        return {"name": entry.name, "failures": entry.failures, "platform": table, **about}
     if isinstance(robot, Chain):
         raise ValueError(
             f"{entry.name}: a serial chain is not written as a robot file; write one that points to its URDF "
@@ -670,7 +714,7 @@ def write_robot_file(entry, path) -> pathlib.Path:
     if path.suffix.lower() == ".json":
         text = json.dumps(doc, indent=2) + "\n"
     elif path.suffix.lower() == ".toml":
-        tables = {k: doc.pop(k) for k in ("dh", "planar") if k in doc}
+        tables = {k: doc.pop(k) for k in ("dh", "planar", "platform") if k in doc}
         lines = [f"{key} = {_toml_value(value)}" for key, value in doc.items()]
         for name, table in tables.items():
             lines += ["", f"[{name}]"] + [f"{key} = {_toml_value(value)}" for key, value in table.items()]
@@ -694,6 +738,8 @@ def resolve(spec) -> CatalogEntry:
         return spec
     if isinstance(spec, ROBOTS):
         return CatalogEntry(name="custom", robot=spec)
+    if isinstance(spec, StewartPlatform):
+        return CatalogEntry(name=spec.name or "custom", robot=spec, failures=min(1, spec.n_struts - 6))  # type: ignore[arg-type]
     if isinstance(spec, os.PathLike) and os.fspath(spec).lower().endswith(URDF_SUFFIX):
         return urdf_entry(spec)
     if isinstance(spec, os.PathLike):

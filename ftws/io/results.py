@@ -12,12 +12,14 @@ from pathlib import Path
 from ftws.io import hdf5
 from ftws.io.hdf5 import ResultKind
 from ftws.maps import curve, locked, max_k_map, spatial, task, voxels
+from ftws.platforms import results as platform_results
 
 KINDS: dict[str, ResultKind] = {
     entry.kind: entry for entry in (curve.RESULT_KIND, locked.RESULT_KIND, spatial.RESULT_KIND, max_k_map.RESULT_KIND)
 }
 KINDS[voxels.RESULT_KIND.kind] = voxels.RESULT_KIND
 KINDS[task.RESULT_KIND.kind] = task.RESULT_KIND
+KINDS[platform_results.RESULT_KIND.kind] = platform_results.RESULT_KIND
 
 
 def kind_of(result) -> ResultKind:

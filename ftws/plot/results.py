@@ -19,8 +19,10 @@ from ftws.maps.max_k_map import MaxKMap
 from ftws.maps.spatial import SpatialFTWS
 from ftws.maps.task import TaskFaultTolerance
 from ftws.maps.voxels import MaxKVoxels
+from ftws.platforms.results import PlatformMap
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_slices
+from ftws.plot.platform import plot_platform_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
@@ -31,6 +33,7 @@ PLOTTERS: dict[type, Callable[..., Figure]] = {
     MaxKMap: plot_max_k_map,
     MaxKVoxels: plot_voxel_slices,
     TaskFaultTolerance: plot_task,
+    PlatformMap: plot_platform_slices,
 }
 
 

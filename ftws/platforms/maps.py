@@ -1,0 +1,349 @@
+"""Maps of a platform's fault tolerance over its pose workspace, streamed on the one grid engine.
+
+The grid runs over the six pose coordinates [x, y, z, roll, pitch, yaw]
+(a :class:`ftws.JointGrid` with one "joint" per coordinate).  Three of them
+are *binned*: the cell centres of the map, one grid point per cell; the
+others are either held at one value or *swept* over a set, and every cell
+keeps the worst (and best) case over its set.  Per pose the kernel builds
+the rows of M (:func:`ftws.platforms.model.strut_rows`), checks the
+strokes, and evaluates the reduced sigma_6 of every failure set with the
+serial arms' column-form kernel (:func:`ftws.kernel.measures.reduced_sigma_min_columns`,
+on the columns of J = M^T) and the relative manipulability with
+:func:`ftws.platforms.model.relative_manipulability_rows`; the engine folds
+them into per-cell minima and maxima with the pose attaining them.  Nothing
+but the per-cell carry is kept: memory is bounded by the cells, not the grid.
+
+* ``workspace="position"``: cells over (x, y, z) at one orientation (the
+  constant-orientation workspace);
+* ``workspace="orientation"``: cells over (roll, pitch, yaw) at one position;
+* ``workspace="total-orientation"``: cells over (x, y, z), each swept over a
+  grid of orientations (a box of roll, pitch, yaw, endpoints included); a
+  cell is reachable when every orientation of the set is (Merlet's
+  total-orientation workspace), and its values are the worst case over the set.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.designs.catalog import CatalogEntry, resolve
+from ftws.io.cache import cached
+from ftws.io.provenance import provenance
+from ftws.kernel import engine, measures
+from ftws.kernel.grid import JointGrid
+from ftws.maps.request import dtype_of
+from ftws.platforms.model import (
+    StewartPlatform,
+    as_pose,
+    pose_vector,
+    reduced_sigmas_numpy,
+    relative_manipulability_rows,
+    strut_rows,
+    within_strokes_rows,
+)
+from ftws.platforms.results import RESULT_KIND, WORKSPACES, PlatformMap
+
+DEFAULT_CELLS = (16, 16, 16)
+DEFAULT_CHUNK = 1 << 10
+DEFAULT_TILT = math.radians(10)
+DEFAULT_ORIENTATIONS = ((-DEFAULT_TILT, DEFAULT_TILT), (-DEFAULT_TILT, DEFAULT_TILT), (0.0, 0.0))
+DEFAULT_SAMPLES = (3, 3, 1)
+DEFAULT_ORIENTATION_RANGE = math.radians(30)
+MAX_POSES = 2**31 - 1  # the kernel numbers the poses in int32
+
+
+# ------------------------------------------------------------ the front door
+def platform_of(platform) -> tuple[StewartPlatform, CatalogEntry | None]:
+    """The platform (and its catalog entry) of a :class:`ftws.StewartPlatform`, an entry, a name or a robot file."""
+    if isinstance(platform, StewartPlatform):
+        return platform, None
+    entry = resolve(platform)
+    if not isinstance(entry.robot, StewartPlatform):
+        raise TypeError(f"platform must be a Gough-Stewart platform (ftws.StewartPlatform), got {entry.name!r}, "
+                        f"a {type(entry.robot).__name__}")  # fmt: skip
+    return entry.robot, entry
+
+
+def _triple(name: str, value, what: str) -> tuple[float, float, float]:
+    try:
+        x = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {what}, got {value!r}") from None
+    if x.shape != (3,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return (float(x[0]), float(x[1]), float(x[2]))
+
+
+def _ranges(name: str, value, closed: bool) -> tuple[tuple[float, float], ...]:
+    try:
+        x = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be three (lo, hi) ranges, got {value!r}") from None
+    if x.shape != (3, 2) or not np.all(np.isfinite(x)) or np.any(x[:, 0] > x[:, 1] if closed else x[:, 0] >= x[:, 1]):
+        relation = "lo <= hi" if closed else "lo < hi"
+        raise ValueError(f"{name} must be three finite (lo, hi) ranges with {relation}, got {value!r}")
+    return tuple((float(lo), float(hi)) for lo, hi in x)
+
+
+def _counts(name: str, value) -> tuple[int, int, int]:
+    try:
+        counts = tuple(value)
+    except TypeError:
+        raise TypeError(f"{name} must be three positive integers, got {value!r}") from None
+    if len(counts) != 3 or any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1 for c in counts):
+        raise ValueError(f"{name} must be three positive integers, got {value!r}")
+    return (int(counts[0]), int(counts[1]), int(counts[2]))
+
+
+def workspace_box(platform: StewartPlatform, orientation) -> tuple[tuple[float, float], ...]:
+    """A box holding every position reachable at ``orientation`` (roll, pitch, yaw): ((lo, hi),) * 3.
+
+    Strut i reaches only positions p with |p - c_i| <= l_max,i, c_i = a_i - R b_i:
+    the intersection of the boxes c_i -+ l_max,i.
+    """
+    _, r = as_pose(np.concatenate([np.zeros(3), orientation]))
+    centres = platform.base - platform.platform @ r.T
+    lo = np.max(centres - platform.l_max[:, None], axis=0)
+    hi = np.min(centres + platform.l_max[:, None], axis=0)
+    return tuple((float(a), float(b)) for a, b in zip(lo, hi))
+
+
+def _cell_axis(lo: float, hi: float, cells: int) -> tuple[float, float, np.ndarray]:
+    """The first and last cell centre of ``cells`` cells on [lo, hi], and the edges."""
+    edges = np.linspace(lo, hi, cells + 1)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    return float(centres[0]), float(centres[-1]), edges
+
+
+def pose_grid(workspace: str, cells, box, orientation, position, orientations, samples):
+    """(the grid over [x, y, z, roll, pitch, yaw], the binned axes, the cells' edges)."""
+    lower, upper, resolution, edges = [0.0] * 6, [0.0] * 6, [1] * 6, []
+    binned = (3, 4, 5) if workspace == "orientation" else (0, 1, 2)
+    bin_ranges = orientations if workspace == "orientation" else box
+    for axis, (lo, hi), count in zip(binned, bin_ranges, cells):
+        lower[axis], upper[axis], e = _cell_axis(lo, hi, count)
+        resolution[axis] = count
+        edges.append(e)
+    held = [a for a in range(6) if a not in binned]
+    if workspace == "position":
+        values = dict(zip(held, orientation))
+    elif workspace == "orientation":
+        values = dict(zip(held, position))
+    else:
+        values = {}
+        for axis, (lo, hi), count in zip(held, orientations, samples):
+            if count == 1 or lo == hi:
+                values[axis] = 0.5 * (lo + hi)
+            else:
+                lower[axis], upper[axis], resolution[axis] = lo, hi, count  # closed: the extremes are in the set
+    for axis, value in values.items():
+        lower[axis] = upper[axis] = value
+    grid = JointGrid(6, tuple(range(6)), tuple(resolution), tuple(lower), tuple(upper), (False,) * 6, (0.0,) * 6)
+    return grid, binned, tuple(edges)
+
+
+# ------------------------------------------------------------ the kernel
+def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
+    """Per pose of a chunk: strokes, K_k and min_F rho, and the cell it falls in (a kernel of engine.scan)."""
+    parameters = replicated
+    dtype = parameters[0].dtype
+    poses = chunk.points(dtype)  # (P, 6)
+    coordinates = [poses[:, a] for a in range(6)]
+    # The pose's cell: its digits along the binned axes (last axis fastest, as the grid numbers its points).
+    index = chunk.number * chunk.layout.points + jnp.arange(chunk.layout.points, dtype=jnp.int32)
+    digits = [None] * 6
+    rest = index
+    for axis in reversed(range(6)):
+        digits[axis] = rest % resolution[axis]
+        rest = rest // resolution[axis]
+    cell = functools.reduce(lambda acc, a: acc * resolution[a] + digits[a], binned[1:], digits[binned[0]])
+    rows, lengths = strut_rows(parameters, coordinates[:3], coordinates[3:], jnp)
+    inside = within_strokes_rows(parameters, lengths, jnp)
+    k = functools.reduce(jnp.minimum, measures.reduced_sigma_min_columns(rows, failures, dtype))
+    rho = functools.reduce(jnp.minimum, relative_manipulability_rows(rows, failures, jnp))
+    low = jnp.asarray(-jnp.inf, dtype)
+    k, rho = jnp.where(inside, k, low), jnp.where(inside, rho, low)
+
+    def pose(point):
+        return chunk.points_at(point, dtype)
+
+    return {
+        "k_worst": engine.Contribution(k, cell, pose),
+        "k_best": engine.Contribution(k, cell, pose),
+        "rho_worst": engine.Contribution(rho, cell),
+        "rho_best": engine.Contribution(rho, cell),
+        "reachable_any": engine.Contribution(inside, cell),
+    }
+
+
+def scan_poses(platform: StewartPlatform, failures: int, grid: JointGrid, binned, dtype, chunk_size: int,
+               progress: bool) -> dict:  # fmt: skip
+    """The engine's per-cell carry over ``grid``: Extremes for k and rho (worst and best), reachable_any."""
+    cells = tuple(grid.resolution[a] for a in binned)
+    spec = {
+        "k_worst": engine.Min(cells, np.dtype(dtype), payload=(6,)),
+        "k_best": engine.Max(cells, np.dtype(dtype), payload=(6,)),
+        "rho_worst": engine.Min(cells, np.dtype(dtype)),
+        "rho_best": engine.Max(cells, np.dtype(dtype)),
+        "reachable_any": engine.Or(cells),
+    }
+    with measures.precision(dtype):
+        return engine.scan(
+            _pose_kernel,
+            spec,
+            grid,
+            chunk_size,
+            platform.kernel_parameters(dtype),
+            statics=dict(failures=failures, resolution=tuple(grid.resolution), binned=tuple(binned)),
+            progress=progress,
+            desc=f"platform map k={failures}",
+            name="platform_step",
+            cpu_chunk=measures.cpu_chunk_limit(6),
+        )
+
+
+# ------------------------------------------------------------------ public
+def platform_map(
+    platform,
+    failures: int | None = None,
+    workspace: str = "position",
+    cells=DEFAULT_CELLS,
+    *,
+    box=None,
+    orientation=None,
+    position=None,
+    orientations=None,
+    samples=DEFAULT_SAMPLES,
+    dtype=None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = True,
+    name: str | None = None,
+    cache=None,
+    overwrite: bool = False,
+) -> PlatformMap:
+    """A Gough-Stewart platform's fault tolerance over its pose workspace: worst-case K_k and rho per cell.
+
+    ``platform``: an :class:`ftws.StewartPlatform`, its catalog entry or
+    name (``"ogsp-4-4"``) or a robot file.  ``failures`` k struts lost,
+    1 <= k <= n - 6 (default the entry's, else 1).  ``workspace``:
+
+    * ``"position"`` (default): ``cells`` = (B_x, B_y, B_z) over ``box``
+      ((lo, hi) per axis, length; default :func:`workspace_box`, which holds
+      every reachable position) at ``orientation`` (roll, pitch, yaw in
+      radians; default the home pose's);
+    * ``"orientation"``: ``cells`` = (B_roll, B_pitch, B_yaw) over
+      ``orientations`` ((lo, hi) radians per angle; default -+30 degrees
+      each) at ``position`` (default the home pose's);
+    * ``"total-orientation"``: cells over ``box`` as for "position", each
+      with the orientations of a ``samples`` = (S_roll, S_pitch, S_yaw)
+      grid over ``orientations`` (closed ranges; default roll and pitch
+      -+10 degrees, yaw 0, samples (3, 3, 1)).
+
+    The values are per cell the worst case (and the best) over its poses,
+    NaN where some pose is outside the strokes (:class:`ftws.PlatformMap`).
+    ``dtype`` float32 (default) or float64; ``chunk_size`` poses per
+    streamed chunk (no effect on the values); ``cache`` an HDF5 file that
+    holds the result (loaded when it holds this request, else computed and
+    written), ``overwrite`` to recompute it.
+
+    Example::
+
+        m = ftws.platform_map("ogsp-4-4", 1, cells=(8, 8, 8))
+        m.region(0.5).fraction  # share of the reachable volume keeping rho >= 0.5 after any one strut failure
+    """
+    gsp, entry = platform_of(platform)
+    if failures is None:
+        failures = entry.failures if entry is not None and entry.failures else 1
+    failures = gsp.check_failures(failures)
+    if workspace not in WORKSPACES:
+        raise ValueError(f"workspace must be one of {', '.join(map(repr, WORKSPACES))}, got {workspace!r}")
+    cells = _counts("cells", cells)
+    home = pose_vector(gsp.home)
+    orientation = _triple("orientation", home[3:] if orientation is None else orientation, "(roll, pitch, yaw) in rad")
+    position = _triple("position", home[:3] if position is None else position, "(x, y, z)")
+    if orientations is None:
+        centre = orientation if workspace == "total-orientation" else home[3:]
+        spread = DEFAULT_TILT if workspace == "total-orientation" else DEFAULT_ORIENTATION_RANGE
+        widths = (spread, spread, 0.0 if workspace == "total-orientation" else spread)
+        orientations = tuple((c - w, c + w) for c, w in zip(centre, widths))
+    orientations = _ranges("orientations", orientations, closed=workspace == "total-orientation")
+    centre_orientation = tuple(0.5 * (lo + hi) for lo, hi in orientations)
+    if box is None:
+        box = workspace_box(gsp, orientation if workspace == "position" else centre_orientation)
+    box = _ranges("box", box, closed=False)
+    samples = _counts("samples", samples)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    dtype = dtype_of(dtype)
+    grid, binned, edges = pose_grid(workspace, cells, box, orientation, position, orientations, samples)
+    if grid.size > MAX_POSES:
+        raise ValueError(
+            f"cells {cells} and samples {samples} give {grid.size:,} poses, more than 2^31 - 1; lower them"
+        )
+    name = name if name is not None else (entry.name if entry is not None else gsp.name)
+    key = {
+        "kind": RESULT_KIND.kind,
+        "platform": gsp.describe(),
+        "failures": failures,
+        "workspace": workspace,
+        "grid": grid.describe(),
+        "dtype": str(dtype),
+    }
+
+    def compute() -> PlatformMap:
+        result = _compute(gsp, failures, workspace, grid, binned, edges, dtype, int(chunk_size), progress, name)
+        result.metadata["request"] = key
+        return result
+
+    return compute() if cache is None else cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+
+
+def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, progress, name) -> PlatformMap:
+    start = time.perf_counter()
+    carry = scan_poses(gsp, failures, grid, binned, dtype, chunk_size, progress)
+    worst, best = carry["k_worst"], carry["k_best"]
+    reachable = np.isfinite(worst.value) & (worst.value > -np.inf)
+    some = np.asarray(carry["reachable_any"])
+    cells = reachable.shape
+    worst_pose = np.where(reachable[..., None], worst.payload.astype(np.float64), np.nan)
+    best_pose = np.where(some[..., None], best.payload.astype(np.float64), np.nan)
+    # The sigmas at the worst pose, again on the host in float64 (numpy SVD): k_worst is their minimum exactly.
+    flat = np.where(reachable[..., None], worst_pose, pose_vector(gsp.home)).reshape(-1, 6)
+    sigmas = reduced_sigmas_numpy(gsp, flat, failures).reshape(cells + (-1,))
+    sigmas[~reachable] = np.nan
+    k_worst = np.where(reachable, sigmas.min(axis=-1), np.nan)
+
+    def finite(extreme, where):
+        return np.where(where, np.asarray(extreme.value, dtype=np.float64), np.nan)
+
+    meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(
+        chunk_size=engine.chunk_size_used(chunk_size, measures.cpu_chunk_limit(6)),
+        grid_size=grid.size,
+        **{k: v for k, v in engine.describe().items() if k != "devices"},
+    )
+    return PlatformMap(
+        platform=gsp,
+        failures=failures,
+        workspace=workspace,
+        grid=grid,
+        binned=tuple(binned),
+        edges=edges,
+        reachable=reachable,
+        reachable_any=some,
+        k_worst=k_worst,
+        k_best=finite(best, some),
+        rho_worst=finite(carry["rho_worst"], reachable),
+        rho_best=finite(carry["rho_best"], some),
+        worst_pose=worst_pose,
+        best_pose=best_pose,
+        sigmas=sigmas,
+        dtype=str(dtype),
+        metadata=meta,
+        name=name,
+    )
