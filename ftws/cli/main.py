@@ -19,7 +19,7 @@ import sys
 import warnings
 
 from ftws._version import __version__
-from ftws.cli import curve, info, paper, plot, robots, task, workspace
+from ftws.cli import curve, info, paper, platform, plot, robots, task, workspace
 from ftws.cli import map as map_command
 from ftws.cli.common import ROBOT_HELP, Command, Parser, UsageError, add_link_options, finish_robot, one_line, warn
 
@@ -27,6 +27,7 @@ COMMANDS: list[Command] = [
     curve.COMMAND,
     workspace.COMMAND,
     map_command.COMMAND,
+    platform.COMMAND,
     task.COMMAND,
     paper.COMMAND,
     plot.COMMAND,

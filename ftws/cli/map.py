@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ftws.cli import platform as platform_command
 from ftws.cli.common import (
     DEFAULT_RESULTS,
     ROBOT_OPTIONS,
@@ -29,6 +30,7 @@ from ftws.cli.common import (
 from ftws.maps.max_k_map import DEFAULT_CELLS, map_summary, max_k_map
 from ftws.maps.request import map_request
 from ftws.maps.voxels import DEFAULT_VOXELS, MaxKVoxels, max_k_voxels, voxels_summary
+from ftws.platforms.model import StewartPlatform
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 
 # The Python parameters of max_k_map / max_k_voxels that an option sets.
@@ -99,6 +101,8 @@ def map_file_bytes(robot, failures: int, bins) -> int:
 
 def run(args) -> int:
     entry = args.robot
+    if isinstance(entry.robot, StewartPlatform):  # a platform's position map; `ftws platform` has every option
+        return platform_command.run_from_map(args)
     dtype = dtype_of(args)
     voxels = args.voxels is not None
     bins = args.voxels if voxels else (args.cells or DEFAULT_CELLS)
