@@ -24,7 +24,11 @@ FIGURES = {
     "real_arms": ["franka-panda-k1.png", "ur5-k1.png", "ur5-ftws-k1.png"],
     "spatial_design": ["bg2014-8dof-global-k1.png"],
     "dextrous_ftws": ["pk1996-8dof-dextrous-k1.png"],
-    "platforms": ["ogsp-4-4-platform-position-k1.png", "ogsp-4-4-platform-position-k1-3d.png", "platforms-comparison.png"],
+    "platforms": [
+        "ogsp-4-4-platform-position-k1.png",
+        "ogsp-4-4-platform-position-k1-3d.png",
+        "platforms-comparison.png",
+    ],
 }
 
 

@@ -621,7 +621,12 @@ def load_robot_file(path) -> CatalogEntry:
     ``ftws[urdf]``) with optional ``"base"`` and ``"tip"`` link names: the
     chain of :func:`ftws.load_urdf`, named after the URDF's robot unless
     ``"name"`` is given; ``task``, ``length_scale`` and ``limits`` (which
-    replace the URDF's) apply to it too.
+    replace the URDF's) apply to it too.  A Gough-Stewart platform is
+    ``"platform": {"base": [[x, y, z], ...], "platform": [[x, y, z], ...],
+    "stroke": [l_min, l_max], "home": [x, y, z, roll, pitch, yaw] or a 4 x 4
+    transform, "length_scale": 1.0}`` (home and length_scale optional; each
+    stroke bound a number or one per strut) instead of ``"dh"``, with
+    ``"failures"`` the struts lost (0 for a 6-strut platform).
     Any malformed file raises a ValueError naming the file and the bad key
     or value.
     """

@@ -41,7 +41,6 @@ from ftws.platforms.model import (
     StewartPlatform,
     as_pose,
     pose_vector,
-    reduced_sigmas_numpy,
     relative_manipulability_rows,
     strut_rows,
     within_strokes_rows,
@@ -55,6 +54,7 @@ DEFAULT_ORIENTATIONS = ((-DEFAULT_TILT, DEFAULT_TILT), (-DEFAULT_TILT, DEFAULT_T
 DEFAULT_SAMPLES = (3, 3, 1)
 DEFAULT_ORIENTATION_RANGE = math.radians(30)
 MAX_POSES = 2**31 - 1  # the kernel numbers the poses in int32
+PAD_POSES = 1 << 10
 
 
 # ------------------------------------------------------------ the front door
@@ -177,20 +177,18 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
         "k_best": engine.Contribution(k, cell, pose),
         "rho_worst": engine.Contribution(rho, cell),
         "rho_best": engine.Contribution(rho, cell),
-        "reachable_any": engine.Contribution(inside, cell),
     }
 
 
 def scan_poses(platform: StewartPlatform, failures: int, grid: JointGrid, binned, dtype, chunk_size: int,
                progress: bool) -> dict:  # fmt: skip
-    """The engine's per-cell carry over ``grid``: Extremes for k and rho (worst and best), reachable_any."""
+    """The engine's per-cell carry over ``grid``: Extremes for k and rho, worst and best (-inf: unreachable)."""
     cells = tuple(grid.resolution[a] for a in binned)
     spec = {
         "k_worst": engine.Min(cells, np.dtype(dtype), payload=(6,)),
         "k_best": engine.Max(cells, np.dtype(dtype), payload=(6,)),
         "rho_worst": engine.Min(cells, np.dtype(dtype)),
         "rho_best": engine.Max(cells, np.dtype(dtype)),
-        "reachable_any": engine.Or(cells),
     }
     with measures.precision(dtype):
         return engine.scan(
@@ -308,13 +306,17 @@ def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, p
     carry = scan_poses(gsp, failures, grid, binned, dtype, chunk_size, progress)
     worst, best = carry["k_worst"], carry["k_best"]
     reachable = np.isfinite(worst.value) & (worst.value > -np.inf)
-    some = np.asarray(carry["reachable_any"])
+    some = best.value > -np.inf  # the best over the set is -inf only where no pose of it is reachable
     cells = reachable.shape
     worst_pose = np.where(reachable[..., None], worst.payload.astype(np.float64), np.nan)
     best_pose = np.where(some[..., None], best.payload.astype(np.float64), np.nan)
-    # The sigmas at the worst pose, again on the host in float64 (numpy SVD): k_worst is their minimum exactly.
+    # The sigmas at each cell's worst pose, by the measures' kernel on J = M^T (k_worst is their minimum
+    # exactly).  The batch is padded to a multiple of PAD_POSES, so that maps of similar sizes share
+    # its compiled program.
     flat = np.where(reachable[..., None], worst_pose, pose_vector(gsp.home)).reshape(-1, 6)
-    sigmas = reduced_sigmas_numpy(gsp, flat, failures).reshape(cells + (-1,))
+    padded = np.concatenate([flat, np.broadcast_to(flat[:1], (-len(flat) % PAD_POSES, 6))])
+    sigmas = gsp.reduced_sigmas(padded, failures, dtype=dtype)[: len(flat)].astype(np.float64)
+    sigmas = sigmas.reshape(cells + (-1,))
     sigmas[~reachable] = np.nan
     k_worst = np.where(reachable, sigmas.min(axis=-1), np.nan)
 

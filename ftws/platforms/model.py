@@ -330,21 +330,6 @@ class StewartPlatform:
         return f"StewartPlatform({self.n_struts} struts{', ' + repr(self.name) if self.name else ''})"
 
 
-def reduced_sigmas_numpy(platform: StewartPlatform, poses, failures: int, block: int = 256) -> np.ndarray:
-    """^F sigma_6 (P, C) at poses (P, 6) by numpy SVD in float64, ``block`` poses at a time (bounded memory).
-
-    The maps evaluate the winning poses of their cells with it: a reference computation, and no
-    compile for a batch shape of its own.
-    """
-    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 6)
-    keep = np.asarray([[i for i in range(platform.n_struts) if i not in f] for f in platform.failure_sets(failures)])
-    out = np.empty((poses.shape[0], keep.shape[0]))
-    for lo in range(0, poses.shape[0], block):
-        m = platform.inverse_jacobian(poses[lo : lo + block])
-        out[lo : lo + block] = np.linalg.svd(m[:, keep, :], compute_uv=False)[..., -1]
-    return out
-
-
 # ------------------------------------------------------------ compiled kernels (structure of arrays)
 def _cross(u, v):
     return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])

@@ -139,7 +139,7 @@ class PlatformMap:
 
 # ------------------------------------------------------------------ summary
 def platform_summary(result: PlatformMap) -> list[tuple[str, str]]:
-    """What the map holds, the reachable volume, the best worst-case K and rho and where, and W(tau)."""
+    """What the map holds, the reachable volume, the best worst-case K and rho and where, W(0.5) and W(0.9 bound)."""
     unit = "rad^3" if result.workspace == "orientation" else "length^3"
     bins = "x".join(str(b) for b in result.bins)
     lines = [
@@ -160,7 +160,7 @@ def platform_summary(result: PlatformMap) -> list[tuple[str, str]]:
                   f"k = {result.failures}: {result.bound:.6g})"))  # fmt: skip
     rank = result.keeps_rank()
     lines.append(("rank 6 kept", f"after any {result.failures}: {100 * rank.fraction:.3g}% of the reachable volume"))
-    for tau in (0.5, 0.5 * result.bound):
+    for tau in (0.5, 0.9 * result.bound):
         w = result.region(tau)
         lines.append(
             (
