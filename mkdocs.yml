@@ -48,6 +48,7 @@ nav:
       - Spatial cross-sections: spatial.md
       - Critical values: critical.md
       - Task-specific fault tolerance: task.md
+      - Gough-Stewart platforms: platforms.md
       - Designs, catalog, robot files: designs.md
       - 'Real arms: DH conventions, joint limits': real-arms.md
       - Raw measures: measures.md

@@ -163,7 +163,7 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
         rest = rest // resolution[axis]
     cell = functools.reduce(lambda acc, a: acc * resolution[a] + digits[a], binned[1:], digits[binned[0]])
     rows, lengths = strut_rows(parameters, coordinates[:3], coordinates[3:], jnp)
-    inside = within_strokes_rows(parameters, lengths, jnp)
+    inside = within_strokes_rows(parameters, rows, lengths, jnp)
     k = functools.reduce(jnp.minimum, measures.reduced_sigma_min_columns(rows, failures, dtype))
     rho = functools.reduce(jnp.minimum, relative_manipulability_rows(rows, failures, jnp))
     low = jnp.asarray(-jnp.inf, dtype)

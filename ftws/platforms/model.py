@@ -252,10 +252,21 @@ class StewartPlatform:
         """The strut lengths l_i (..., n) at poses (..., 6) or transforms (..., 4, 4) (inverse kinematics)."""
         return self.struts(pose)[0]
 
+    @property
+    def home_directions(self) -> np.ndarray:
+        """The strut unit vectors u_i at the home pose, (n, 3)."""
+        return self.struts(self.home)[1]
+
     def within_strokes(self, pose) -> np.ndarray:
-        """(...) bool: every strut length within its stroke at the pose."""
-        lengths = self.strut_lengths(pose)
-        return np.all((lengths >= self.l_min) & (lengths <= self.l_max), axis=-1)
+        """(...) bool: every strut length within its stroke, and every strut on its home side, at the pose.
+
+        On its home side: the z component (along the base's normal) of u_i keeps its sign at home, so no
+        strut passes through the base plane.  Lengths alone admit the assembly mirrored through the base,
+        which no joint reaches.
+        """
+        lengths, u, _ = self.struts(pose)
+        home_side = u[..., 2] * self.home_directions[:, 2] > 0
+        return np.all((lengths >= self.l_min) & (lengths <= self.l_max) & home_side, axis=-1)
 
     def inverse_jacobian(self, pose) -> np.ndarray:
         """M (..., n, 6): rows [u_i^T, ((R b_i) x u_i)^T / length_scale], so that l' = M [p'; L w]."""
@@ -322,9 +333,8 @@ class StewartPlatform:
 
     def kernel_parameters(self, dtype) -> tuple:
         """The arrays the compiled kernels read (traced, so another platform of n struts reuses the program)."""
-        return tuple(
-            np.asarray(x, dtype) for x in (self.base, self.platform, self.l_min, self.l_max, 1.0 / self.length_scale)
-        )
+        values = (self.base, self.platform, self.l_min, self.l_max, 1.0 / self.length_scale, self.home_directions)
+        return tuple(np.asarray(x, dtype) for x in values)
 
     def __repr__(self) -> str:
         return f"StewartPlatform({self.n_struts} struts{', ' + repr(self.name) if self.name else ''})"
@@ -341,7 +351,7 @@ def strut_rows(parameters, position, rpy, xp):
     ``parameters``: :meth:`StewartPlatform.kernel_parameters`; ``position`` and ``rpy``: 3 arrays each
     (any broadcastable shapes).  Returns (rows: n tuples of 6 arrays, lengths: n arrays).
     """
-    base, platform, _, _, inv_scale = parameters
+    base, platform, inv_scale = parameters[0], parameters[1], parameters[4]
     r = rotation_rpy(*rpy, xp=xp)
     rows, lengths = [], []
     for i in range(base.shape[0]):
@@ -354,10 +364,13 @@ def strut_rows(parameters, position, rpy, xp):
     return rows, lengths
 
 
-def within_strokes_rows(parameters, lengths, xp):
-    """Whether every strut length lies within its stroke (elementwise)."""
-    _, _, lo, hi, _ = parameters
-    inside = [(length >= lo[i]) & (length <= hi[i]) for i, length in enumerate(lengths)]
+def within_strokes_rows(parameters, rows, lengths, xp):
+    """Whether every strut lies within its stroke and on its home side (elementwise; see ``within_strokes``)."""
+    lo, hi, home = parameters[2], parameters[3], parameters[5]
+    inside = [
+        (length >= lo[i]) & (length <= hi[i]) & (row[2] * home[i, 2] > 0)
+        for i, (row, length) in enumerate(zip(rows, lengths))
+    ]
     return functools.reduce(xp.logical_and, inside)
 
 

@@ -55,7 +55,8 @@ class PlatformMap:
 
     Per cell, for the C = C(n, k) sets of ``failures`` = k struts lost:
     ``reachable`` (bool) every pose of the cell's set has all struts within
-    their strokes; ``reachable_any`` some pose has; ``k_worst`` the smallest
+    their strokes and on their home side (:meth:`StewartPlatform.within_strokes`);
+    ``reachable_any`` some pose has; ``k_worst`` the smallest
     K_k over the set (NaN where not ``reachable``), attained at
     ``worst_pose`` (..., 6), where ``sigmas`` (..., C) are the reduced
     sigma_6 (``k_worst`` their minimum) and ``critical_failure`` indexes
