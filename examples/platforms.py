@@ -8,8 +8,8 @@ workspace (positions at the home orientation) and the total-orientation workspac
 roll and pitch of -10, 0, +10 degrees); then the share of each reachable volume that keeps rank 6, at least half
 its manipulability (rho >= 0.5) and 90% of the best any platform of n struts can keep (the Binet-Cauchy bound),
 after any strut failure: ``DIR/platforms.md`` and ``.json``, the
-slices of ogsp-4-4, its 3-D view and the comparison figure.  ``--quick``: two platforms on 4 x 4 x 4 cells in a
-temporary folder.
+slices of ogsp-4-4, its 3-D view and the comparison figure.  ``--quick``: ogsp-4-4 alone on 4 x 4 x 4 cells in a
+temporary folder (two compiles: seconds on an idle machine).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ WORKSPACES = ("position", "total-orientation")
 
 def main(argv=None) -> list[Path]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="two platforms, 4 x 4 x 4 cells, a temporary folder")
+    parser.add_argument("--quick", action="store_true", help="ogsp-4-4 alone, 4 x 4 x 4 cells, a temporary folder")
     parser.add_argument("--out", type=Path, help="folder for the .h5, .png, .md and .json (default results/)")
     args = parser.parse_args(argv)
     out = args.out or (Path(tempfile.mkdtemp(prefix="ftws-example-")) if args.quick else RESULTS)
     names, cells, workspaces = (
-        (PLATFORMS[:2], (4, 4, 4), WORKSPACES[:1]) if args.quick else (PLATFORMS, (10,) * 3, WORKSPACES)
+        (PLATFORMS[:1], (4, 4, 4), WORKSPACES[:1]) if args.quick else (PLATFORMS, (10,) * 3, WORKSPACES)
     )
 
     rows, maps = [], {}
