@@ -49,6 +49,7 @@ nav:
       - 'Viewing a map in 3-D (browser)': viewer.md
       - Critical values: critical.md
       - Task-specific fault tolerance: task.md
+      - Gough-Stewart platforms: platforms.md
       - Designs, catalog, robot files: designs.md
       - 'Real arms: DH conventions, joint limits': real-arms.md
       - Raw measures: measures.md

@@ -7,6 +7,7 @@ module named after it, in a subpackage by layer:
 * ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
 * ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
 * ``ftws.io``: the HDF5 result format (checksums, digest), the cache, atomic writes, provenance;
+* ``ftws.platforms``: Gough-Stewart platforms (model and designs below ``ftws.designs``, maps beside ``ftws.maps``);
 * ``ftws.results``: the result types, their field tables, summaries and regions, ``save``, ``load``;
 * ``ftws.maps``: max-K curves and maps, refinement, paths, locked-joint FTWS, critical values,
   spatial cross-sections, task fault tolerance;
@@ -63,8 +64,11 @@ from ftws.maps.refine import max_k_at, refine_curve
 from ftws.maps.spatial import spatial_ftws
 from ftws.maps.task import task_fault_tolerance
 from ftws.maps.voxels import max_k_voxels
+from ftws.platforms.maps import platform_map
+from ftws.platforms.model import StewartPlatform
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
+from ftws.plot.platform import plot_platform_3d, plot_platform_comparison, plot_platform_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 from ftws.results.binned import MaxKMap, MaxKVoxels, Region
@@ -73,6 +77,7 @@ from ftws.results.curve import MaxKCurve
 from ftws.results.kinds import load, save
 from ftws.results.locked import LockedJointFTWS
 from ftws.results.paths import MinimumMotion, RadialPath
+from ftws.results.platform import PlatformMap
 from ftws.results.regions import FTRegions, ft_regions
 from ftws.results.spatial import SpatialFTWS
 from ftws.results.task import TaskFaultTolerance
@@ -91,12 +96,14 @@ __all__ = [
     "MaxKVoxels",
     "MinimumMotion",
     "Planar",
+    "PlatformMap",
     "PlanarDesign",
     "RadialPath",
     "Region",
     "ScrewDesign",
     "SingularImage",
     "SpatialFTWS",
+    "StewartPlatform",
     "TaskFaultTolerance",
     "__version__",
     "arm_from_jacobian",
@@ -127,9 +134,13 @@ __all__ = [
     "optimal_jacobian_4r",
     "optimal_relative_manipulability",
     "planar_design",
+    "platform_map",
     "plot_curve",
     "plot_locked_ftws",
     "plot_max_k_map",
+    "plot_platform_3d",
+    "plot_platform_comparison",
+    "plot_platform_slices",
     "plot_spatial_ftws",
     "plot_task",
     "plot_voxel_scatter",

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ftws.cli import platform as platform_command
 from ftws.cli.common import (
     DEFAULT_RESULTS,
     ROBOT_OPTIONS,
@@ -31,6 +32,7 @@ from ftws.cli.common import (
 from ftws.maps.max_k_map import DEFAULT_CELLS, max_k_map
 from ftws.maps.request import map_request
 from ftws.maps.voxels import DEFAULT_VOXELS, max_k_voxels
+from ftws.platforms.model import StewartPlatform
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 from ftws.results.binned import MaxKVoxels
 from ftws.results.summaries import map_summary, voxels_summary
@@ -103,6 +105,8 @@ def map_file_bytes(robot, failures: int, bins) -> int:
 
 
 def run(args) -> int:
+    if isinstance(args.robot.robot, StewartPlatform):  # a platform's position map; `ftws platform` has every option
+        return platform_command.run_from_map(args)
     entry = with_task("map", args.robot, args)
     dtype = dtype_of(args)
     voxels = args.voxels is not None

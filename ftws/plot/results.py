@@ -15,11 +15,13 @@ from matplotlib.figure import Figure
 
 from ftws.plot.curve import plot_curve
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_slices
+from ftws.plot.platform import plot_platform_slices
 from ftws.plot.task import plot_task
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 from ftws.results.binned import MaxKMap, MaxKVoxels
 from ftws.results.curve import MaxKCurve
 from ftws.results.locked import LockedJointFTWS
+from ftws.results.platform import PlatformMap
 from ftws.results.spatial import SpatialFTWS
 from ftws.results.task import TaskFaultTolerance
 
@@ -30,6 +32,7 @@ PLOTTERS: dict[type, Callable[..., Figure]] = {
     MaxKMap: plot_max_k_map,
     MaxKVoxels: plot_voxel_slices,
     TaskFaultTolerance: plot_task,
+    PlatformMap: plot_platform_slices,
 }
 
 

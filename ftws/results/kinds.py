@@ -17,7 +17,7 @@ from typing import Any
 from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import ResultKind
-from ftws.results import binned, curve, locked, spatial, summaries, task
+from ftws.results import binned, curve, locked, platform, spatial, summaries, task
 from ftws.results.fields import Layout, read_layout, write_layout
 
 
@@ -49,6 +49,7 @@ KINDS: dict[str, ResultKind] = {
         result_kind(binned.MAP_LAYOUT, summaries.map_summary),
         result_kind(binned.VOXELS_LAYOUT, summaries.voxels_summary),
         result_kind(task.LAYOUT, summaries.task_summary),
+        platform.RESULT_KIND,
     )
 }
 
