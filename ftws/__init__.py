@@ -32,6 +32,7 @@ from ftws.designs.gram import (
     planar_design,
     signed_permutations,
 )
+from ftws.designs.optimal import OptimalJacobian, optimal_jacobian
 from ftws.designs.reliability import reliability
 from ftws.designs.screws import ScrewDesign, arm_from_jacobian
 from ftws.io.results import load, save
@@ -78,6 +79,7 @@ __all__ = [
     "MaxKMap",
     "MaxKVoxels",
     "MinimumMotion",
+    "OptimalJacobian",
     "Planar",
     "PlanarDesign",
     "RadialPath",
@@ -111,6 +113,7 @@ __all__ = [
     "max_k_voxels",
     "minimum_joint_motion",
     "optimal_fault_tolerance",
+    "optimal_jacobian",
     "optimal_jacobian_3r",
     "optimal_jacobian_4r",
     "optimal_relative_manipulability",

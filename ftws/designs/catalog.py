@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ftws.designs import gram as designs
-from ftws.designs import screws
+from ftws.designs import optimal, screws
 from ftws.kinematics.chain import ROBOTS, AnyRobot, Chain
 from ftws.kinematics.robots import DH, Planar, check_failures
 from ftws.kinematics.urdf import URDF_SUFFIX, load_urdf
@@ -120,6 +120,12 @@ def _bg2014_entries(prefix, make_jacobian, failures, k_opt, symbols, legend):
         )
 
 
+def _reduced(jac: np.ndarray) -> np.ndarray:
+    """(n, m, n - 1): the Jacobian without each column in turn."""
+    n = jac.shape[1]
+    return np.stack([np.delete(jac, i, axis=1) for i in range(n)])
+
+
 def _entries() -> dict[str, CatalogEntry]:
     out: dict[str, CatalogEntry] = {}
 
@@ -192,6 +198,25 @@ def _entries() -> dict[str, CatalogEntry]:
             description=(
                 "spatial 8R, full pose (length_scale 1: the published Jacobian is dimensionless), built from "
                 "the screw axes of the published optimal 6 x 8 Jacobian; design point (1, 0, 0) in the base frame"
+            ),
+        )
+    )
+    # The best revolute 6 x 7 that ftws.optimal_jacobian found (no revolute 6 x 7 reached the bound
+    # K_1 = sqrt(1/3)), read off its screw axes like bg2014-8dof; length_scale 1.
+    opt7 = screws.arm_from_jacobian(optimal.REVOLUTE_6X7, name="optimal-6x7")
+    opt7_k = float(np.min(np.linalg.svd(_reduced(optimal.REVOLUTE_6X7), compute_uv=False)[:, -1]))
+    add(
+        CatalogEntry(
+            "optimal-6x7",
+            opt7.robot,
+            failures=1,
+            k_opt=opt7_k,
+            design_distance=float(np.linalg.norm(opt7.design_point)),
+            design_q=tuple(float(x) for x in opt7.design_q),
+            reference="ftws.optimal_jacobian(6, 7, joints='revolute'), seed 0, 32 starts",
+            description=(
+                f"spatial 7R, full pose (length_scale 1), the best revolute 6 x 7 found: isotropic, K_1 = {opt7_k:.4f} "
+                f"(the bound sqrt(1/3) = {math.sqrt(1 / 3):.4f} is not met by any revolute 6 x 7 found)"
             ),
         )
     )
@@ -339,7 +364,8 @@ catalog: dict[str, CatalogEntry] = _entries()
 paper's Robot numbers: ``bg2014-4r-3`` is its Robot 3, (L_d, L_a, L_a, L_b)), ``equal-3r`` ..
 ``equal-8r`` (unit links), ``pk1996-5dof`` (the 5-DOF DH arm of Paredis & Khosla 1996),
 ``bg2014-8dof`` (the spatial 8R design of Ben-Gharbia et al. 2014, Section VI, read off their published
-6 x 8 Jacobian), ``pk1996-8dof`` (the dextrous 8-DOF arm of Paredis & Khosla 1996, Table 2), and the real
+6 x 8 Jacobian), ``optimal-6x7`` (the best revolute 6 x 7 of :func:`ftws.optimal_jacobian`, K_1 = 0.480
+below the bound sqrt(1/3)), ``pk1996-8dof`` (the dextrous 8-DOF arm of Paredis & Khosla 1996, Table 2), and the real
 arms ``franka-panda`` (the Franka Emika Panda, a modified DH table), ``kuka-iiwa14``, ``ur5``, ``ur5e`` and
 ``kinova-gen3`` (the manufacturers' tables, each entry's ``reference`` names it).
 ``ftws robots`` prints the table.  Example: ``ftws.catalog["bg2014-3r-1"].k_opt`` is 1/sqrt(3)."""
