@@ -19,7 +19,7 @@ import sys
 import warnings
 
 from ftws._version import __version__
-from ftws.cli import curve, info, paper, plot, robots, task, workspace
+from ftws.cli import curve, design, info, paper, plot, robots, task, workspace
 from ftws.cli import map as map_command
 from ftws.cli.common import ROBOT_HELP, Command, Parser, UsageError, add_link_options, finish_robot, one_line, warn
 
@@ -29,6 +29,8 @@ COMMANDS: list[Command] = [
     map_command.COMMAND,
     task.COMMAND,
     paper.COMMAND,
+    design.COMMAND,
+    design.STUDY_COMMAND,
     plot.COMMAND,
     info.COMMAND,
     robots.COMMAND,

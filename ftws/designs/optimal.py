@@ -70,6 +70,9 @@ _ISOTROPIC_STAGES = ((10.0, 20.0), (100.0, 50.0), (1e3, 200.0), (1e4, 1000.0), (
 _RHO_STAGES = (5.0, 50.0, 500.0, 5000.0)
 _BFGS_ITERATIONS = 3000
 _POLISH_STEPS = 30
+# A start this close to a tight frame (root of the squared residuals) has reached one: its K_1 meets the
+# bound to far better than MEET_RTOL.
+_TIGHT_FRAME_TOL = 1e-11
 FILE_KIND = "ftws-optimal-jacobian"
 
 # The best revolute 6 x 7 found: optimal_jacobian(6, 7, joints="revolute", starts=32, seed=0), length scale 1.
@@ -280,14 +283,13 @@ def _tight_frame_defect(x):
 
 
 def _polish(x):
-    """Gauss-Newton steps with a small damping on the residuals: BFGS stops near 1e-10, these go to rounding."""
+    """Gauss-Newton steps (least-norm, through the SVD: the residuals ignore rotations of the whole frame):
+    BFGS stops near 1e-10, these go to rounding."""
 
     def step(_, y):
-        r = _tight_frame_residuals(y).ravel()
-        g = jax.jacfwd(lambda z: _tight_frame_residuals(z).ravel())(y).reshape(r.size, -1)
-        lhs = g.T @ g + 1e-12 * jnp.eye(g.shape[1])
-        delta = jnp.linalg.solve(lhs, g.T @ r)
-        candidate = y - delta.reshape(y.shape)
+        r = _tight_frame_residuals(y)
+        g = jax.jacfwd(_tight_frame_residuals)(y).reshape(r.size, -1)
+        candidate = y - jnp.linalg.lstsq(g, r)[0].reshape(y.shape)
         better = _tight_frame_defect(candidate) < _tight_frame_defect(y)
         return jnp.where(better, candidate, y)
 
@@ -514,7 +516,7 @@ def _revolute_single(n: int, rng, starts: int, evidence: dict) -> tuple[np.ndarr
     order = np.argsort(defect)
     evidence["tight_frame_defect_per_start"] = defect[order].tolist()
     best = np.asarray(_revolute_columns(jnp.asarray(x[order[0]])))
-    if np.sqrt(defect[order[0]]) <= MEET_RTOL * n:
+    if np.sqrt(defect[order[0]]) <= _TIGHT_FRAME_TOL:
         return best, f"numerical: nearest equal-norm tight frame over {starts} revolute starts (BFGS, Gauss-Newton)"
     # No start reaches a tight frame: the best K_1 among isotropic revolute Jacobians, from the nearest ones.
     candidates = np.asarray(jax.vmap(_revolute_columns)(_best_isotropic(jnp.asarray(x))))
