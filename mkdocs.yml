@@ -49,6 +49,7 @@ nav:
       - Critical values: critical.md
       - Task-specific fault tolerance: task.md
       - Designs, catalog, robot files: designs.md
+      - 'Optimal Jacobians for any m, n': optimal.md
       - 'Real arms: DH conventions, joint limits': real-arms.md
       - Raw measures: measures.md
   - Command line: cli.md
