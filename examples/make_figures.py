@@ -29,6 +29,7 @@ EXAMPLES = (
     "real_arms",
     "spatial_design",
     "dextrous_ftws",
+    "optimal_design",
 )
 
 

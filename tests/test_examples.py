@@ -24,6 +24,7 @@ FIGURES = {
     "real_arms": ["franka-panda-k1.png", "ur5-k1.png", "ur5-ftws-k1.png"],
     "spatial_design": ["bg2014-8dof-global-k1.png"],
     "dextrous_ftws": ["pk1996-8dof-dextrous-k1.png"],
+    "optimal_design": ["spatial_spread.png", "spatial_arms.png"],
 }
 
 
