@@ -7,7 +7,7 @@ import pytest
 
 import ftws
 from ftws.designs.screws import BG2014_JACOBIAN_8DOF
-from ftws.study.spatial import circle_bound, holds_up_to, orderings
+from ftws.study.spatial import circle_bound, holds_up_to, orderings, with_samples
 
 
 def test_orderings_are_all_permutations_when_few_else_a_distinct_sample_after_the_identity():
@@ -62,3 +62,32 @@ def test_holds_up_to_is_the_edge_of_the_first_run_above_the_threshold():
     assert holds_up_to(edges, np.array([0.5, 0.95, 0.9, 0.9, 0.9]), 0.85) == 0.0
     assert holds_up_to(edges, np.array([0.9, np.nan, 0.9, 0.9, 0.9]), 0.85) == 1.0
     assert holds_up_to(edges, np.full(5, 0.9), 0.85) == 5.0
+
+
+def test_samples_about_q0_only_raise_cells_and_each_raised_cell_holds_its_configuration():
+    """Each raised cell's K is K_1 of its stored configuration (ftws.fault_tolerance), whose tip lies in the cell."""
+    robot = ftws.catalog["pk1996-5dof"].robot
+    cells = (6, 12)
+    reach = robot.reach()
+    start = np.full(cells, 0.05)
+    start[0, 0] = np.nan
+    section = ftws.MaxKMap(
+        robot=robot, failures=1, rho_edges=np.linspace(0, reach, cells[0] + 1),
+        z_edges=np.linspace(-reach, reach, cells[1] + 1),
+        max_k=start.copy(), argmax_q=np.full(cells + (5,), np.nan), sigmas=np.full(cells + (5,), np.nan),
+        sigma_min=np.full(cells, np.nan), grid=None, dtype="float64",
+    )  # fmt: skip
+    q0 = np.array([0.0, 0.7, -0.4, 1.1, 0.3])
+    out = with_samples(section, robot, q0, 400, seed=1)
+    finite = np.isfinite(start)
+    assert np.all(out.max_k[finite] >= start[finite])
+    raised = np.isfinite(out.max_k) & ~(out.max_k == start)
+    assert raised.sum() > 3
+    q = out.argmax_q[raised]
+    np.testing.assert_allclose(
+        np.asarray(ftws.fault_tolerance(robot, q, 1, dtype=np.float64)), out.max_k[raised], rtol=1e-12
+    )
+    tip = np.asarray(ftws.position(robot, q))
+    i = np.searchsorted(section.rho_edges, np.hypot(tip[:, 0], tip[:, 1])) - 1
+    j = np.searchsorted(section.z_edges, tip[:, 2]) - 1
+    assert np.array_equal(np.argwhere(raised), np.stack([i, j], axis=1))  # both in row-major cell order

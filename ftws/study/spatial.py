@@ -60,8 +60,9 @@ class Settings:
     """The sizes of one run: ``sample`` random orderings besides the identity (all n! when n! <= sample + 1),
     drawn with ``seed``; the map's ``resolution`` per joint 2..n and ``cells`` (B_rho, B_z); ``bins`` r bins
     on [0, reach + |p0|]; ``branch`` whether the branch of local maxima is followed; ``refine`` whether each
-    map cell is raised by local maximization (:func:`ftws.max_k_map`, ``refine=True``): a coarse grid alone
-    rarely comes near 0.9 K_opt."""
+    map cell is raised by local maximization (:func:`ftws.max_k_map`, ``refine=True``); ``samples``
+    configurations drawn about q0 (normal, spreads :data:`SAMPLE_SPREADS`) raise the cells their tips fall
+    in: a coarse grid alone rarely comes near 0.9 K_opt."""
 
     sample: int
     seed: int
@@ -70,10 +71,14 @@ class Settings:
     bins: int
     branch: bool
     refine: bool
+    samples: int = 0
 
 
-QUICK = Settings(sample=2, seed=0, resolution=3, cells=(8, 16), bins=24, branch=False, refine=False)
-FULL = Settings(sample=5, seed=0, resolution=4, cells=(12, 24), bins=48, branch=False, refine=True)
+QUICK = Settings(sample=2, seed=0, resolution=3, cells=(8, 16), bins=24, branch=False, refine=False, samples=1024)
+FULL = Settings(sample=5, seed=0, resolution=4, cells=(16, 32), bins=48, branch=False, refine=False, samples=32768)
+# Spreads (radians) of the configurations sampled about q0: a coarse grid rarely comes near 0.9 K_opt,
+# the neighbourhood of the design configuration does.
+SAMPLE_SPREADS = (0.05, 0.1, 0.2, 0.4, 0.8)
 
 
 def orderings(n: int, sample: int, seed: int = 0) -> list[tuple[int, ...]]:
@@ -125,6 +130,31 @@ def branch_bound(robot, q0, p0, edges):
     return np.where(np.isfinite(k), k, np.nan)
 
 
+def with_samples(section, robot, q0, samples: int, seed: int):
+    """The map with every cell raised to the best K of the sampled configurations q0 + noise whose tip lies
+    in it (a lower bound of M_k too: each sample is a configuration of the arm).  Only ``max_k`` and
+    ``argmax_q`` are raised (``sigmas`` stay the grid's): the study reads no more."""
+    rng = np.random.default_rng(seed)
+    spread = np.repeat(np.asarray(SAMPLE_SPREADS), -(-samples // len(SAMPLE_SPREADS)))[:samples]
+    q = q0 + spread[:, None] * rng.standard_normal((samples, q0.size))
+    k = np.asarray(fault_tolerance(robot, q, 1, dtype=np.float64))
+    tip = np.asarray(position(robot, q))
+    i = np.searchsorted(section.rho_edges, np.hypot(tip[:, 0], tip[:, 1]), side="right") - 1
+    j = np.searchsorted(section.z_edges, tip[:, 2], side="right") - 1
+    inside = (i >= 0) & (i < section.bins[0]) & (j >= 0) & (j < section.bins[1]) & np.isfinite(k)
+    best = np.full(section.bins, -np.inf)
+    np.maximum.at(best, (i[inside], j[inside]), k[inside])
+    raised = best > np.where(np.isfinite(section.max_k), section.max_k, -np.inf)
+    argmax_q = section.argmax_q.copy()
+    # The configuration of each raised cell: the best sample in it.
+    order = np.argsort(k[inside])  # later (larger) writes win
+    cells = (i[inside][order], j[inside][order])
+    sampled_q = np.full(argmax_q.shape, np.nan)
+    sampled_q[cells] = q[inside][order]
+    argmax_q[raised] = sampled_q[raised]
+    return dataclasses.replace(section, max_k=np.where(raised, best, section.max_k), argmax_q=argmax_q)
+
+
 def measure_arm(jacobian, ordering, settings: Settings) -> dict:
     """One ordering's arm: its K at q0, r* (with and without the branch) and its W(0.9 K_opt) volume."""
     design = arm_from_jacobian(np.asarray(jacobian)[:, list(ordering)])
@@ -136,6 +166,8 @@ def measure_arm(jacobian, ordering, settings: Settings) -> dict:
         robot, 1, resolution=settings.resolution, cells=settings.cells, refine=settings.refine, grid_check=False,
         progress=False, dtype=np.float32,
     )  # fmt: skip
+    if settings.samples:
+        section = with_samples(section, robot, q0, settings.samples, settings.seed)
     region = section.region(threshold)
     edges = np.linspace(0.0, robot.reach() + float(np.linalg.norm(p0)), settings.bins + 1)
     grid_bound = circle_bound(robot, section.argmax_q.reshape(-1, robot.n_joints), section.max_k.reshape(-1), p0, edges)
