@@ -75,7 +75,7 @@ class Settings:
 
 
 QUICK = Settings(sample=2, seed=0, resolution=3, cells=(8, 16), bins=24, branch=False, refine=False, samples=1024)
-FULL = Settings(sample=5, seed=0, resolution=4, cells=(16, 32), bins=48, branch=False, refine=False, samples=32768)
+FULL = Settings(sample=5, seed=0, resolution=4, cells=(16, 32), bins=48, branch=True, refine=False, samples=32768)
 # Spreads (radians) of the configurations sampled about q0: a coarse grid rarely comes near 0.9 K_opt,
 # the neighbourhood of the design configuration does.
 SAMPLE_SPREADS = (0.05, 0.1, 0.2, 0.4, 0.8)
@@ -292,6 +292,7 @@ def run_study(out, *, quick: bool = False, jacobian=None, settings: Settings | N
         f"(r* = {rows[worst]['r_star']:.3g}). Lower bounds from grids of {settings.resolution}^{n - 1} "
         "configurations"
         + (", each map cell refined" if settings.refine else "")
+        + (f", {settings.samples} configurations sampled about q0" if settings.samples else "")
         + (", and the branch of local maxima through q0." if settings.branch else ".")
     )
     files = list(write_table(rows, out, settings, header))
