@@ -51,6 +51,7 @@ nav:
       - Task-specific fault tolerance: task.md
       - Gough-Stewart platforms: platforms.md
       - Designs, catalog, robot files: designs.md
+      - 'Optimal Jacobians for any m, n': optimal.md
       - 'Real arms: DH conventions, joint limits': real-arms.md
       - Raw measures: measures.md
   - Command line: cli.md

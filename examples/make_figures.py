@@ -30,6 +30,7 @@ EXAMPLES = (
     "spatial_design",
     "dextrous_ftws",
     "platforms",
+    "optimal_design",
 )
 
 

@@ -37,6 +37,7 @@ from ftws.designs.gram import (
     planar_design,
     signed_permutations,
 )
+from ftws.designs.optimal import OptimalJacobian, optimal_jacobian
 from ftws.designs.reliability import reliability
 from ftws.designs.screws import ScrewDesign, arm_from_jacobian
 from ftws.kernel.grid import JointGrid, joint_grid
@@ -95,6 +96,7 @@ __all__ = [
     "MaxKMap",
     "MaxKVoxels",
     "MinimumMotion",
+    "OptimalJacobian",
     "Planar",
     "PlatformMap",
     "PlanarDesign",
@@ -130,6 +132,7 @@ __all__ = [
     "max_k_voxels",
     "minimum_joint_motion",
     "optimal_fault_tolerance",
+    "optimal_jacobian",
     "optimal_jacobian_3r",
     "optimal_jacobian_4r",
     "optimal_relative_manipulability",

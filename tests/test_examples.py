@@ -29,6 +29,7 @@ FIGURES = {
         "ogsp-4-4-platform-position-k1-3d.png",
         "platforms-comparison.png",
     ],
+    "optimal_design": ["spatial_spread.png", "spatial_arms.png"],
 }
 
 
