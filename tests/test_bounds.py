@@ -50,10 +50,10 @@ def test_simplex_meets_the_fault_tolerance_bound():
     ("args", "error", "names"),
     [
         ((6, 6, 1), ValueError, "n must exceed m"),
-        ((8, 6, 3), ValueError, "failures=3"),
+        ((8, 6, 3), ValueError, r"failures must be between 1 and n - m = 2 for a 6 x 8 Jacobian, got 3"),
         ((8, 6, True), TypeError, "failures"),
         ((8.0, 6, 1), TypeError, "n must be an integer"),
-        ((8, 0, 1), ValueError, "m must be at least 1"),
+        ((8, 0, 1), ValueError, "m must be an integer >= 1"),
     ],
 )
 def test_bad_arguments_name_the_value(args, error, names):

@@ -63,8 +63,8 @@ def test_shapes_and_edge_values():
     "n, k, r, error, match",
     [
         (0, 0, 0.5, ValueError, "n"),
-        (3, 4, 0.5, ValueError, "k"),
-        (3, -1, 0.5, ValueError, "k"),
+        (3, 4, 0.5, ValueError, "failures must be between 0 and n = 3, got 4"),
+        (3, -1, 0.5, ValueError, "failures must be an integer >= 0, got -1"),
         (2.5, 1, 0.5, TypeError, "n"),
         (True, 0, 0.5, TypeError, "n"),
         (3, 1, 1.5, ValueError, "R"),

@@ -19,18 +19,15 @@ from __future__ import annotations
 
 import math
 
-from ftws.kinematics.validation import as_count
+from ftws.validation import as_count, failure_count, finite_number
 
 
 def _check(n, m, k) -> tuple[int, int, int]:
-    n, m, k = as_count("n", n, minimum=1), as_count("m", m, minimum=1), as_count("failures", k, minimum=1)
+    n, m = as_count("n", n, minimum=1), as_count("m", m, minimum=1)
     if n <= m:
         raise ValueError(f"n must exceed m (a redundant Jacobian), got n={n}, m={m}")
-    if k > n - m:
-        raise ValueError(
-            f"failures must be at most n - m = {n - m} (with more, rank m is lost for sure), got failures={k}"
-        )
-    return n, m, k
+    # with more than n - m failures, rank m is lost for sure
+    return n, m, failure_count(k, n, m, f"a {m} x {n} Jacobian")
 
 
 def optimal_relative_manipulability(n: int, m: int, failures: int = 1) -> float:
@@ -53,6 +50,4 @@ def optimal_fault_tolerance(n: int, m: int, sigma: float = 1.0) -> float:
     exactly by equal column norms (an equal-norm tight frame).
     """
     n, m, _ = _check(n, m, 1)
-    if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0) or isinstance(sigma, bool):
-        raise ValueError(f"sigma must be a positive finite number, got {sigma!r}")
-    return float(sigma) * math.sqrt((n - m) / n)
+    return finite_number("sigma", sigma, above=0) * math.sqrt((n - m) / n)

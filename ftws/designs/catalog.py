@@ -29,6 +29,7 @@ from ftws.designs import screws
 from ftws.kinematics.chain import ROBOTS, AnyRobot, Chain
 from ftws.kinematics.robots import DH, Planar, check_failures
 from ftws.kinematics.urdf import URDF_SUFFIX, load_urdf
+from ftws.validation import is_integer, is_real_number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -380,7 +381,7 @@ _PLANAR_KEYS = ("lengths",)
 
 
 def _number(where: str, value, *, positive=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not is_real_number(value):
         raise ValueError(f"{where} must be a number, got {value!r}")
     if not math.isfinite(value) or (positive and value <= 0):
         raise ValueError(f"{where} must be a finite number{' > 0' if positive else ''}, got {value!r}")
@@ -534,7 +535,7 @@ def _entry_from_table(doc, default_name: str, folder: pathlib.Path | None = None
     if robot.name is not None and "name" not in doc:
         default_name = robot.name  # a URDF's robot name
     failures = doc.get("failures", 1)
-    if isinstance(failures, bool) or not isinstance(failures, int):
+    if not is_integer(failures):
         raise ValueError(f"failures must be an integer, got {failures!r}")
     if robot.n_joints <= robot.task_dim:
         raise ValueError(

@@ -23,8 +23,9 @@ import math
 
 import numpy as np
 
-from ftws.kernel.measures import _check_jac_failures, fault_tolerance_of
+from ftws.kernel.measures import fault_tolerance_of
 from ftws.kinematics.robots import Planar
+from ftws.validation import as_count, failure_count, finite_number
 
 # n! 2^n signed permutations: 645 120 for n = 7, 10 321 920 for n = 8.
 MAX_JOINTS = 7
@@ -222,8 +223,7 @@ def planar_design(g, *, rtol: float = 1e-8) -> PlanarDesign:
 
 # ---------------------------------------------------- signed permutations
 def _check_joints(n) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise TypeError(f"the number of joints must be an integer, got {n!r}")
+    n = as_count("n", n)
     if not 1 <= n <= MAX_JOINTS:
         raise ValueError(
             f"signed permutations are enumerated for 1 <= n <= {MAX_JOINTS} joints (n! 2^n of them), got n = {n}"
@@ -388,13 +388,7 @@ def _ordered_designs(jac, tol, rtol) -> list[PlanarDesign]:
 def _check_tol(jac, tol) -> float:
     if tol is None:
         return 1e-6 * float(np.max(np.linalg.norm(jac, axis=0)))
-    if (
-        isinstance(tol, bool)
-        or not isinstance(tol, (int, float, np.floating, np.integer))
-        or not (math.isfinite(tol) and tol > 0)
-    ):
-        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
-    return float(tol)
+    return finite_number("tol", tol, above=0)
 
 
 def enumerate_designs(jac, failures: int, *, tol: float | None = None, rtol: float = 1e-8) -> tuple[PlanarDesign, ...]:
@@ -426,7 +420,7 @@ def enumerate_designs(jac, failures: int, *, tol: float | None = None, rtol: flo
         len(designs), designs[0].lengths, designs[0].k  # 14, [0.5412 0.5412 0.5412 0.7071], 0.38268
     """
     jac = _check_planar_jacobian(jac)
-    failures = _check_jac_failures(jac, failures)
+    failures = failure_count(failures, jac.shape[1], jac.shape[0], f"a {jac.shape[0]} x {jac.shape[1]} Jacobian")
     designs = _ordered_designs(jac, _check_tol(jac, tol), rtol)
     # At its design configuration a design's Jacobian is J S up to a base
     # rotation or mirror, which leaves K unchanged: one batched call on J S.

@@ -10,17 +10,13 @@ import math
 
 import numpy as np
 
-
-def _count(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
-    return int(value)
+from ftws.validation import InvalidValue, as_count
 
 
-def reliability(n: int, k: int, R):
+def reliability(n: int, failures: int, R):
     """P(at most k of n modules fail) = sum_{i=0..k} C(n, i) R^(n-i) (1 - R)^i.
 
-    ``n`` modules (>= 1), ``k`` tolerated failures (0 <= k <= n), ``R`` the
+    ``n`` modules (>= 1), ``failures`` = k tolerated failures (0 <= k <= n), ``R`` the
     probability that one module works: a number or an array of numbers in
     [0, 1]; the result has its shape (a float for a scalar R).
 
@@ -28,11 +24,9 @@ def reliability(n: int, k: int, R):
 
         ftws.reliability(8, 1, [0.1, 0.5, 0.9])  # [7.3e-07 0.0352 0.8131]
     """
-    n, k = _count("n (the number of modules)", n), _count("k (the tolerated failures)", k)
-    if n < 1:
-        raise ValueError(f"n (the number of modules) must be >= 1, got {n}")
-    if not 0 <= k <= n:
-        raise ValueError(f"k (the tolerated failures) must be between 0 and n = {n}, got {k}")
+    n, k = as_count("n", n, minimum=1), as_count("failures", failures, minimum=0)
+    if k > n:
+        raise InvalidValue("failures", failures, f"{{name}} must be between 0 and n = {n}, got {{value}}")
     try:
         r = np.asarray(R, dtype=np.float64)
     except (TypeError, ValueError):
@@ -44,5 +38,4 @@ def reliability(n: int, k: int, R):
     weight = np.asarray([math.comb(n, i) for i in failed], dtype=np.float64)
     terms = weight * r[..., None] ** (n - failed) * (1 - r[..., None]) ** failed  # (..., k + 1)
     out = np.sum(terms, axis=-1)
-    assert out.shape == r.shape, out.shape
     return float(out) if out.ndim == 0 else out

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel.joints import held_value, idle_joints
+from ftws.validation import resolution_per_joint
 
 
 @dataclasses.dataclass(frozen=True)
@@ -239,22 +240,7 @@ def joint_grid(robot, resolution, ranges: Sequence | None = None, *, drop_idle: 
     joints, _ = grid_joints(robot, ranges, drop_idle=drop_idle)
     if not joints:
         raise ValueError(f"a {n}-joint arm whose joints cannot change |p| or K has no joints to grid")
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        resolution = (int(resolution),) * len(joints)
-    else:
-        try:
-            resolution = tuple(resolution)
-        except TypeError:
-            raise TypeError(f"resolution must be an int or a sequence of ints, got {resolution!r}") from None
-        if len(resolution) != len(joints):
-            raise ValueError(
-                f"resolution needs one entry per gridded joint {[j + 1 for j in joints]} "
-                f"({len(joints)}), got {len(resolution)}: {resolution!r}"
-            )
-    for r in resolution:
-        if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1:
-            raise ValueError(f"resolution entries must be integers >= 1, got {r!r}")
-    resolution = tuple(int(r) for r in resolution)
+    resolution = resolution_per_joint(resolution, joints)
     if ranges is None:
         ranges = list(getattr(robot, "limits", None) or [None] * n)
     fixed = [0.0] * n

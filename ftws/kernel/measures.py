@@ -30,6 +30,7 @@ import numpy as np
 from ftws.kernel import fusion
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import check_failures, has_prismatic, unit_scale
+from ftws.validation import failure_count, real_array
 
 # Counts how often each jitted core is traced (tests assert that new values
 # of the robot parameters or of q do not retrace).
@@ -694,7 +695,7 @@ class _nullcontext:
 
 
 def _as_q(robot, q, dtype):
-    q = np.asarray(q, dtype=dtype)
+    q = real_array("q", q, dtype)
     if q.ndim < 1 or q.shape[-1] != robot.n_joints:
         raise ValueError(
             f"q must have shape (..., {robot.n_joints}) for this {robot.n_joints}-joint arm, got {q.shape}"
@@ -703,7 +704,7 @@ def _as_q(robot, q, dtype):
 
 
 def _as_jac(jac, dtype):
-    jac = np.asarray(jac, dtype=dtype)
+    jac = real_array("jac", jac, dtype)
     if jac.ndim < 2:
         raise ValueError(f"a Jacobian must have shape (..., m, n), got {jac.shape}")
     return jac
@@ -790,11 +791,7 @@ def _jacobian_measure(jac, failures, measure):
 
 def _check_jac_failures(jac, failures):
     m, n = jac.shape[-2:]
-    if isinstance(failures, bool) or not isinstance(failures, (int, np.integer)):
-        raise TypeError(f"failures must be an integer, got {failures!r}")
-    if not 1 <= failures <= n - m:
-        raise ValueError(f"failures must be between 1 and n - m = {n - m} for an {m} x {n} Jacobian, got {failures}")
-    return int(failures)
+    return failure_count(failures, n, m, f"a {m} x {n} Jacobian")
 
 
 def _largest_power(m: int, measure: str) -> int:
@@ -864,7 +861,7 @@ def unit_robot(robot, measure, dtype):
 
 def _robot_measure(robot, q, failures, measure, dtype):
     dtype = _dtype_for(dtype)
-    if failures is not None:
+    if measure != "singular_values":  # None is not "no failures": it is a mistake, named as such
         failures = check_failures(robot, failures)
     unit, scale = unit_robot(robot, measure, dtype)
     with precision(dtype):
@@ -881,7 +878,7 @@ def _robot_measure(robot, q, failures, measure, dtype):
 def _jacobian_measure_np(jac, failures, measure, dtype):
     dtype = _dtype_for(dtype)
     jac = _as_jac(jac, dtype)
-    if failures is not None:
+    if measure != "singular_values":
         failures = _check_jac_failures(jac, failures)
     finite, jac = _finite_rows(jac, 2)
     # Each Jacobian scaled by the power of two nearest its largest entry (exact), so that the squared

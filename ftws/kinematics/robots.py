@@ -18,7 +18,7 @@ import jax
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ftws.kinematics.validation import (
+from ftws.validation import (
     as_length_scale,
     as_spatial_length_scale,
     as_vector,
@@ -26,6 +26,7 @@ from ftws.kinematics.validation import (
     check_reach,
     check_task,
     describe_limits,
+    failure_count,
     is_concrete,
     joint_limits,
     limits_from_description,
@@ -405,12 +406,4 @@ def robot_from_description(desc: dict):
 
 def check_failures(robot, failures) -> int:
     """Validate the number of locked joints k: 1 <= k <= n - m, so that every reduced Jacobian can keep rank m."""
-    if isinstance(failures, bool) or not isinstance(failures, (int, np.integer)):
-        raise TypeError(f"failures must be an integer, got {failures!r}")
-    n, m = robot.n_joints, robot.task_dim
-    if not 1 <= failures <= n - m:
-        raise ValueError(
-            f"failures must be between 1 and n - m = {n - m} for this {n}-joint arm with a "
-            f"{m}-dimensional task, got {failures}"
-        )
-    return int(failures)
+    return failure_count(failures, robot.n_joints, robot.task_dim)

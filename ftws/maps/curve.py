@@ -35,6 +35,7 @@ from ftws.maps.request import (
     gridded_joints,
     map_request,
     positive_int,
+    resolution_per_joint,
 )
 
 DEFAULT_CHUNK = 1 << 15
@@ -307,24 +308,8 @@ def grid_of_every_joint(robot, resolution, ranges, chunk_size: int) -> JointGrid
     n = robot.n_joints
     if not robot.free_first_joint:
         return grid_for(robot, resolution, ranges, chunk_size=chunk_size, drop_idle=False)  # joint 1 is gridded
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        entries: tuple = (resolution,) * n
-    else:
-        try:
-            entries = tuple(resolution)
-        except TypeError:
-            raise InvalidValue(
-                "resolution", resolution, "{name} must be an integer or one integer per joint, got {value}"
-            ) from None
-        if len(entries) != n:
-            raise InvalidValue(
-                "resolution",
-                resolution,
-                f"{{name}} needs one entry per joint ({n}: the centre is off joint 1's axis) or one integer, "
-                "got {value}",
-            )
+    entries = resolution_per_joint(resolution, range(n), 1, "joint", ": the centre is off joint 1's axis")
     first, rest = entries[0], entries[1:]
-    positive_int("resolution", first)
     others = grid_for(robot, rest, ranges, chunk_size=chunk_size, drop_idle=False)
     span = (ranges[0] if ranges is not None else None) or ((robot.limits or [None])[0])
     lo, hi, periodic = (-np.pi, np.pi, True) if span is None else (float(span[0]), float(span[1]), False)

@@ -30,7 +30,7 @@ from ftws.kernel import measures
 from ftws.kernel.grid import wrap_angle
 from ftws.kinematics import forward
 from ftws.kinematics.robots import DH, Planar
-from ftws.maps.request import InvalidType, InvalidValue, finite_number, positive_int, robot_entry
+from ftws.maps.request import InvalidType, InvalidValue, finite_number, is_integer, positive_int, robot_entry
 
 ITERATIONS = 100
 SEEDS = 16
@@ -179,7 +179,7 @@ def _locked(robot, locked, lower, upper) -> dict:
     n = robot.n_joints
     out = {}
     for joint, angle in locked.items():
-        if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 0 <= joint < n:
+        if not is_integer(joint) or not 0 <= joint < n:
             raise InvalidValue("locked", locked, f"{{name}} keys must be joint indices 0..{n - 1}, got {{value}}")
         value = finite_number(f"locked[{joint}]", angle)
         if not lower[joint] <= value <= upper[joint]:
@@ -249,7 +249,7 @@ def reach_with_locked(
     lower, upper, seed_lo, seed_hi = _joint_ranges(arm)
     locks = _locked(arm, locked, lower, upper)
     n = arm.n_joints
-    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+    if is_integer(seeds):
         count = positive_int("seeds", seeds)
         start = np.random.default_rng(rng).uniform(seed_lo, seed_hi, (count, n))
     else:

@@ -7,11 +7,10 @@ paths read from a curve) is asked for a *robot*, a number of failures *k*
 :func:`map_request` turns the robot argument (a catalog entry, a catalog
 name, ``"planar:a1,a2,..."``, a robot file, or an :class:`ftws.Planar` /
 :class:`ftws.DH`) into a :class:`MapRequest`: the robot, its name, k, the
-dtype, and what is known about the design.  The validators below check
-the sizes.  Each failure is an :class:`InvalidValue` (a ValueError) or an
-:class:`InvalidType` (a TypeError) that names the parameter and the value
-given, so that the command line can say the same thing with its own
-option names (``--lock-resolution`` for ``lock_resolution``).
+dtype, and what is known about the design.  The checks are those of
+:mod:`ftws.validation` (re-exported here for the maps): each failure is an
+``InvalidValue`` (a ValueError) or an ``InvalidType`` (a TypeError) that
+names the parameter and the value given.
 """
 
 from __future__ import annotations
@@ -27,92 +26,21 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_joints, joint_grid
 from ftws.kinematics.chain import ROBOTS, AnyRobot
 from ftws.kinematics.robots import Planar, kinematic_description
+from ftws.validation import (  # noqa: F401  (the maps import their checks from here too)
+    InvalidType,
+    InvalidValue,
+    RequestError,
+    failure_count,
+    finite_number,
+    integer_at_least,
+    integers,
+    is_integer,
+    positive_int,
+    resolution_per_joint,
+)
 
 # Chunk indices are int32 on the device, so a streamed grid has fewer than 2**31 chunks.
 MAX_CHUNKS = 2**31 - 1
-
-
-# ------------------------------------------------------------------ errors
-class RequestError(Exception):
-    """A bad argument of a map request.
-
-    ``parameter`` names it, ``value`` is what was passed, ``template`` the
-    message with ``{name}`` and ``{value}`` left to fill in (see
-    :meth:`message`), ``hint`` advice that only applies to Python callers
-    (such as a keyword the command line does not have).
-    """
-
-    def __init__(self, parameter: str, value, template: str, hint: str = ""):
-        self.parameter, self.value, self.template, self.hint = parameter, value, template, hint
-        super().__init__(self.message(parameter, repr(value)) + hint)
-
-    def message(self, name: str, shown: str) -> str:
-        """The message with the parameter called ``name`` and its value written ``shown``."""
-        # str.replace, not str.format: the template may hold braces (a robot's repr, a dict).
-        return self.template.replace("{name}", name).replace("{value}", shown)
-
-
-class InvalidValue(RequestError, ValueError):
-    """An argument of the right type with a value the map cannot use."""
-
-
-class InvalidType(RequestError, TypeError):
-    """An argument of a type the map does not take."""
-
-
-# --------------------------------------------------------------- validators
-def _is_int(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-
-
-def integer_at_least(name: str, value, minimum: int) -> int:
-    """``value`` as an int, if it is an integer >= ``minimum``."""
-    if not _is_int(value):
-        raise InvalidType(name, value, f"{{name}} must be an integer >= {minimum}, got {{value}}")
-    if value < minimum:
-        raise InvalidValue(name, value, f"{{name}} must be an integer >= {minimum}, got {{value}}")
-    return int(value)
-
-
-def positive_int(name: str, value) -> int:
-    """``value`` as an int, if it is an integer >= 1."""
-    return integer_at_least(name, value, 1)
-
-
-def finite_number(name: str, value, *, above=None, at_least=None, below=None) -> float:
-    """``value`` as a float, if it is a finite number (and > ``above``, >= ``at_least``, < ``below``)."""
-    bounds = [f"> {above:g}"] if above is not None else []
-    bounds += [f">= {at_least:g}"] if at_least is not None else []
-    bounds += [f"< {below:g}"] if below is not None else []
-    template = f"{{name}} must be a finite number{' ' + ' and '.join(bounds) if bounds else ''}, got {{value}}"
-    if not _is_number(value):
-        raise InvalidType(name, value, template)
-    number = float(value)
-    if (
-        not math.isfinite(number)
-        or (above is not None and not number > above)
-        or (at_least is not None and not number >= at_least)
-        or (below is not None and not number < below)
-    ):
-        raise InvalidValue(name, value, template)
-    return number
-
-
-def integers(name: str, value, length: int, minimum: int, meaning: str = "") -> tuple[int, ...]:
-    """``value`` as a tuple of ``length`` integers >= ``minimum`` (an int counts as one when length is 1)."""
-    what = f"{length} integer{'s' if length > 1 else ''} >= {minimum}{' ' + meaning if meaning else ''}"
-    template = f"{{name}} must be {what}, got {{value}}"
-    try:
-        items = (value,) if _is_int(value) and length == 1 else tuple(value)
-    except TypeError:
-        raise InvalidType(name, value, template) from None
-    if len(items) != length or not all(_is_int(v) for v in items) or min(items) < minimum:
-        raise InvalidValue(name, value, template)
-    return tuple(int(v) for v in items)
 
 
 def dtype_of(dtype) -> np.dtype:
@@ -139,16 +67,7 @@ def failures_for(robot: AnyRobot, failures, label: str | None = None) -> int:
             f"{{name}} {{value}} is not redundant: a {joints} with a {m}-dimensional task has no joint to "
             "spare, so it tolerates no failure (that needs more joints than task dimensions)",
         )
-    if not _is_int(failures):
-        raise InvalidType("failures", failures, "{name} must be an integer, got {value}")
-    if not 1 <= failures <= n - m:
-        raise InvalidValue(
-            "failures",
-            failures,
-            f"{{name}} must be between 1 and n - m = {n - m} for this {n}-joint arm with a {m}-dimensional "
-            "task, got {value}",
-        )
-    return int(failures)
+    return failure_count(failures, n, m)
 
 
 def gridded_joints(robot, ranges=None, *, drop_idle: bool = True) -> tuple[int, ...]:
@@ -180,30 +99,7 @@ def grid_for(
     :func:`ftws.joint_grid`).
     """
     joints = gridded_joints(robot, ranges, drop_idle=drop_idle)
-    listed = ", ".join(str(j + 1) for j in joints)
-    if _is_int(resolution):
-        integer_at_least("resolution", resolution, minimum)
-    else:
-        try:
-            entries = tuple(resolution)
-        except TypeError:
-            raise InvalidType(
-                "resolution",
-                resolution,
-                "{name} must be an integer or one integer per gridded joint, got {value}",
-            ) from None
-        if len(entries) != len(joints):
-            raise InvalidValue(
-                "resolution",
-                resolution,
-                f"{{name}} needs one entry per gridded joint ({len(joints)}, for joints {listed}) or a single "
-                "integer, got {value}",
-            )
-        for r in entries:
-            if not _is_int(r) or r < minimum:
-                raise InvalidValue(
-                    "resolution", resolution, f"{{name}} entries must be integers >= {minimum}, got {{value}}"
-                )
+    resolution_per_joint(resolution, joints, minimum)
     grid = joint_grid(robot, resolution, ranges, drop_idle=drop_idle)
     if chunk_size is not None and math.ceil(grid.size / chunk_size) > MAX_CHUNKS:
         raise InvalidValue(

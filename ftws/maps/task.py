@@ -122,7 +122,7 @@ from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, wrap_angle
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH, Planar, has_prismatic, robot_from_description, robot_label
-from ftws.maps.request import InvalidType, InvalidValue, finite_number, integer_at_least, map_request
+from ftws.maps.request import InvalidType, InvalidValue, finite_number, integer_at_least, is_integer, map_request
 
 DEFAULT_ALPHA = 128  # path points a callable path is sampled at
 DEFAULT_BETA = 360  # beta cells
@@ -544,7 +544,7 @@ def search_trajectory(margin, max_step: int):
 # ------------------------------------------------------------------ public
 def _path_points(path, resolution, m):
     """(path (A, m) float64, B) from the path argument and the resolution."""
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+    if is_integer(resolution):
         points, cells = None, integer_at_least("resolution", resolution, 2)
     elif resolution is None:
         points, cells = None, DEFAULT_BETA

@@ -1,0 +1,79 @@
+"""The checks of ftws.validation, seen through the public functions that use them: one message per mistake."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ftws
+from ftws import validation
+
+ARM = ftws.Planar([1.0, 1.0, 1.0])
+
+
+@pytest.mark.parametrize("value", [True, np.bool_(True), 2.0, "2", None])
+def test_the_integer_test_refuses_what_is_not_an_integer(value):
+    # bool is an int to Python, but failures=True is a mistake, not 1; numpy's bool too
+    assert not validation.is_integer(value)
+    with pytest.raises(TypeError, match="failures must be an integer"):
+        validation.failure_count(value, 3, 2)
+
+
+@pytest.mark.parametrize("value", [2, np.int64(2), np.uint8(2)])
+def test_the_integer_test_takes_python_and_numpy_integers(value):
+    assert validation.is_integer(value)
+    assert validation.integer_at_least("bins", value, 1) == 2 and type(validation.positive_int("bins", value)) is int
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda f: ftws.fault_tolerance(ARM, np.zeros(3), f),
+        lambda f: ftws.reduced_sigmas(ARM, np.zeros(3), f),
+        lambda f: ftws.fault_tolerance_of(np.ones((2, 3)), f),
+        lambda f: ftws.relative_manipulability_of(np.ones((2, 3)), f),
+        lambda f: ftws.enumerate_designs(ftws.optimal_jacobian_4r(), f),
+        lambda f: ftws.optimal_relative_manipulability(3, 2, f),
+    ],
+)
+@pytest.mark.parametrize("failures", [None, True, 1.0])
+def test_every_layer_says_the_same_about_a_bad_failure_count(call, failures):
+    # one check (kernel, designs and the measures alike), a TypeError that names failures and the value
+    with pytest.raises(TypeError, match=f"failures must be an integer, got {failures!r}"):
+        call(failures)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda f: ftws.fault_tolerance(ARM, np.zeros(3), f),
+        lambda f: ftws.fault_tolerance_of(np.ones((2, 3)), f),
+        lambda f: ftws.max_k_curve(ARM, f),
+    ],
+)
+def test_a_failure_count_out_of_range_names_n_minus_m(call):
+    # n = 3 joints, m = 2 task coordinates: k = 2 would leave a 2 x 1 reduced Jacobian, of rank <= 1
+    with pytest.raises(ValueError, match=r"failures must be between 1 and n - m = 1 .*got 2"):
+        call(2)
+
+
+def test_complex_joint_angles_and_jacobians_are_a_type_error():
+    # numpy would keep the real part with only a ComplexWarning; the imaginary part is not a small error
+    q = np.zeros((4, 3)) + 1e-3j
+    for call in (ftws.fault_tolerance, ftws.reduced_sigmas, ftws.relative_manipulability):
+        with pytest.raises(TypeError, match="q must hold real numbers, got complex numbers"):
+            call(ARM, q, 1)
+    with pytest.raises(TypeError, match="q must hold real numbers"):
+        ftws.singular_values(ARM, q)
+    with pytest.raises(TypeError, match="q must hold real numbers"):
+        ftws.position(ARM, q)
+    jac = np.ones((2, 3)) * (1 + 1j)
+    for call in (ftws.fault_tolerance_of, ftws.reduced_sigmas_of, ftws.relative_manipulability_of):
+        with pytest.raises(TypeError, match="jac must hold real numbers, got complex numbers"):
+            call(jac, 1)
+
+
+def test_real_input_still_passes_the_complex_check():
+    # integers and bools are real numbers: K_1 of the stretched arm (q = 0) is 0 whatever the input type
+    for q in (np.zeros(3, dtype=int), [0, 0, 0], np.zeros(3, dtype=bool)):
+        assert ftws.fault_tolerance(ARM, q, 1) == 0.0
