@@ -1,4 +1,4 @@
-"""The design templates of the locked-joint FTWS (SPEC §3, Paredis & Khosla), as a result table.
+"""The design templates of the locked-joint FTWS (Paredis & Khosla 1996), as a result table.
 
 For k = 1, 2 (and 3 unless --quick): 2k + 2 equal links of length l give the
 disk of radius 2l, 2k + 1 equal links no area (at best one circle), and every
@@ -50,7 +50,7 @@ def row(lengths, k, expected, template):
         "k": k,
         "template": template,
         "FTWS": result.describe(),
-        "expected (SPEC)": expected,
+        "expected (published)": expected,
         "matches": "yes" if result.describe() == expected else "NO",
         "has area": "yes" if result.has_area else "no",
         "boundary radii": ", ".join(f"{value:.6g}" for value, _, _ in boundaries) or "-",
@@ -117,7 +117,7 @@ def main(argv=None):
         "k",
         "template",
         "FTWS",
-        "expected (SPEC)",
+        "expected (published)",
         "matches",
         "boundary radii",
         "all boundaries critical",

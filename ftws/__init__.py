@@ -3,16 +3,18 @@
 This module only re-exports the public names.  Each concept lives in the
 module named after it, in a subpackage by layer:
 
-* ``ftws.kinematics``: robot models, forward kinematics, Jacobians;
+* ``ftws.validation``: the checks of every input (one module, at the bottom);
+* ``ftws.kinematics``: robot models, forward kinematics, Jacobians, URDF;
 * ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
-* ``ftws.maps``: max-K curves, refinement, regions, paths, locked-joint FTWS, critical values,
-  spatial cross-sections;
-* ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
+* ``ftws.designs``: designs from an optimal Jacobian, their bounds, the catalog, robot files, reliability;
 * ``ftws.io``: the HDF5 result format, the cache, atomic writes, provenance;
-* ``ftws.plot``: figures;  ``ftws.cli``: the command line;  ``ftws.study``: reproduced studies.
+* ``ftws.maps``: the options every map shares, max-K curves and maps, refinement, regions, paths,
+  locked-joint FTWS, critical values, spatial cross-sections, task fault tolerance;
+* ``ftws.plot``: figures;  ``ftws.study``: reproduced studies;  ``ftws.cli``: the command line.
 
-Each layer imports only the ones before it in this list.  ``ftws.kernel.devices`` comes first:
-it gives JAX one CPU device per core before JAX starts its backends.
+Each layer imports only the ones before it in this list (one exception today: ``ftws.io.results``
+imports the maps for its table of result kinds).  ``ftws.kernel.devices`` is imported first: it
+gives JAX one CPU device per core before JAX starts its backends.
 """
 
 # isort: off

@@ -27,7 +27,7 @@ def numpy_reduced_sigmas(jac, k):
 
 
 def numpy_planar_jacobian(lengths, q):
-    """The planar positional Jacobian of SPEC §1, written out joint by joint in numpy."""
+    """The planar positional Jacobian (column i: p - p_i turned by +90 degrees), joint by joint in numpy."""
     lengths = np.asarray(lengths, dtype=float)
     q = np.asarray(q, dtype=float)
     phi = np.cumsum(q, axis=-1)
@@ -41,7 +41,7 @@ def numpy_planar_jacobian(lengths, q):
     return np.stack(cols, axis=-1)
 
 
-# SPEC §2: a published optimally fault-tolerant 6 x 8 spatial Jacobian (4 decimals).
+# Ben-Gharbia et al. 2014: a published optimally fault-tolerant 6 x 8 spatial Jacobian (4 decimals).
 PUBLISHED_6X8 = np.array(
     [
         [0, 0.6865, -0.1131, 0.2439, 0.9231, -0.3824, -0.8152, -0.6783],

@@ -20,7 +20,7 @@ SYMBOLS = {
     "L_c": 1.0,
     "L_d": math.sqrt(1 + 1 / SQ2),
 }
-# family: (number of designs, failures, k_opt (sigma = 1), design distance), from SPEC §2 and §4
+# family: (number of designs, failures, k_opt (sigma = 1), design distance), from Ben-Gharbia et al. 2014
 FAMILIES = {
     "bg2014-3r": (4, 1, 1 / math.sqrt(3), math.sqrt(2 / 3)),
     "bg2014-4r": (14, 2, math.sqrt((1 - 1 / SQ2) / 2), 1 / SQ2),
@@ -80,7 +80,7 @@ def test_catalog_is_the_enumeration_named_by_the_papers_numbers(family):
 
 
 def test_first_and_last_4r_entries():
-    """SPEC §4: by reach, design 1 is (L_a, L_a, L_a, L_b) and design 14 is (L_d, L_d, L_d, L_b)."""
+    """Ben-Gharbia et al. 2014: by reach, design 1 is (L_a, L_a, L_a, L_b) and design 14 is (L_d, L_d, L_d, L_b)."""
     s = SYMBOLS
     assert_close(ftws.catalog["bg2014-4r-1"].robot.lengths, [s["L_a"]] * 3 + [s["L_b"]])
     assert_close(ftws.catalog["bg2014-4r-14"].robot.lengths, [s["L_d"]] * 3 + [s["L_b"]])

@@ -1,4 +1,4 @@
-"""Critical values (Burdick; SPEC §3): the closed form and the numerical singular image, planar arms.
+"""Critical values (Burdick 1988; Paredis & Khosla 1996): the closed form and the numerical singular image, planar arms.
 
 Oracles: enumeration of every sign vector in numpy, and singular values of a
 Jacobian obtained by central finite differences of a numpy forward

@@ -1,4 +1,4 @@
-"""max-K curves on dense grids against a brute-force numpy computation and SPEC §4's design values."""
+"""max-K curves on dense grids against a brute-force numpy computation and published design values."""
 
 import itertools
 import math
@@ -97,7 +97,7 @@ def test_chunk_size_does_not_change_the_result():
 
 
 def test_three_short_links_peak_at_the_design_point():
-    """SPEC §4: three links of L_s: max K peaks at 1/sqrt(3), at distance sqrt(2/3)."""
+    """Ben-Gharbia et al. 2014, Section V: three links of L_s: max K peaks at 1/sqrt(3), at distance sqrt(2/3)."""
     curve = ftws.max_k_curve(ftws.Planar([L_S] * 3), 1, resolution=256, bins=200)
     peak = np.nanargmax(curve.max_k)
     assert abs(curve.max_k[peak] - K_OPT_3R) < 1e-4  # a grid is a lower bound: within its resolution
@@ -107,7 +107,7 @@ def test_three_short_links_peak_at_the_design_point():
 
 
 def test_long_links_beat_the_optimum_at_the_design_distance():
-    """SPEC §4: (L_l, L_l, L_s) has K above 1/sqrt(3) at the design distance sqrt(2/3)."""
+    """Ben-Gharbia et al. 2014, Section V: (L_l, L_l, L_s) has K above 1/sqrt(3) at the design distance sqrt(2/3)."""
     curve = ftws.max_k_curve(ftws.Planar([L_L, L_L, L_S]), 1, resolution=128, bins=200)
     design_bin = np.searchsorted(curve.bin_edges, L_S) - 1
     assert curve.max_k[design_bin] > K_OPT_3R

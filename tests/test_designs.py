@@ -1,4 +1,4 @@
-"""Designs from an optimally fault-tolerant Jacobian (SPEC §4) and the local measures they keep (SPEC §2)."""
+"""Designs from an optimally fault-tolerant Jacobian and the local measures they keep (Ben-Gharbia et al. 2014)."""
 
 import itertools
 import math
@@ -42,7 +42,7 @@ def case(request):
 def brute_force_link_lengths(jac):
     """Link lengths of the arm holding J S at its configuration, for every signed permutation S.
 
-    Written from the geometry (SPEC §1), not from the Gram formula: column i
+    Written from the geometry, not from the Gram formula: column i
     is R90 (p - p_i), so p - p_i = R(-90) J_i and link i = (p - p_i) - (p - p_{i+1}).
     """
     n = jac.shape[1]
@@ -89,7 +89,7 @@ def test_optimal_jacobians_k_against_numpy(case):
 
 # ----------------------------------------------------------- enumeration
 def test_number_of_distinct_designs(case):
-    """SPEC §4: exactly 4 (3R) and 14 (4R)."""
+    """Ben-Gharbia et al. 2014, Section V: exactly 4 (3R) and 14 (4R)."""
     assert len(case["designs"]) == case["count"]
     assert [d.number for d in case["designs"]] == list(range(1, case["count"] + 1))
 
@@ -119,7 +119,7 @@ def test_numbered_by_increasing_reach_ties_lexicographic(case):
 
 
 def test_first_and_last_4r_designs():
-    """SPEC §4: design 1 is (L_a, L_a, L_a, L_b), design 14 is (L_d, L_d, L_d, L_b)."""
+    """Ben-Gharbia et al. 2014, Section V: design 1 is (L_a, L_a, L_a, L_b), design 14 is (L_d, L_d, L_d, L_b)."""
     designs = ftws.enumerate_designs(ftws.optimal_jacobian_4r(), 2)
     assert_close(designs[0].lengths, [L_A, L_A, L_A, L_B])
     assert_close(designs[-1].lengths, [L_D, L_D, L_D, L_B])
@@ -289,7 +289,7 @@ def test_signed_permutations_keep_local_measures(m, n, k):
 # -------------------------------------------------------- Binet-Cauchy
 @pytest.mark.parametrize("m, n, k", [(2, 4, 1), (2, 4, 2), (3, 5, 1), (3, 6, 2), (6, 7, 1), (6, 8, 2), (6, 9, 3)])
 def test_relative_manipulabilities_squared_sum_to_a_binomial(m, n, k):
-    """SPEC §2: sum over the C(n, k) failure sets of rho^2 = C(n - m, n - m - k), whatever J."""
+    """Ben-Gharbia et al. 2014: sum over the C(n, k) failure sets of rho^2 = C(n - m, n - m - k), whatever J."""
     rng = np.random.default_rng(n * k)
     for jac in rng.normal(size=(3, m, n)):
         rho = ftws.relative_manipulability_of(jac, k)
@@ -305,7 +305,7 @@ def test_equal_rho_values_for_m6(n, k, published):
     m = 6
     equal = math.sqrt(math.comb(n - m, n - m - k) / math.comb(n, k))
     assert_close(equal, math.sqrt(math.comb(n - k, m) / math.comb(n, m)))
-    # SPEC lists three decimals, not always rounded (sqrt(1/12) = 0.28868 is listed as 0.288).
+    # the published table lists three decimals, not always rounded (sqrt(1/12) = 0.28868 is listed as 0.288).
     assert abs(equal - published) < 1e-3
 
 
@@ -330,7 +330,7 @@ def test_equal_rho_is_attained_for_one_failure(n):
 
 # ----------------------------------------------- the published 6 x 8 Jacobian
 def test_published_6x8_jacobian():
-    """SPEC §2: six singular values sqrt(8/3), column norms sqrt(2), K_1 = sqrt(2/3), rho = 0.5 (4 decimals)."""
+    """Published: six singular values sqrt(8/3), column norms sqrt(2), K_1 = sqrt(2/3), rho = 0.5 (4 decimals)."""
     jac = PUBLISHED_6X8
     assert_close(np.linalg.svd(jac, compute_uv=False), [math.sqrt(8 / 3)] * 6, rtol=1e-3)
     assert_close(np.linalg.norm(jac, axis=0), [SQ2] * 8, rtol=1e-3)
@@ -363,7 +363,7 @@ def test_enumerate_designs_rejects_bad_input(jac, failures, kw, error, match):
 
 
 # ------------------------------------------------ the paper's Robot numbers
-# Ben-Gharbia et al. (2014), Section V, in the closed-form link lengths of SPEC §4: the text fixes
+# Ben-Gharbia et al. (2014), Section V, in the closed-form link lengths (from the Gram matrix): the text fixes
 # Robots 3, 4, 5 and 9; 7 and 8 follow from its statements; 10 and 11 keep the order by reach.
 PAPER_4R = {
     1: (L_A, L_A, L_A, L_B),

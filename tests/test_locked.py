@@ -1,4 +1,4 @@
-"""The locked-joint FTWS of planar arms (SPEC §3), against independent computations.
+"""The locked-joint FTWS of planar arms (Paredis & Khosla 1996), against independent computations.
 
 Oracles: the known results of Paredis & Khosla; an interval analysis of the
 rigid segments' length ranges written here in numpy (no lock grid); and brute

@@ -1,4 +1,4 @@
-"""The reduced-Jacobian kernel against numpy SVD and the closed-form values of SPEC §2."""
+"""The reduced-Jacobian kernel against numpy SVD and the closed-form values of Ben-Gharbia et al. 2014."""
 
 import math
 
@@ -152,14 +152,14 @@ def test_cos_third_arccos_is_the_chebyshev_root():
 
 
 def test_optimal_planar_3r_jacobian():
-    """SPEC §2: isotropic (sigma = 1) and K_1 = 1/sqrt(3) for each of the three failures."""
+    """Ben-Gharbia et al. 2014: isotropic (sigma = 1) and K_1 = 1/sqrt(3) for each of the three failures."""
     jac = math.sqrt(2 / 3) * np.array([[1, -0.5, -0.5], [0, math.sqrt(3) / 2, -math.sqrt(3) / 2]])
     assert_close(np.linalg.svd(jac, compute_uv=False), [1, 1], rtol=1e-14)
     assert_close(ftws.reduced_sigmas_of(jac, 1), np.full(3, 1 / math.sqrt(3)), rtol=1e-14)
 
 
 def test_published_optimal_6x8_jacobian():
-    """SPEC §2: K_1 = sqrt(2/3) and rho = 0.5 for all eight failures (4 decimals: ~1e-3)."""
+    """Ben-Gharbia et al. 2014: K_1 = sqrt(2/3) and rho = 0.5 for all eight failures (4 decimals: ~1e-3)."""
     # As batches of the shapes the tests around compile for (400 and 100 Jacobians): no new 6 x 8 programs.
     assert_close(ftws.reduced_sigmas_of(np.broadcast_to(PUBLISHED_6X8, (400, 6, 8)), 1), math.sqrt(2 / 3), rtol=1e-3)
     assert_close(ftws.relative_manipulability_of(np.broadcast_to(PUBLISHED_6X8, (100, 6, 8)), 1), 0.5, rtol=1e-3)
@@ -167,7 +167,7 @@ def test_published_optimal_6x8_jacobian():
 
 @pytest.mark.parametrize("m,n", [(2, 3), (2, 5), (3, 4), (3, 7), (6, 8)])
 def test_isotropic_single_failure_bound(m, n):
-    """SPEC §2: K_1 <= sigma sqrt((n - m) / n), with equality when all columns have equal norm."""
+    """Ben-Gharbia et al. 2014: K_1 <= sigma sqrt((n - m) / n), with equality when all columns have equal norm."""
     sigma = 1.7
     # 400 frames, as the raw-Jacobian test compiled for; the second 200 from their own generator, so that the
     # module's RNG (the later tests' inputs) is drawn as before.

@@ -81,7 +81,7 @@ def test_drawn_curve_is_the_data(curve):
 
 
 def test_threshold_line_only_when_known(curve):
-    assert curve.k_opt == pytest.approx(1 / np.sqrt(3))  # SPEC §2: the 3R optimum
+    assert curve.k_opt == pytest.approx(1 / np.sqrt(3))  # Ben-Gharbia et al. 2014: the 3R optimum
     lines = _lines_by_label(ftws.plot_curve(curve).axes[0])
     (k_opt,) = [line for label, line in lines.items() if "K_{opt}" in label]
     np.testing.assert_allclose(k_opt.get_ydata(), [1 / np.sqrt(3)] * 2)

@@ -1,8 +1,8 @@
-"""Refined max-K envelopes against independent computation (SPEC §3, §4).
+"""Refined max-K envelopes against independent computation (Ben-Gharbia et al. 2014; Paredis & Khosla 1996).
 
 Independent references: numpy forward kinematics and SVDs, a much finer
 brute-force grid in numpy, finite differences, and the closed-form values
-of the 3R designs (SPEC §4).
+of the 3R designs (Ben-Gharbia et al. 2014, Section V).
 """
 
 import math
@@ -167,13 +167,13 @@ def test_refined_is_not_below_the_grid_nor_a_much_finer_brute_force_grid(refined
     assert np.all(curve.max_k[hit] >= fine[hit] - 1e-12)
 
 
-# --------------------------------------------------------- SPEC §4 values
+# --------------------------------------------------------- Ben-Gharbia et al. 2014, Section V values
 def test_three_short_links_peak_at_one_over_sqrt3_at_the_design_distance(refined_3r):
     curve = refined_3r["bg2014-3r-1"]
     peak = int(np.nanargmax(curve.max_k))
     assert curve.max_k[peak] == pytest.approx(1 / math.sqrt(3), abs=1e-10)
     assert curve.argmax_distance[peak] == pytest.approx(SQRT_2_3, abs=1e-6)
-    # Isotropy bound (SPEC §2): no configuration anywhere beats 1/sqrt(3).
+    # Isotropy bound (Ben-Gharbia et al. 2014): no configuration anywhere beats 1/sqrt(3).
     assert np.all(curve.max_k <= 1 / math.sqrt(3) + 1e-12)
 
 

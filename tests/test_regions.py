@@ -1,4 +1,4 @@
-"""Fault-tolerant regions W(tau) (SPEC §3) on curves whose annuli are known."""
+"""Fault-tolerant regions W(tau) (Ben-Gharbia et al. 2014) on curves whose annuli are known."""
 
 import math
 
@@ -147,7 +147,7 @@ def test_design_distance_is_the_designs_only_at_its_own_k():
 
 # ----------------------------------------------------------- a real design
 def test_largest_3r_design_region_holds_its_design_point():
-    # SPEC §4: (L_l, L_l, L_s) exceeds K_opt at the design distance, so the
+    # Ben-Gharbia et al. 2014, Section V: (L_l, L_l, L_s) exceeds K_opt at the design distance, so the
     # design point lies strictly inside an annulus of W(K_opt).
     curve = ftws.max_k_curve("bg2014-3r-4", resolution=48, bins=40, refine=True, progress=False)
     regions = ftws.ft_regions(curve)

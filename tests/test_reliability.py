@@ -1,4 +1,4 @@
-"""Reliability of k-fault-tolerant arms of n modules (SPEC §6)."""
+"""Reliability of k-fault-tolerant arms of n modules (the binomial model of independent modules)."""
 
 import itertools
 import math

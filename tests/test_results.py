@@ -151,7 +151,7 @@ class TestRoundTrip:
 
 # ------------------------------------------------- the file, read directly
 def planar_k_numpy(lengths, q, failures):
-    """K_k of a planar arm from SPEC §1 and numpy's SVD (independent of the package)."""
+    """K_k of a planar arm from its Jacobian (column i: p - p_i turned by +90 degrees) and numpy's SVD."""
     phi = np.cumsum(q)
     links = lengths * np.stack([np.cos(phi), np.sin(phi)])  # (2, n)
     p = links.sum(axis=1)

@@ -1,4 +1,4 @@
-"""Spatial arms in the (rho, z) cross-section (SPEC §3): the published FTWS of the 5-DOF arm.
+"""Spatial arms in the (rho, z) cross-section (Paredis & Khosla 1996): the published FTWS of the 5-DOF arm.
 
 Oracles: the published boundary (Paredis & Khosla: two arcs of the circle of
 radius 2 about (rho = 1, z = 0) and the segment rho = 2, |z| <= sqrt(3)); a

@@ -48,7 +48,7 @@ def test_table_rows_match_independent_values(study):
         assert 0 <= float(row["kept_area"]) <= float(row["piece_area"]) + 1e-12 <= float(row["area_kopt"]) + 2e-12
         # A larger tolerance lowers the threshold: W can only grow.
         assert float(row["area_kopt"]) <= float(row["area_rtol_1e-6"]) <= float(row["area_rtol_1e-4"])
-    # SPEC §4: three short links peak at K_opt at the design point; (L_l, L_l, L_s) exceeds it there.
+    # Ben-Gharbia et al. 2014: three short links peak at K_opt at the design point; (L_l, L_l, L_s) exceeds it.
     assert float(rows["bg2014-3r-1"]["max_k"]) == pytest.approx(1 / math.sqrt(3), abs=1e-10)
     assert float(rows["bg2014-3r-4"]["m_design"]) > 1 / math.sqrt(3) + 1e-3
     # ... so the smallest design's W(K_opt) is one piece of zero area around the design point (an isolated

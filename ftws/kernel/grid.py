@@ -107,15 +107,6 @@ class JointGrid:
         rows = max(1, min(chunk_size // inner_size, n_rows))
         return inner_axes, rows, inner_size
 
-    def row_digits(self, row: int, inner_axes: int) -> np.ndarray:
-        """Mixed-radix digits of the outer axes of a row index (Python int, any size)."""
-        outer = self.resolution[: len(self.resolution) - inner_axes]
-        out = []
-        for r in reversed(outer):
-            row, digit = divmod(row, r)
-            out.append(digit)
-        return np.asarray(out[::-1], dtype=np.int32).reshape(len(outer))
-
     def block_values(self, base_row_digits, row_offsets, inner_axes: int, dtype):
         """Per-joint values of the block of rows base + row_offsets (jittable).
 
