@@ -93,13 +93,13 @@ def run_map(name: str, resolution: int, dtype=DTYPE):
         return r, locked._lock_grid(1, resolution), r.metadata["lock_grid_size"]
     if name.startswith("singular"):
         # No Gauss-Newton refinement of the seeds: the numpy pipeline does the grid pass only.
-        r = ftws.singular_image(PK5, resolution, CELLS, iterations=0, **common)
+        r = ftws.singular_image(PK5, resolution=resolution, bins=CELLS, iterations=0, **common)
     elif name.startswith("spatial"):
         r = ftws.spatial_ftws(PK5, 1, resolution=resolution, bins=CELLS, dilation=0, critical=False, **common)
     elif name.startswith("max_k_map"):
-        r = ftws.max_k_map(PK5, 1, resolution, CELLS, grid_check=False, **common)
+        r = ftws.max_k_map(PK5, 1, resolution=resolution, bins=CELLS, grid_check=False, **common)
     elif name.startswith("max_k_voxels"):
-        r = ftws.max_k_voxels(PK5, 1, resolution, VOXELS, grid_check=False, **common)
+        r = ftws.max_k_voxels(PK5, 1, resolution=resolution, bins=VOXELS, grid_check=False, **common)
     elif "full-pose" in name:
         r = ftws.max_k_curve(DH7_FULL, 1, resolution=resolution, bins=BINS, **common)
     else:

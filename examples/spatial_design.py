@@ -117,7 +117,7 @@ def main(argv=None) -> list[Path]:
         entry, 1, resolution=res_all, bins=bins, center=p0, progress=not args.quick, dtype=np.float32,
         cache=out / "bg2014-8dof-center-k1.h5",
     )  # fmt: skip
-    section = ftws.max_k_map(entry, 1, resolution=res_section, cells=cells, progress=not args.quick, dtype=np.float32)
+    section = ftws.max_k_map(entry, 1, resolution=res_section, bins=cells, progress=not args.quick, dtype=np.float32)
     edges = curve.bin_edges
     design_k = float(ftws.fault_tolerance(robot, q0, 1))
     sources = {

@@ -184,6 +184,34 @@ def real_array(name: str, value, dtype=np.float64) -> np.ndarray:
     return np.asarray(value, dtype=dtype)
 
 
+# ---------------------------------------------------------------- sizes
+# The library refuses a request whose result arrays alone would need more memory than this (the command
+# line has a stricter limit of its own, on the result file).
+MAX_RESULT_BYTES = 1 << 32
+
+
+def byte_text(n: float) -> str:
+    """A number of bytes for a message: 512 bytes, 3.0 KiB, ..., 1.5 TiB."""
+    if n < 1024:
+        return f"{n:.0f} bytes"
+    for unit in ("KiB", "MiB", "GiB"):
+        n /= 1024
+        if n < 1024:
+            return f"{n:.1f} {unit}"
+    return f"{n / 1024:.1f} TiB"
+
+
+def check_result_size(name: str, value, nbytes: float, limit: float = MAX_RESULT_BYTES) -> None:
+    """Refuse, before anything is allocated, a ``value`` of ``name`` whose result would need ``nbytes`` > ``limit``."""
+    if nbytes > limit:
+        raise InvalidValue(
+            name,
+            value,
+            f"{{name}} {{value}} would need about {byte_text(nbytes)} of memory for the result, more than the "
+            f"{byte_text(limit)} allowed; lower {{name}}",
+        )
+
+
 def is_concrete(x) -> bool:
     """Real parameter values, not what JAX puts in the leaves when it rebuilds a pytree.
 

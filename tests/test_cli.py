@@ -55,7 +55,7 @@ def test_curve_writes_h5_and_png_and_caches(capsys, tmp_path, compute_calls):
     match = re.search(r"max K:\s+(\S+) at \|p\| = (\S+)", out)
     assert float(match[1]) == pytest.approx(curve.max_k[best], rel=1e-5)
     assert float(match[2]) == pytest.approx(curve.argmax_distance[best], rel=1e-5)
-    assert f"{1 / np.sqrt(3):.6g}" in out  # K_opt of the design (SPEC §2)
+    assert f"{1 / np.sqrt(3):.6g}" in out  # K_opt of the design (Ben-Gharbia et al. 2014)
 
     stamp = h5.stat().st_mtime_ns
     code, out, err = run(capsys, "curve", ROBOT, *SMALL, "-o", str(h5))
@@ -207,8 +207,13 @@ BAD_VALUES = {
         [],
     ),
     "spatial bins below 2": (
+        lambda t: ["workspace", "pk1996-5dof", "--bins", "1,1", "-o", str(t / "w.h5")],
+        ["--bins must be 2 integers >= 2", "got 1,1"],
+        [],
+    ),
+    "spatial bins below 2, in the older spelling B_RHO B_Z": (
         lambda t: ["workspace", "pk1996-5dof", "--bins", "1", "1", "-o", str(t / "w.h5")],
-        ["--bins must be 2 integers >= 2", "got 1 1"],
+        ["--bins must be 2 integers >= 2", "got 1,1"],
         [],
     ),
     "spatial arm with two failures": (

@@ -29,7 +29,7 @@ def assert_one_line_error(code, out, err, expected_code, *fragments):
 
 def test_map_writes_h5_and_png_and_caches(capsys, tmp_path):
     h5 = tmp_path / "m.h5"
-    code, out, err = run(capsys, "map", ARM, *SMALL, "--cells", "6,10", "-o", str(h5))
+    code, out, err = run(capsys, "map", ARM, *SMALL, "--bins", "6,10", "-o", str(h5))
     assert code == 0, err
     assert "computed" in out and str(h5) in out
     result = ftws.load(h5)
@@ -43,7 +43,7 @@ def test_map_writes_h5_and_png_and_caches(capsys, tmp_path):
     match = re.search(r"W\(0\.9 max K\):.*volume (\S+) \((\S+)% of the reachable volume\)", out)
     assert float(match[1]) == pytest.approx(region.volume, rel=1e-3)
     assert float(match[2]) == pytest.approx(100 * region.fraction, rel=1e-2)
-    code, out, err = run(capsys, "map", ARM, *SMALL, "--cells", "6,10", "-o", str(h5))
+    code, out, err = run(capsys, "map", ARM, *SMALL, "--bins", "6,10", "-o", str(h5))
     assert code == 0 and "loaded from cache" in out
 
 
@@ -62,15 +62,15 @@ def test_map_voxels_writes_slices_and_3d_pictures(capsys, tmp_path):
 def test_default_output_names_say_what_was_computed(capsys, tmp_path, monkeypatch):
     seen = {}
 
-    def fake(robot, failures, resolution, cells, **kw):
-        seen.update(kw, cells=cells, resolution=resolution)
+    def fake(robot, failures, **kw):
+        seen.update(kw)
         raise RuntimeError("stop here")
 
     monkeypatch.setattr("ftws.cli.map.max_k_map", fake)
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, "map", ARM, "-r", "5", "--refine")
     assert code == 1 and "stop here" in err
-    assert seen["refine"] is True and seen["cells"] == map_module.DEFAULT_CELLS and seen["resolution"] == 5
+    assert seen["refine"] is True and seen["bins"] == map_module.DEFAULT_BINS and seen["resolution"] == 5
     assert str(seen["cache"]) == "results/pk1996-5dof-max-k-map-k1-refined.h5"
 
 
@@ -78,14 +78,15 @@ def test_default_output_names_say_what_was_computed(capsys, tmp_path, monkeypatc
     "argv, code, fragments",
     [
         (["map", "planar:1,1,1", "-r", "4"], 2, ["ROBOT", "planar arm"]),
-        (["map", ARM, "--cells", "6"], 2, ["--cells", "2 integers"]),
-        (["map", ARM, "--cells", "6,x"], 2, ["--cells"]),
+        (["map", ARM, "--bins", "6"], 2, ["--bins", "2 integers"]),
+        (["map", ARM, "--cells", "6,x"], 2, ["--cells"]),  # the old spelling still works
         (["map", ARM, "--voxels", "4,4"], 2, ["--voxels", "3 integers"]),
-        (["map", ARM, "--cells", "6,6", "--voxels", "3,3,3"], 2, ["--voxels", "not allowed"]),
+        (["map", ARM, "--bins", "6,6,6", "--voxels", "3,3,3"], 2, ["--bins or after --voxels"]),
+        (["map", ARM, "--bins", "6,6", "--voxels"], 2, ["--bins", "3 integers"]),
         (["map", ARM, "-k", "3"], 2, ["--failures"]),
         (["map", ARM, "-r", "4,4"], 2, ["--resolution"]),
         (["map", ARM, "-o", "out.png"], 2, ["-o names the HDF5 result file"]),
-        (["map", ARM, "--cells", "100000,100000"], 2, ["--cells", "allowed"]),
+        (["map", ARM, "--bins", "100000,100000"], 2, ["--bins", "allowed"]),
     ],
 )
 def test_bad_input_is_one_line(argv, code, fragments, capsys, tmp_path, monkeypatch):

@@ -112,7 +112,7 @@ def test_float32_maps_of_a_dh_arm_run_with_x64_switched_on():
     assert jax.config.jax_enable_x64
     arm = ftws.catalog["pk1996-5dof"].robot
     curve = ftws.max_k_curve(arm, 1, resolution=6, bins=20, dtype=np.float32, progress=False)
-    section = ftws.max_k_map(arm, 1, 6, (6, 8), dtype=np.float32, progress=False)
+    section = ftws.max_k_map(arm, 1, resolution=6, bins=(6, 8), dtype=np.float32, progress=False)
     for k, q in ((curve.max_k, curve.argmax_q), (section.max_k.ravel(), section.argmax_q.reshape(-1, 5))):
         hit = np.isfinite(k)
         assert hit.sum() > 5

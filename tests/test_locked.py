@@ -290,7 +290,7 @@ def test_catalog_entry_defaults():
         ({"failures": 0}, ValueError, "failures"),
         ({"lock_resolution": 1}, ValueError, "lock_resolution"),
         ({"radii": 0}, ValueError, "radii"),
-        ({"snap_tol": -1.0}, ValueError, "snap_tol"),
+        ({"tol": -1.0}, ValueError, "tol must be a finite number >= 0, got -1.0"),
     ],
 )
 def test_bad_input(kwargs, error, match):

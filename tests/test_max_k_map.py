@@ -61,7 +61,9 @@ ARMS = {
 @pytest.mark.parametrize("arm", sorted(ARMS))
 def test_each_cell_holds_the_brute_force_maximum_and_its_configuration(arm):
     robot, failures, resolution, cells = ARMS[arm]
-    result = ftws.max_k_map(robot, failures, resolution, cells, dtype=F64, chunk_size=500, progress=False)
+    result = ftws.max_k_map(
+        robot, failures, resolution=resolution, bins=cells, dtype=F64, chunk_size=500, progress=False
+    )
     expected, edge = brute_force_map(robot, failures, result.grid, cells)
     assert edge.min() > 1e-9  # no grid point on a cell edge: the binning is unambiguous
     assert result.max_k.shape == cells and result.argmax_q.shape == cells + (robot.n_joints,)
@@ -105,8 +107,10 @@ def test_the_map_folded_onto_the_distance_bounds_the_max_k_curve_bin_by_bin():
     # crosses, every map cell is at most the best curve bin its distance range crosses, and the overall
     # maxima are one and the same configuration's K.
     robot, failures, resolution, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, resolution, cells, dtype=F64, chunk_size=500, progress=False)
-    curve = ftws.max_k_curve(robot, failures, resolution, bins=10, dtype=F64, progress=False)
+    result = ftws.max_k_map(
+        robot, failures, resolution=resolution, bins=cells, dtype=F64, chunk_size=500, progress=False
+    )
+    curve = ftws.max_k_curve(robot, failures, resolution=resolution, bins=10, dtype=F64, progress=False)
     assert curve.grid.describe() == result.grid.describe()
     near, far = cell_distance_ranges(result)
     cell_k = np.where(result.reachable, result.max_k, -np.inf)
@@ -126,9 +130,13 @@ def test_the_map_folded_onto_the_distance_bounds_the_max_k_curve_bin_by_bin():
 
 def test_save_and_load_round_trip_with_named_axes(tmp_path):
     robot, failures, resolution, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False, cache=tmp_path / "m.h5")
+    result = ftws.max_k_map(
+        robot, failures, resolution=8, bins=cells, dtype=F64, progress=False, cache=tmp_path / "m.h5"
+    )
     assert result.metadata["cache"] == "miss"
-    again = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False, cache=tmp_path / "m.h5")
+    again = ftws.max_k_map(
+        robot, failures, resolution=8, bins=cells, dtype=F64, progress=False, cache=tmp_path / "m.h5"
+    )
     assert again.metadata["cache"] == "hit"
     path = ftws.save(result, tmp_path / "copy.h5")
     loaded = ftws.load(path)
@@ -182,31 +190,31 @@ def test_two_cpu_devices_give_the_one_device_map_bit_for_bit(tmp_path):
 
 def test_bad_input_is_an_error_naming_it():
     with pytest.raises(ValueError, match="planar arm.*max_k_curve"):
-        ftws.max_k_map(ftws.Planar([1.0, 1.0, 1.0]), 1, 8)
+        ftws.max_k_map(ftws.Planar([1.0, 1.0, 1.0]), 1, resolution=8)
     with pytest.raises(ValueError, match="planar arm"):
-        ftws.max_k_map("equal-3r", 1, 8)
+        ftws.max_k_map("equal-3r", 1, resolution=8)
     prismatic = ftws.DH(
         d=[0, 0, 0, 0], a=[0, 1, 1, 1], alpha=[1.5, 0, 0, 0], prismatic=[True, False, False, False],
         prismatic_range=(0.0, 1.0),
     )  # fmt: skip
     with pytest.raises(ValueError, match="prismatic joint 1"):
-        ftws.max_k_map(prismatic, 1, 8)
+        ftws.max_k_map(prismatic, 1, resolution=8)
     arm = ftws.catalog["pk1996-5dof"]
     for cells in [(8,), (8, 0), (8, 2.5), "ab"]:
         with pytest.raises((ValueError, TypeError), match="cells"):
-            ftws.max_k_map(arm, 1, 8, cells)
+            ftws.max_k_map(arm, 1, resolution=8, bins=cells)
     with pytest.raises(ValueError, match="failures"):
-        ftws.max_k_map(arm, 3, 8)
+        ftws.max_k_map(arm, 3, resolution=8)
     with pytest.raises(ValueError, match="resolution"):
-        ftws.max_k_map(arm, 1, 0)
+        ftws.max_k_map(arm, 1, resolution=0)
     with pytest.raises(ValueError, match="dtype"):
-        ftws.max_k_map(arm, 1, 8, dtype=np.int32)
+        ftws.max_k_map(arm, 1, resolution=8, dtype=np.int32)
     with pytest.raises((ValueError, TypeError), match="chunk_size"):
-        ftws.max_k_map(arm, 1, 8, chunk_size=0)
+        ftws.max_k_map(arm, 1, resolution=8, chunk_size=0)
 
 
 def test_the_plot_writes_a_png_of_the_map_with_the_tau_contour(tmp_path):
-    result = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, 8, (12, 20), dtype=F64, progress=False)
+    result = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, resolution=8, bins=(12, 20), dtype=F64, progress=False)
     tau = 0.8 * np.nanmax(result.max_k)
     fig = ftws.plot_max_k_map(result, tmp_path / "map.png", threshold=tau)
     image = matplotlib.image.imread(tmp_path / "map.png")
@@ -238,11 +246,11 @@ def numpy_k(robot, q, failures):
 
 @pytest.fixture(scope="module")
 def refined():
-    return ftws.max_k_map(LIMITED, 1, 8, (5, 8), dtype=F64, progress=False, refine=True)
+    return ftws.max_k_map(LIMITED, 1, resolution=8, bins=(5, 8), dtype=F64, progress=False, refine=True)
 
 
 def test_refinement_only_raises_cells_and_keeps_tips_in_their_cells_within_limits(refined):
-    grid_only = ftws.max_k_map(LIMITED, 1, 8, (5, 8), dtype=F64, progress=False)
+    grid_only = ftws.max_k_map(LIMITED, 1, resolution=8, bins=(5, 8), dtype=F64, progress=False)
     np.testing.assert_array_equal(refined.grid_max_k, grid_only.max_k)
     was = grid_only.reachable
     assert np.all(refined.reachable[was])  # a reached cell stays reached
@@ -302,7 +310,7 @@ def test_refined_map_round_trips_with_its_grid_check_and_summary(refined, tmp_pa
 
 def test_map_file_opens_in_xarray_with_named_dimensions_and_units(tmp_path):
     robot, failures, _, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False)
+    result = ftws.max_k_map(robot, failures, resolution=8, bins=cells, dtype=F64, progress=False)
     path = ftws.save(result, tmp_path / "m.h5")
     with xarray.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["max_k"].dims == ("rho", "z")
@@ -318,7 +326,7 @@ def test_map_file_opens_in_xarray_with_named_dimensions_and_units(tmp_path):
 
 def test_regions_weigh_cells_by_the_rings_they_sweep():
     robot, failures, _, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, 8, cells, dtype=F64, progress=False)
+    result = ftws.max_k_map(robot, failures, resolution=8, bins=cells, dtype=F64, progress=False)
     # A cell [rho_lo, rho_hi] x [z_lo, z_hi] sweeps a ring of volume pi (rho_hi^2 - rho_lo^2) (z_hi - z_lo).
     ring = np.pi * np.outer(np.diff(result.rho_edges**2), np.diff(result.z_edges))
     tau = float(np.nanmedian(result.max_k))
@@ -334,7 +342,7 @@ def test_regions_weigh_cells_by_the_rings_they_sweep():
 
 def test_the_plot_overlays_the_spatial_ftws_boundary_and_the_critical_values(tmp_path):
     arm = ftws.catalog["pk1996-5dof"]
-    result = ftws.max_k_map(arm, 1, 8, (12, 20), dtype=F64, progress=False)
+    result = ftws.max_k_map(arm, 1, resolution=8, bins=(12, 20), dtype=F64, progress=False)
     section = ftws.spatial_ftws(arm, resolution=8, bins=(12, 20), dtype=F64, progress=False)
     fig = ftws.plot_max_k_map(result, tmp_path / "o.png", section=section, critical=section)
     ax = fig.axes[0]

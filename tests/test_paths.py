@@ -1,4 +1,4 @@
-"""Across a piece of W (SPEC §5): configurations on the ray, jumps, the branch kept, the least joint motion."""
+"""Across a piece of W (Ben-Gharbia et al.): configurations on the ray, jumps, branches, the least joint motion."""
 
 import itertools
 import math
@@ -143,7 +143,7 @@ def test_branch_kept_against_connected_superlevel_sets_of_a_grid(path_3r4):
 
 
 def test_isolated_maximum_is_a_piece_of_zero_area():
-    """SPEC §4: the smallest 3R design peaks at K_opt at its design point; larger tolerances widen it."""
+    """Ben-Gharbia et al. 2014: the smallest 3R design peaks at K_opt at its design point; larger rtol widen it."""
     curve = ftws.max_k_curve("bg2014-3r-1", resolution=48, bins=BINS, refine=True, progress=False)
     regions = ftws.ft_regions(curve)
     measured = _paths.measure_pieces(curve, regions)
@@ -204,7 +204,7 @@ def test_dynamic_programming_is_the_exhaustive_shortest_path(seed):
 
 def test_least_motion_stays_at_max_k_and_beats_the_walk(path_3r4):
     curve, path = path_3r4
-    motion = ftws.minimum_joint_motion(curve, path=path, resolution=60, seeds=6)
+    motion = ftws.minimum_joint_motion(curve, radial=path, resolution=60, seeds=6)
     p, jac = planar_fk(curve.robot.lengths, motion.q)
     np.testing.assert_allclose(p[:, 1], 0, atol=1e-9)
     k = numpy_k(jac, 1)

@@ -128,7 +128,7 @@ def test_curve_file_stores_its_regions_and_plot_draws_them(capsys, tmp_path):
     with h5py.File(h5, "r") as f:
         np.testing.assert_array_equal(f["ft_regions/fraction_1/in_region"][()], ftws.ft_regions(curve).in_region)
     capsys.readouterr()
-    assert cli.main(["plot", str(h5), "-o", str(tmp_path / "f.png"), "--fraction", "0.9", "--path"]) == 0
+    assert cli.main(["plot", str(h5), "-o", str(tmp_path / "f.png"), "--fraction", "0.9", "--radial"]) == 0
     out, _ = capsys.readouterr()
     assert_real_png(tmp_path / "f.png")
     assert_real_png(tmp_path / "f-path.png")
@@ -136,13 +136,13 @@ def test_curve_file_stores_its_regions_and_plot_draws_them(capsys, tmp_path):
 
 
 def test_plot_path_needs_a_threshold(capsys, tmp_path):
-    robot = ftws.Planar([1.0, 0.7, 0.4])  # no K_opt: --path needs a threshold
+    robot = ftws.Planar([1.0, 0.7, 0.4])  # no K_opt: --radial needs a threshold
     h5 = ftws.save(
         ftws.max_k_curve(robot, resolution=12, bins=BINS, dtype=np.float64, progress=False), tmp_path / "c.h5"
     )
-    code = cli.main(["plot", str(h5), "--path"])
+    code = cli.main(["plot", str(h5), "--path"])  # the older spelling of --radial
     _, err = capsys.readouterr()
-    assert code == 2 and "threshold" in err and err.count("\n") == 1
+    assert code == 2 and "--radial needs a threshold" in err and err.count("\n") == 1
 
 
 def test_study_refuses_a_spatial_design(tmp_path):

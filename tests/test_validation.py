@@ -77,3 +77,40 @@ def test_real_input_still_passes_the_complex_check():
     # integers and bools are real numbers: K_1 of the stretched arm (q = 0) is 0 whatever the input type
     for q in (np.zeros(3, dtype=int), [0, 0, 0], np.zeros(3, dtype=bool)):
         assert ftws.fault_tolerance(ARM, q, 1) == 0.0
+
+
+def test_a_result_too_large_for_memory_is_refused_naming_the_parameter_and_the_memory():
+    # 10**10 bins of a 3R curve hold 10**10 x (6 + 3 + C(3, 1)) float64s and 2 bools: 9.8e11 bytes = 912.7 GiB
+    with pytest.raises(ValueError, match=r"bins 10000000000 would need about 912\.7 GiB of memory .*lower bins"):
+        ftws.max_k_curve(ARM, bins=10**10, progress=False)
+    arm = ftws.catalog["pk1996-5dof"].robot
+    with pytest.raises(ValueError, match=r"bins \(1000000, 1000000\) would need about .* TiB of memory"):
+        ftws.max_k_map(arm, bins=(10**6, 10**6), progress=False)
+    with pytest.raises(ValueError, match=r"bins \(10000, 10000, 10000\) would need"):
+        ftws.max_k_voxels(arm, bins=(10**4,) * 3, progress=False)
+    with pytest.raises(ValueError, match=r"radii 10000000000 would need"):
+        ftws.locked_joint_ftws(ARM, radii=10**10, progress=False)
+
+
+def test_the_byte_estimate_is_the_arrays_a_curve_holds():
+    # per bin: max_k, argmax_distance, 4 region numbers, argmax_q (n) and the C(n, k) sigmas in float64,
+    # and one bool per stored region
+    from ftws.maps.options import curve_bytes
+
+    assert curve_bytes(3, 1, 10) == 10 * (8 * (6 + 3 + 3) + 2)
+    assert validation.byte_text(3 * 2**30) == "3.0 GiB" and validation.byte_text(100) == "100 bytes"
+
+
+@pytest.mark.parametrize(
+    "option, value, message",
+    [
+        ("progress", "yes", "progress must be True or False, got 'yes'"),
+        ("overwrite", 1, "overwrite must be True or False, got 1"),
+        ("cache", 3, "cache must be a file path"),
+        ("chunk_size", 0, "chunk_size must be an integer >= 1, got 0"),
+    ],
+)
+def test_the_options_every_map_shares_are_checked_in_one_place(option, value, message):
+    for call in (ftws.max_k_curve, ftws.locked_joint_ftws):
+        with pytest.raises((TypeError, ValueError), match=message):
+            call(ARM, **{option: value})

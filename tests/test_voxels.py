@@ -50,7 +50,7 @@ def voxel_of(p, reach, voxels):
 
 def test_each_voxel_holds_the_brute_force_maximum_over_all_joints():
     voxels = (4, 4, 5)
-    result = ftws.max_k_voxels(LIMITED, 1, 7, voxels, dtype=F64, chunk_size=300, progress=False)
+    result = ftws.max_k_voxels(LIMITED, 1, resolution=7, bins=voxels, dtype=F64, chunk_size=300, progress=False)
     grid = result.grid
     assert grid.joints == (0, 1, 2, 3) and (grid.lower[0], grid.upper[0]) == (-1.0, 2.0) and not grid.periodic[0]
     q = grid_points(grid)
@@ -91,8 +91,8 @@ def test_the_voxel_map_of_a_free_joint_1_is_the_rotated_rho_z_map():
     """
     arm = ftws.catalog["pk1996-5dof"].robot
     r, turns, cells, voxels = 6, 8, (8, 14), (9, 9, 8)
-    rz = ftws.max_k_map(arm, 1, r, cells, dtype=F64, progress=False)
-    vox = ftws.max_k_voxels(arm, 1, (turns,) + (r,) * 4, voxels, dtype=F64, progress=False)
+    rz = ftws.max_k_map(arm, 1, resolution=r, bins=cells, dtype=F64, progress=False)
+    vox = ftws.max_k_voxels(arm, 1, resolution=(turns,) + (r,) * 4, bins=voxels, dtype=F64, progress=False)
     assert rz.grid.joints == (1, 2, 3, 4) and vox.grid.joints == (0, 1, 2, 3, 4)
     assert 0.0 in vox.grid.axis(0) and vox.grid.axis(1).tolist() == rz.grid.axis(0).tolist()
     reach = arm.reach()
@@ -121,8 +121,10 @@ def test_the_voxel_map_of_a_free_joint_1_is_the_rotated_rho_z_map():
 
 def test_voxel_refinement_only_raises_and_keeps_tips_in_their_voxels_within_limits():
     voxels = (3, 3, 3)
-    grid_only = ftws.max_k_voxels(LIMITED, 1, 5, voxels, dtype=F64, progress=False)
-    refined = ftws.max_k_voxels(LIMITED, 1, 5, voxels, dtype=F64, progress=False, refine=True, grid_check=False)
+    grid_only = ftws.max_k_voxels(LIMITED, 1, resolution=5, bins=voxels, dtype=F64, progress=False)
+    refined = ftws.max_k_voxels(
+        LIMITED, 1, resolution=5, bins=voxels, dtype=F64, progress=False, refine=True, grid_check=False
+    )
     was = grid_only.reachable
     np.testing.assert_array_equal(refined.grid_max_k, grid_only.max_k)
     assert np.all(refined.reachable[was]) and np.all(refined.max_k[was] >= grid_only.max_k[was])
@@ -141,7 +143,7 @@ def test_voxel_refinement_only_raises_and_keeps_tips_in_their_voxels_within_limi
     assert "refined" in dict(voxels_summary(refined))
 
 
-SMALL = dict(failures=1, resolution=5, voxels=(4, 4, 5), dtype=F64, progress=False)
+SMALL = dict(failures=1, resolution=5, bins=(4, 4, 5), dtype=F64, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -204,12 +206,12 @@ def test_voxel_plots_slices_and_scatter(small, tmp_path):
 
 def test_bad_input_is_an_error_naming_it():
     with pytest.raises(ValueError, match="planar arm"):
-        ftws.max_k_voxels(ftws.Planar([1.0, 1.0, 1.0]), 1, 4)
+        ftws.max_k_voxels(ftws.Planar([1.0, 1.0, 1.0]), 1, resolution=4)
     for voxels in [(4, 4), (4, 0, 4), (4, 4, 2.5), "abc"]:
         with pytest.raises((ValueError, TypeError), match="voxels"):
-            ftws.max_k_voxels(LIMITED, 1, 4, voxels)
+            ftws.max_k_voxels(LIMITED, 1, resolution=4, bins=voxels)
     for resolution in [(4, 4, 4), 0, (4, 4, 4, 0)]:
         with pytest.raises((ValueError, TypeError), match="resolution"):
-            ftws.max_k_voxels(LIMITED, 1, resolution)
+            ftws.max_k_voxels(LIMITED, 1, resolution=resolution)
     with pytest.raises(ValueError, match="failures"):
-        ftws.max_k_voxels(LIMITED, 4, 4)
+        ftws.max_k_voxels(LIMITED, 4, resolution=4)

@@ -19,6 +19,7 @@ import numpy as np
 from ftws.designs.catalog import resolve, urdf_entry
 from ftws.kinematics.urdf import URDF_SUFFIX
 from ftws.maps.request import RequestError
+from ftws.validation import byte_text
 
 ROBOT_HELP = """\
 ROBOT is one of:
@@ -82,6 +83,14 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def counts(text: str) -> tuple[int, ...]:
+    """Comma-separated positive integers: 64,128."""
+    parts = [p.strip() for p in text.split(",")]
+    if not all(parts):
+        raise argparse.ArgumentTypeError(f"expected positive integers separated by commas, got {text!r}")
+    return tuple(positive_int(p) for p in parts)
 
 
 def resolution(text: str):
@@ -214,7 +223,8 @@ def output_files(
     computed (:func:`check_output_file`).
 
     A figure is the result file's name with one of ``figures`` added to its stem and ``.png`` for its suffix; there
-    are none with ``--no-plot``.  ``-o`` naming a figure is refused: the plot ``beside`` the result file.
+    are none with ``--no-plot``.  ``-o`` naming a figure is refused: the plot ``beside`` the result file.  Folders
+    that ``-o`` names but that do not exist are made when the file is written, with a warning now.
     """
     output = Path(args.output) if args.output else default
     if output.suffix.lower() in FIGURE_SUFFIXES:
@@ -224,6 +234,15 @@ def output_files(
     drawn = [] if args.no_plot else [output.with_name(output.stem + name + ".png") for name in figures]
     for path in [output, *drawn]:
         check_output_file(command, "-o", path, inputs=inputs)
+    if args.output and not output.parent.exists():
+        missing = output.parent
+        while not missing.parent.exists():
+            missing = missing.parent
+        # a typo in -o would otherwise leave a new folder tree behind without a word
+        warn(
+            f"{command}: -o {output}: creating the missing folder {missing}"
+            + ("" if missing == output.parent else f" and the folders in it down to {output.parent}")
+        )
     return output, drawn
 
 
@@ -350,20 +369,10 @@ def check_output_directory(command: str, flag: str, path: Path) -> None:
     _writable_directory(command, flag, path, path)
 
 
-def _bytes(n: float) -> str:
-    if n < 1024:
-        return f"{n:.0f} bytes"
-    for unit in ("KiB", "MiB", "GiB"):
-        n /= 1024
-        if n < 1024:
-            return f"{n:.1f} {unit}"
-    return f"{n / 1024:.1f} TiB"
-
-
 def check_result_size(command: str, flag: str, value, nbytes: float) -> None:
     """Refuse a request whose result file would hold about ``nbytes``, above MAX_RESULT_BYTES."""
     if nbytes > MAX_RESULT_BYTES:
         raise UsageError(
-            f"{command}: {flag} {value} would write a result file of about {_bytes(nbytes)}, more than the "
-            f"{_bytes(MAX_RESULT_BYTES)} allowed; lower {flag}"
+            f"{command}: {flag} {value} would write a result file of about {byte_text(nbytes)}, more than the "
+            f"{byte_text(MAX_RESULT_BYTES)} allowed; lower {flag}"
         )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from ftws.cli.common import (
     DEFAULT_RESULTS,
@@ -28,6 +27,7 @@ from ftws.cli.common import (
     warn,
 )
 from ftws.maps.curve import DEFAULT_CHUNK, curve_summary, default_resolution, max_k_curve
+from ftws.maps.options import curve_bytes
 from ftws.maps.regions import ft_regions
 from ftws.maps.request import RequestError, grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
@@ -74,13 +74,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def curve_file_bytes(robot, failures: int, bins: int) -> int:
-    """About how large a curve's result file is: per bin max_k, argmax_q (n), the C(n, k) sigmas, ...."""
-    n = robot.n_joints
-    per_bin = 8 * (6 + n + math.comb(n, failures)) + 2  # + in_region of the two stored regions
-    return bins * per_bin
-
-
 def run(args) -> int:
     entry = args.robot
     dtype = dtype_of(args)
@@ -104,7 +97,7 @@ def run(args) -> int:
     output, figures = output_files(
         "curve", args, DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5", inputs=[entry.source]
     )
-    check_result_size("curve", "--bins", f"{args.bins:,}", curve_file_bytes(request.robot, failures, args.bins))
+    check_result_size("curve", "--bins", f"{args.bins:,}", curve_bytes(request.robot.n_joints, failures, args.bins))
     if args.bins > grid.size:
         warn(
             f"curve: --bins {args.bins:,} is more than the grid's {grid.size:,} configurations: at least "

@@ -4,7 +4,6 @@ and drawn beside it."""
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 
@@ -12,35 +11,31 @@ from ftws.cli.common import (
     DEFAULT_RESULTS,
     ROBOT_OPTIONS,
     Command,
+    UsageError,
     add_dtype_option,
     add_failures_option,
     add_output_options,
     add_robot_argument,
     cached_in,
     check_result_size,
+    counts,
     dtype_of,
     file_stem,
     output_files,
-    positive_int,
     report,
     resolution,
     usage_errors,
 )
-from ftws.maps.max_k_map import DEFAULT_CELLS, map_summary, max_k_map
+from ftws.maps.max_k_map import DEFAULT_BINS as DEFAULT_CELLS
+from ftws.maps.max_k_map import map_summary, max_k_map
+from ftws.maps.options import binned_map_bytes
 from ftws.maps.request import map_request
-from ftws.maps.voxels import DEFAULT_VOXELS, MaxKVoxels, max_k_voxels, voxels_summary
+from ftws.maps.voxels import DEFAULT_BINS as DEFAULT_VOXELS
+from ftws.maps.voxels import MaxKVoxels, max_k_voxels, voxels_summary
 from ftws.plot.max_k_map import plot_max_k_map, plot_voxel_scatter, plot_voxel_slices
 
 # The Python parameters of max_k_map / max_k_voxels that an option sets.
-OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "cells": "--cells", "voxels": "--voxels", "dtype": "--dtype"}
-
-
-def counts(text: str) -> tuple[int, ...]:
-    """Comma-separated positive integers: 64,128."""
-    parts = [p.strip() for p in text.split(",")]
-    if not all(parts):
-        raise argparse.ArgumentTypeError(f"expected positive integers separated by commas, got {text!r}")
-    return tuple(positive_int(p) for p in parts)
+OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dtype": "--dtype"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,24 +43,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_failures_option(p)
     cells = ",".join(map(str, DEFAULT_CELLS))
     voxels = ",".join(map(str, DEFAULT_VOXELS))
-    where = p.add_mutually_exclusive_group()
-    where.add_argument(
+    p.add_argument(
+        "--bins",
+        "-b",
         "--cells",
+        dest="bins",
         type=counts,
         default=None,
         metavar="B_RHO,B_Z",
-        help=f"the (rho, z) map on B_RHO x B_Z cells of [0, R] x [-R, R] (the default, {cells}); joint 1 must be "
-        "revolute (it turns the arm about the base z axis)",
+        help=f"the (rho, z) map on B_RHO x B_Z cells of [0, R] x [-R, R] (default {cells}); joint 1 must be "
+        f"revolute (it turns the arm about the base z axis); with --voxels: BX,BY,BZ voxels (default {voxels})",
     )
-    where.add_argument(
+    p.add_argument(
         "--voxels",
         type=counts,
         nargs="?",
-        const=DEFAULT_VOXELS,
+        const=(),
         default=None,
         metavar="BX,BY,BZ",
-        help=f"the 3-D map on BX x BY x BZ voxels of [-R, R]^3 instead, every joint gridded (joint 1 over its "
-        f"limits); --voxels alone: {voxels}",
+        help="the 3-D map on voxels of [-R, R]^3 instead, every joint gridded (joint 1 over its limits); the "
+        "voxel counts here or in --bins",
     )
     p.add_argument(
         "--resolution",
@@ -91,17 +88,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def map_file_bytes(robot, failures: int, bins) -> int:
-    """About how large a map's file is: per cell max_k, argmax_q (n), the C(n, k) sigmas, sigma_min, ...."""
-    n = robot.n_joints
-    return math.prod(bins) * (8 * (5 + n + math.comb(n, failures)) + 1)
-
-
 def run(args) -> int:
     entry = args.robot
     dtype = dtype_of(args)
     voxels = args.voxels is not None
-    bins = args.voxels if voxels else (args.cells or DEFAULT_CELLS)
+    if args.voxels and args.bins:
+        raise UsageError("map: give the voxel counts once, in --bins or after --voxels")
+    bins = args.voxels or args.bins or (DEFAULT_VOXELS if voxels else DEFAULT_CELLS)
+    flag = "--voxels" if args.voxels else "--bins"
+    options = {**OPTIONS, "bins": flag}
     with usage_errors("map", OPTIONS):
         request = map_request(entry, args.failures, dtype=dtype)
     failures = request.failures
@@ -111,15 +106,14 @@ def run(args) -> int:
     output, figures = output_files(
         "map", args, DEFAULT_RESULTS / f"{stem}.h5", inputs=[entry.source], figures=("", "-3d") if voxels else ("",)
     )
-    flag = "--voxels" if voxels else "--cells"
-    check_result_size("map", flag, ",".join(map(str, bins)), map_file_bytes(request.robot, failures, bins))
+    check_result_size("map", flag, ",".join(map(str, bins)), binned_map_bytes(request.robot.n_joints, failures, bins))
     compute = max_k_voxels if voxels else max_k_map
-    with usage_errors("map", OPTIONS):
+    with usage_errors("map", options):
         result = compute(
             entry,
             failures,
-            args.resolution,
-            bins,
+            resolution=args.resolution,
+            bins=bins,
             refine=args.refine,
             dtype=dtype,
             **cached_in(output, args),
@@ -149,7 +143,7 @@ COMMAND = Command(
     add_arguments,
     run,
     "The max-K map M_k = max { K_k(q) : the tip of q in the cell } of a spatial (DH) arm: over (rho, z) cells of "
-    "the half-plane when joint 1 turns the arm about the base z axis (--cells), or over (x, y, z) voxels with "
+    "the half-plane when joint 1 turns the arm about the base z axis (--bins), or over (x, y, z) voxels with "
     "every joint gridded (--voxels). Per cell: the best K, its configuration, the per-failure sigma_min and the "
     "intact sigma_min; the summary gives W(tau), the cells with M_k >= tau, with its volume. The result is cached: "
     "the same inputs load the file instead of recomputing.",

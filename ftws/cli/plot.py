@@ -33,7 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--fraction", type=float, default=None, metavar="F", help="max-K curves: draw W(F K_opt), e.g. 0.9"
     )
     p.add_argument(
+        "--radial",
         "--path",
+        dest="radial",
         action="store_true",
         help="planar max-K curves: also draw the arm along the radial path from the design point "
         "outward (FIG with -path before the suffix)",
@@ -43,12 +45,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     output = Path(args.output) if args.output else Path(args.file).with_suffix(".png")
     check_output_file("plot", "-o", output, inputs=[args.file])
-    if args.path:
+    if args.radial:
         check_output_file("plot", "-o", output.with_name(output.stem + "-path" + output.suffix), inputs=[args.file])
     result = load(args.file)
     if not isinstance(result, MaxKCurve):
-        if args.threshold is not None or args.fraction is not None or args.path:
-            raise UsageError("plot: --threshold, --fraction and --path apply to max-K curve files")
+        if args.threshold is not None or args.fraction is not None or args.radial:
+            raise UsageError("plot: --threshold, --fraction and --radial apply to max-K curve files")
         plot(result, output)
         out(f"wrote {output}")
         return 0
@@ -59,11 +61,11 @@ def run(args) -> int:
     if args.threshold is not None or args.fraction is not None or result.k_opt is not None:
         with usage_errors("plot", {"threshold": "--threshold", "fraction": "--fraction"}):
             regions = ft_regions(result, args.threshold, fraction=args.fraction, design_distance=design)
-    if args.path and regions is None:
-        raise UsageError("plot: --path needs a threshold (--threshold TAU: this curve has no K_opt)")
+    if args.radial and regions is None:
+        raise UsageError("plot: --radial needs a threshold (--threshold TAU: this curve has no K_opt)")
     plot_curve_regions(result, output, regions=regions, design_distance=design)
     out(f"wrote {output}")
-    if args.path:
+    if args.radial:
         figure = output.with_name(output.stem + "-path" + output.suffix)
         plot_path(result, radial_path(result, regions, design_distance=design), figure)
         out(f"wrote {figure}")

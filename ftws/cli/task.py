@@ -23,6 +23,7 @@ from ftws.cli.common import (
     report,
     usage_errors,
 )
+from ftws.maps.options import task_bytes
 from ftws.maps.task import DEFAULT_BETA, DEFAULT_MAX_STEP, METHODS, task_fault_tolerance, task_summary
 from ftws.plot.task import plot_task
 
@@ -30,7 +31,7 @@ from ftws.plot.task import plot_task
 OPTIONS = {
     **ROBOT_OPTIONS,
     "path": "PATHFILE",
-    "resolution": "--beta-cells",
+    "resolution": "--beta-bins",
     "max_step": "--max-step",
     "method": "--method",
     "sigma_threshold": "--sigma-threshold",
@@ -47,8 +48,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "one header line allowed) or a .npy array of shape (A, m)",
     )
     p.add_argument(
-        "--beta-cells",
+        "--beta-bins",
         "-b",
+        "--beta-cells",
+        dest="beta_bins",
         type=positive_int,
         default=DEFAULT_BETA,
         metavar="B",
@@ -117,13 +120,13 @@ def run(args) -> int:
         beside="goes beside it",
     )
     n = entry.robot.n_joints
-    check_result_size("task", "--beta-cells", args.beta_cells, 8 * 6 * n * points.shape[0] * args.beta_cells)
+    check_result_size("task", "--beta-bins", args.beta_bins, task_bytes(n, points.shape[0], args.beta_bins))
     with usage_errors("task", OPTIONS):
         result = task_fault_tolerance(
             entry,
             points,
             failures=args.failures,
-            resolution=args.beta_cells,
+            resolution=args.beta_bins,
             max_step=args.max_step,
             method=args.method,
             sigma_threshold=args.sigma_threshold,

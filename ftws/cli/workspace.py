@@ -8,7 +8,6 @@ an HDF5 file and drawn beside it.
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -18,12 +17,14 @@ from ftws.cli.common import (
     DEFAULT_RESULTS,
     ROBOT_OPTIONS,
     Command,
+    UsageError,
     add_dtype_option,
     add_failures_option,
     add_output_options,
     add_robot_argument,
     cached_in,
     check_result_size,
+    counts,
     dtype_of,
     file_stem,
     output_files,
@@ -34,13 +35,14 @@ from ftws.cli.common import (
 )
 from ftws.kinematics.chain import SPATIAL_ROBOTS
 from ftws.maps.locked import locked_joint_ftws, locked_summary
+from ftws.maps.options import locked_bytes, spatial_bytes
 from ftws.maps.request import map_request
 from ftws.maps.spatial import spatial_ftws, spatial_summary
 from ftws.plot.workspace import plot_locked_ftws, plot_spatial_ftws
 
 # The Python parameters of locked_joint_ftws and spatial_ftws that an option sets.
 PLANAR_OPTIONS = {**ROBOT_OPTIONS, "lock_resolution": "--lock-resolution", "radii": "--radii", "dtype": "--dtype"}
-SPATIAL_OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": ("--bins", " "), "dtype": "--dtype"}
+SPATIAL_OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dtype": "--dtype"}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -72,25 +74,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--bins",
-        type=positive_int,
-        nargs=2,
-        default=(48, 96),
-        metavar=("B_RHO", "B_Z"),
-        help="spatial: (rho, z) cells on [0, R] x [-R, R] (default 48 96; keep B_RHO <= G)",
+        "-b",
+        type=counts,
+        nargs="+",
+        default=[(48, 96)],
+        metavar="B_RHO,B_Z",
+        help="spatial: (rho, z) cells on [0, R] x [-R, R] (default 48,96; keep B_RHO <= G; '48 96' also works)",
     )
     add_dtype_option(p)
     add_output_options(p, "the HDF5 result file (default results/<name>-ftws-k<K>.h5); the plot goes beside it")
-
-
-def locked_file_bytes(robot, failures: int, radii: int) -> int:
-    """About how large a planar FTWS file is: per sampled radius and failure set a margin and k lock angles."""
-    sampled = radii + 2 ** (robot.n_joints - 1) * 2  # + the critical and closure values
-    return 8 * sampled * (1 + math.comb(robot.n_joints, failures) * (1 + failures))
-
-
-def spatial_file_bytes(robot, bins) -> int:
-    """About how large a spatial FTWS file is: n + 2 boolean (B_rho, B_z) cell sets."""
-    return (robot.n_joints + 2) * bins[0] * bins[1]
 
 
 def run(args) -> int:
@@ -108,8 +100,10 @@ def run(args) -> int:
     summary: Callable[[Any], list]
     draw: Callable[..., Figure]
     if spatial:
-        bins = tuple(args.bins)
-        check_result_size("workspace", "--bins", " ".join(map(str, bins)), spatial_file_bytes(request.robot, bins))
+        bins = tuple(b for group in args.bins for b in group)
+        if len(bins) != 2:
+            raise UsageError(f"workspace: --bins takes B_RHO,B_Z, got {','.join(map(str, bins))}")
+        check_result_size("workspace", "--bins", ",".join(map(str, bins)), spatial_bytes(request.robot.n_joints, bins))
         if bins[0] > args.resolution:
             warn(
                 f"workspace: --bins B_RHO {bins[0]} is finer than the grid (--resolution {args.resolution}): "
@@ -117,7 +111,7 @@ def run(args) -> int:
             )
     else:
         check_result_size(
-            "workspace", "--radii", f"{args.radii:,}", locked_file_bytes(request.robot, failures, args.radii)
+            "workspace", "--radii", f"{args.radii:,}", locked_bytes(request.robot.n_joints, failures, args.radii)
         )
     with usage_errors("workspace", options):
         if spatial:

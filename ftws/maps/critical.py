@@ -28,6 +28,7 @@ from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import Planar
+from ftws.maps.options import CHUNK_SIZE, check_options
 from ftws.maps.request import (
     InvalidType,
     finite_number,
@@ -35,11 +36,11 @@ from ftws.maps.request import (
     integer_at_least,
     integers,
     map_request,
-    positive_int,
     robot_entry,
 )
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 14
+DEFAULT_CHUNK = CHUNK_SIZE
 
 
 # ------------------------------------------------------------ closed form
@@ -239,12 +240,12 @@ class SingularImage:
 
 def singular_image(
     robot,
+    *,
     resolution=None,
     bins=None,
-    *,
     threshold: float | None = None,
     iterations: int = 30,
-    tolerance: float | None = None,
+    tol: float | None = None,
     dtype=None,
     chunk_size: int = DEFAULT_CHUNK,
     progress: bool = True,
@@ -267,7 +268,7 @@ def singular_image(
     across half a grid cell, ~ reach * step * sqrt(joints)) are refined by
     ``iterations`` (default 30) Gauss-Newton steps onto the set where every
     maximal minor of J vanishes; the refined points with sigma_min <=
-    ``tolerance`` (default reach * 1e-9 in float64, reach * 1e-4 in float32)
+    ``tol`` (default reach * 1e-9 in float64, reach * 1e-4 in float32)
     are returned: ``points`` (P, 1) distances or (P, 2) (rho, z), ``q``
     (P, n) radians.  ``dtype``: float32 (default) or float64.  Bad
     arguments raise a ValueError or TypeError naming the parameter and the
@@ -278,17 +279,17 @@ def singular_image(
     planar = isinstance(robot, Planar)
     if resolution is None:
         resolution = 64 if planar else 40
-    chunk_size = positive_int("chunk_size", chunk_size)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress)
     iterations = integer_at_least("iterations", iterations, 0)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)
     if bins is None:
         bins = 512 if planar else (96, 192)
     bounds = section_bounds(robot)
     bins = integers("bins", bins, len(bounds), 1, "for this arm's cross-section")
+    check_result_size("bins", bins, 8 * (2 + robot.n_joints) * math.prod(bins))  # per cell a sigma and a q
     if threshold is not None:
         threshold = finite_number("threshold", threshold, at_least=0)
-    if tolerance is not None:
-        tolerance = finite_number("tolerance", tolerance, at_least=0)
+    tolerance = None if tol is None else finite_number("tol", tol, at_least=0)
     reach = robot.reach()
     if threshold is None:
         threshold = 0.5 * reach * max(grid.step) * math.sqrt(len(grid.joints))

@@ -25,6 +25,7 @@ from ftws.kernel.joints import singular_failure_sets
 from ftws.kernel.measures import failure_label
 from ftws.kinematics.robots import DH, Planar, robot_from_description, robot_label
 from ftws.maps.curve_grid import evaluate_at, scan_grid
+from ftws.maps.options import CHUNK_SIZE, check_options, curve_bytes
 from ftws.maps.refine import refine_curve
 from ftws.maps.regions import write_regions
 from ftws.maps.request import (
@@ -37,8 +38,9 @@ from ftws.maps.request import (
     positive_int,
     resolution_per_joint,
 )
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 15
+DEFAULT_CHUNK = CHUNK_SIZE  # the name the CLI and benchmarks import
 
 
 @dataclasses.dataclass
@@ -104,9 +106,9 @@ class MaxKCurve:
 def max_k_curve(
     robot,
     failures: int | None = None,
+    *,
     resolution=None,
     bins: int = 400,
-    *,
     ranges=None,
     drop_idle: bool = True,
     refine: bool = False,
@@ -147,9 +149,6 @@ def max_k_curve(
     fewer axes.  ``metadata["dropped_joints"]`` lists the joints held fixed
     (1-based) and why.  A ``UserWarning`` says when K_k is zero on every
     configuration evaluated, and which failure sets make it so.
-    ``bins`` (default 400): distance bins of equal width on [0, reach].
-    ``dtype``: float32 (default) or float64.  ``chunk_size`` (default 2**15):
-    grid points per compiled step.
 
     The grid alone gives a lower bound of M_k(d) per bin; ``refine=True``
     raises it to the envelope by local optimization from the best grid
@@ -157,10 +156,9 @@ def max_k_curve(
     (B,), ``argmax_q`` (B, n) radians, ``argmax_distance`` (B,), ``sigmas``
     (B, C(n, k)).
 
-    ``bins`` (default 400) distance bins of equal width on [0, reach];
-    ``dtype`` float32 (default; float64 when JAX's x64 mode is on) or
-    float64; ``chunk_size`` grid points per compiled step (default 2**15;
-    it does not change the values); ``progress`` shows a bar on long runs.
+    ``bins`` (default 400) distance bins of equal width on [0, reach].
+    ``dtype``, ``chunk_size``, ``progress``, ``name``, ``k_opt``, ``cache``,
+    ``overwrite``: the options every map takes (:mod:`ftws.maps.options`).
 
     ``center``: a point (2 coordinates for a planar arm, 3 for a DH arm,
     in the length unit) to measure the distance d = |p - center| from
@@ -185,7 +183,8 @@ def max_k_curve(
     request = map_request(robot, failures, dtype=dtype, name=name, k_opt=k_opt)
     robot, failures, dtype = request.robot, request.failures, request.dtype
     bins = positive_int("bins", bins)
-    chunk_size = positive_int("chunk_size", chunk_size)
+    check_result_size("bins", bins, curve_bytes(robot.n_joints, failures, bins))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     drop_idle = bool(drop_idle)
     center = center_point(robot, center)
     if center is not None and refine:

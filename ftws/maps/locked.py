@@ -63,7 +63,9 @@ from ftws.kernel.grid import JointGrid
 from ftws.kernel.measures import failure_label
 from ftws.kinematics.robots import Planar, robot_from_description
 from ftws.maps.critical import critical_radii, signed_sums
-from ftws.maps.request import InvalidValue, finite_number, integer_at_least, map_request, positive_int
+from ftws.maps.options import check_options, locked_bytes
+from ftws.maps.request import InvalidValue, finite_number, integer_at_least, map_request
+from ftws.validation import as_count, check_result_size
 
 # Elements of the (chunk, failure sets, radii) margin block evaluated at once.
 _BLOCK = 1 << 21
@@ -366,7 +368,7 @@ def default_lock_resolution(k: int) -> int:
     return {1: 1440, 2: 240, 3: 48}.get(k, 24)
 
 
-def closure_values(lengths, k: int, *, tol: float = 1e-12) -> np.ndarray:
+def closure_values(lengths, failures: int, *, tol: float = 1e-12) -> np.ndarray:
     """Closure values: |sum +- a_i| over the links left when runs of >= 3 links close (module doc).
 
     A run of links between consecutive free joints (or before the first)
@@ -376,7 +378,7 @@ def closure_values(lengths, k: int, *, tol: float = 1e-12) -> np.ndarray:
     """
     lengths = np.asarray(lengths, dtype=np.float64)
     n = lengths.shape[0]
-    _, member = segment_structure(n, k)
+    _, member = segment_structure(n, as_count("failures", failures, minimum=1))
     found = set()
     for rows in member:
         runs = [np.flatnonzero(row) for row in rows if row.sum() >= 3]
@@ -461,7 +463,7 @@ def locked_joint_ftws(
     *,
     lock_resolution: int | None = None,
     radii: int = 1024,
-    snap_tol: float | None = None,
+    tol: float | None = None,
     resolution: int | None = None,
     dtype=None,
     chunk_size: int | None = None,
@@ -489,7 +491,7 @@ def locked_joint_ftws(
     all locks and failure sets gives the FTWS (a superset of the exact one by
     the grid's error), whose boundaries are snapped to those values
     (``boundary_kind`` says which).  The snap window (in length units) is
-    ``snap_tol`` (a number >= 0) or by default the radial step plus the lock
+    ``tol`` (a number >= 0) or by default the radial step plus the lock
     grid's error: reach * k * h^2 / 8 for critical values (collinear links,
     a smooth extremum), reach * sqrt(k) * h / 2 for closure values (a cone),
     h = 2 pi / lock_resolution.  ``dtype``: float32 (default) or float64.
@@ -524,10 +526,9 @@ def locked_joint_ftws(
         lock_resolution = default_lock_resolution(failures)
     lock_resolution = integer_at_least("lock_resolution", lock_resolution, 2)
     radii = integer_at_least("radii", radii, 2)
-    if snap_tol is not None:
-        snap_tol = finite_number("snap_tol", snap_tol, at_least=0)
-    if chunk_size is not None:
-        chunk_size = positive_int("chunk_size", chunk_size)
+    check_result_size("radii", radii, locked_bytes(robot.n_joints, failures, radii))
+    snap_tol = None if tol is None else finite_number("tol", tol, at_least=0)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     ranges = lock_ranges(robot)
     limited = any(rng is not None for rng in ranges)
     if limited and ranges[0] is not None:

@@ -27,12 +27,14 @@ from ftws.kinematics.robots import DH, Planar
 from ftws.maps import binned
 from ftws.maps.binned import Region
 from ftws.maps.curve import default_resolution
+from ftws.maps.options import CHUNK_SIZE, binned_map_bytes, check_options
 from ftws.maps.refine.cells import ROUNDS
 from ftws.maps.refine.sqp import ITERATIONS
-from ftws.maps.request import InvalidValue, grid_for, integers, map_request, positive_int
+from ftws.maps.request import InvalidValue, grid_for, integers, map_request
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 15
-DEFAULT_CELLS = (64, 128)
+DEFAULT_CHUNK = CHUNK_SIZE
+DEFAULT_BINS = (64, 128)
 
 
 @dataclasses.dataclass
@@ -117,9 +119,9 @@ def rho_z(p, reach):
 def max_k_map(
     robot,
     failures: int | None = None,
-    resolution=None,
-    cells=DEFAULT_CELLS,
     *,
+    resolution=None,
+    bins=DEFAULT_BINS,
     refine: bool = False,
     grid_check: bool = True,
     dtype=None,
@@ -151,7 +153,7 @@ def max_k_map(
 
     ``resolution``: grid points per joint 2..n, an int or one per joint
     (default as for :func:`ftws.max_k_curve`: about 2**24 points);
-    ``cells`` = (B_rho, B_z) (integers >= 1, default (64, 128)) on
+    ``bins`` = (B_rho, B_z) (integers >= 1, default (64, 128)) on
     [0, R] x [-R, R], R = ``robot.reach()``.  ``dtype`` float32 (default;
     float64 when JAX's x64 mode is on) or float64; ``chunk_size`` (default
     2**15) grid points per compiled step (it does not change the values).
@@ -174,7 +176,7 @@ def max_k_map(
 
     Example::
 
-        m = ftws.max_k_map("pk1996-5dof", resolution=24, cells=(32, 64))
+        m = ftws.max_k_map("pk1996-5dof", resolution=24, bins=(32, 64))
         m.max_k.shape, np.nanmax(m.max_k)  # (32, 64), the best K on the grid
     """
     request = map_request(robot, failures, dtype=dtype, name=name, k_opt=k_opt)
@@ -192,8 +194,9 @@ def max_k_map(
             "{name} {value} has a prismatic joint 1: the (rho, z) map needs a revolute first joint "
             "(turning the arm about the base z axis)",
         )
-    cells = integers("cells", cells, 2, 1, "(B_rho, B_z)")
-    chunk_size = positive_int("chunk_size", chunk_size)
+    cells = integers("bins", bins, 2, 1, "(B_rho, B_z)")
+    check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, cells))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     if resolution is None:
         resolution = default_resolution(robot)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)

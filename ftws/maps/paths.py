@@ -628,9 +628,9 @@ def minimum_joint_motion(
     regions: FTRegions | None = None,
     *,
     piece=None,
-    path: RadialPath | None = None,
+    radial: RadialPath | None = None,
     resolution=None,
-    tolerance: float = MOTION_TOLERANCE,
+    rtol: float = MOTION_TOLERANCE,
     jump_angle: float = MOTION_JUMP_ANGLE,
     seeds: int = MOTION_SEEDS,
 ) -> MinimumMotion:
@@ -639,9 +639,9 @@ def minimum_joint_motion(
     At each bin of the piece (``piece``, default the largest; ``regions``
     default W(K_opt)) the candidates are the configurations of a dense grid
     (``resolution`` points per joint over theta_2..theta_n, default 512 for
-    3R and 96 for 4R arms) whose K is within ``tolerance`` (relative, default
+    3R and 96 for 4R arms) whose K is within ``rtol`` (relative, default
     0.02) of the bin's max K, their mirror images (on the grid by symmetry),
-    and, when ``path`` (a :func:`radial_path` of the same piece) is given,
+    and, when ``radial`` (a :func:`radial_path` of the same piece) is given,
     its exact max-K configurations and their mirrors; all are turned onto
     the ray.  Dynamic programming over the bins (:func:`shortest_layered_path`)
     picks one per bin minimizing the sum of wrapped |d theta| over all
@@ -659,22 +659,22 @@ def minimum_joint_motion(
     if resolution is None:
         resolution = MOTION_RESOLUTION.get(n, 64)
     resolution = integer_at_least("resolution", resolution, 2)
-    tolerance = finite_number("tolerance", tolerance, at_least=0, below=1)
+    tolerance = finite_number("rtol", rtol, at_least=0, below=1)
     jump_angle = finite_number("jump_angle", jump_angle, above=0)
     seeds = positive_int("seeds", seeds)
     bins = _piece_bins(curve, regions, piece)
     layers, ks = near_maximizers(curve, bins, resolution=resolution, tolerance=tolerance, seeds=seeds)
-    if path is not None:
-        if path.piece != piece or not np.array_equal(path.bins, bins):
-            raise ValueError(f"path crosses piece {path.piece}, not piece {piece}")
-        exact = np.concatenate([path.q, _on_ray(curve.robot, -path.q)], axis=1).reshape(bins.size, 2, n)
+    if radial is not None:
+        if radial.piece != piece or not np.array_equal(radial.bins, bins):
+            raise ValueError(f"radial crosses piece {radial.piece}, not piece {piece}")
+        exact = np.concatenate([radial.q, _on_ray(curve.robot, -radial.q)], axis=1).reshape(bins.size, 2, n)
         layers = [np.concatenate([layer, extra]) for layer, extra in zip(layers, exact)]
-        ks = [np.concatenate([k, np.repeat(m, 2)]) for k, m in zip(ks, path.max_k)]
+        ks = [np.concatenate([k, np.repeat(m, 2)]) for k, m in zip(ks, radial.max_k)]
     empty = [int(b) for b, layer in zip(bins, layers) if layer.shape[0] == 0]
     if empty:
         raise ValueError(
-            f"no grid configuration within tolerance {tolerance:g} of max K in bins {empty}: "
-            "raise resolution or tolerance, or pass path="
+            f"no grid configuration within rtol {tolerance:g} of max K in bins {empty}: "
+            "raise resolution or rtol, or pass radial="
         )
     pick, _ = shortest_layered_path(layers)
     q = np.stack([layer[i] for layer, i in zip(layers, pick)])

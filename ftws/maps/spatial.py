@@ -46,9 +46,11 @@ from ftws.kinematics import forward as kinematics
 from ftws.kinematics.chain import SPATIAL_ROBOTS
 from ftws.kinematics.robots import DH, robot_from_description
 from ftws.maps.critical import cell_index, singular_image
+from ftws.maps.options import CHUNK_SIZE, check_options, spatial_bytes
 from ftws.maps.request import InvalidValue, grid_for, integer_at_least, integers, map_request, positive_int
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 15
+DEFAULT_CHUNK = CHUNK_SIZE
 
 
 @dataclasses.dataclass
@@ -265,21 +267,20 @@ def spatial_ftws(
     reached with joint 1 locked; ``dilation`` (integer >= 0, default 1) in
     cells (module doc).  ``critical`` adds the critical-value curves from
     :func:`ftws.singular_image` on a grid of ``critical_resolution``
-    (default: ``resolution``).  ``dtype``: float32 (default) or float64;
-    ``chunk_size`` (default 2**15) grid points per compiled step.
+    (default: ``resolution``).  ``dtype``, ``chunk_size``, ``progress``,
+    ``name``, ``cache``, ``overwrite``: the options every map takes
+    (:mod:`ftws.maps.options`).
 
     The result holds boolean cell sets ``reachable`` and ``ftws``
     (B_rho, B_z), ``tolerant`` (n, B_rho, B_z) per locked joint, and the
-    critical points ``critical`` (P, 2) as (rho, z).  ``cache``: an HDF5
-    path, as for :func:`ftws.max_k_curve`.  Bad arguments raise a ValueError
-    or TypeError naming the parameter and the value.
+    critical points ``critical`` (P, 2) as (rho, z).  Bad arguments raise a
+    ValueError or TypeError naming the parameter and the value.
 
     Keep B_rho at most about ``resolution``: with cells finer than the grid
     resolves, a region the arm reaches through only a thin set of
     configurations (for pk1996-5dof with joint 2 locked: near the axis at
     |z| ~ 1.4) is missed in some lock slices, and its cells drop out of the
-    FTWS.  Only ``failures=1`` is computed.  ``dtype`` float32 by default,
-    float64 on request.
+    FTWS.  Only ``failures=1`` is computed.
 
     Example::
 
@@ -318,10 +319,11 @@ def spatial_ftws(
             "to map the arm as if its base turned freely",
         )
     bins = integers("bins", bins, 2, 2, "(B_rho, B_z)")
+    check_result_size("bins", bins, spatial_bytes(robot.n_joints, bins))
     resolution = integer_at_least("resolution", resolution, 2)
     phi_bins = integer_at_least("phi_bins", phi_bins, 4)
     dilation = integer_at_least("dilation", dilation, 0)
-    chunk_size = positive_int("chunk_size", chunk_size)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     if critical_resolution is not None:
         critical_resolution = positive_int("critical_resolution", critical_resolution)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)

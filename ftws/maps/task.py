@@ -107,6 +107,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from typing import cast
 
 import h5py
@@ -122,7 +123,9 @@ from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid, wrap_angle
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH, Planar, has_prismatic, robot_from_description, robot_label
+from ftws.maps.options import check_options, task_bytes
 from ftws.maps.request import InvalidType, InvalidValue, finite_number, integer_at_least, is_integer, map_request
+from ftws.validation import check_result_size
 
 DEFAULT_ALPHA = 128  # path points a callable path is sampled at
 DEFAULT_BETA = 360  # beta cells
@@ -607,28 +610,28 @@ def _method_for(robot, method):
 
 def task_fault_tolerance(
     robot,
-    path,
+    waypoints,
     failures: int = 1,
-    resolution=None,
     *,
+    resolution=None,
     max_step: int = DEFAULT_MAX_STEP,
     method: str | None = None,
     sigma_threshold: float | None = None,
     beta_joint: int = 1,
     chunk_size: int | None = None,
-    progress: bool = False,
+    progress: bool = True,
     name: str | None = None,
     cache=None,
     overwrite: bool = False,
 ) -> TaskFaultTolerance:
-    """The acceptable-posture map of ``robot`` along ``path``, a fault-tolerant joint trajectory and its intervals.
+    """The acceptable-posture map of ``robot`` along the path through ``waypoints``, a fault-tolerant trajectory.
 
     A posture on the path is *acceptable* when, whichever joint locks there, the other joints can still
     follow the rest of the path without a singularity; a *fault-tolerant joint trajectory* runs through
     acceptable postures only (module :mod:`ftws.maps.task` and the docs page "Task-specific fault
     tolerance" define the terms).  ``robot``: an arm with one degree of redundancy (n = m + 1): a
     planar 3R (closed form), or any other arm by numerical continuation; anything
-    :func:`ftws.max_k_curve` takes.  ``path``: an (A, m) array of task points in order, or a callable
+    :func:`ftws.max_k_curve` takes.  ``waypoints``: an (A, m) array of task points in order, or a callable
     alpha -> p sampled at A points of [0, 1].  ``failures``: 1 (k = 2 is not done).  ``resolution``: B
     (beta cells, default 360) or (A, B) (A: points of a callable path, default 128; for an array path
     None or its length).  ``max_step``: beta cells a trajectory may move per path step (default 3).
@@ -641,8 +644,8 @@ def task_fault_tolerance(
 
     Example::
 
-        path = np.column_stack([np.linspace(0.8, 1.8, 64), np.full(64, 0.5)])
-        result = ftws.task_fault_tolerance(ftws.Planar([1, 1, 1]), path, resolution=180)
+        waypoints = np.column_stack([np.linspace(0.8, 1.8, 64), np.full(64, 0.5)])
+        result = ftws.task_fault_tolerance(ftws.Planar([1, 1, 1]), waypoints, resolution=180)
         result.trajectory.shape, result.intervals.shape  # (64, 3), (64, 3, 2)
     """
     request = map_request(robot, failures, dtype=np.float64, name=name)
@@ -670,7 +673,9 @@ def task_fault_tolerance(
             "maps arms whose joints turn fully: give those joints no limit to map the arm without them",
         )
     method = _method_for(robot, method)
-    points, cells = _path_points(path, resolution, m)
+    points, cells = _path_points(waypoints, resolution, m)
+    check_result_size("resolution", resolution, task_bytes(n, points.shape[0], cells))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     max_step = integer_at_least("max_step", max_step, 1)
     threshold, joint = None, None
     if method == "continuation":
@@ -697,9 +702,22 @@ def task_fault_tolerance(
         result.metadata["request"] = key
         return result
 
-    if cache is None:
-        return compute()
-    return cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    result = compute() if cache is None else cached(cache, key, compute, RESULT_KIND, overwrite=overwrite)
+    warn_if_out_of_reach(result)
+    return result
+
+
+def warn_if_out_of_reach(result: TaskFaultTolerance) -> None:
+    """A UserWarning naming the waypoints no posture reaches: there the path leaves the workspace."""
+    out = np.flatnonzero(~result.reachable.any(axis=(0, 2)))
+    if out.size:
+        first = np.array2string(result.path[out[0]], precision=4)
+        warnings.warn(
+            f"{out.size} of {result.path.shape[0]} waypoints are out of the arm's reach (no posture puts the tip "
+            f"there; the first is waypoint {out[0] + 1}, {first}): no trajectory follows this path",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def _compute(

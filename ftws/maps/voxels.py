@@ -26,12 +26,14 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, joint_grid
 from ftws.kinematics.robots import DH, Planar
 from ftws.maps import binned
+from ftws.maps.options import CHUNK_SIZE, binned_map_bytes, check_options
 from ftws.maps.refine.cells import ROUNDS
 from ftws.maps.refine.sqp import ITERATIONS
-from ftws.maps.request import MAX_CHUNKS, InvalidType, InvalidValue, integers, map_request, positive_int
+from ftws.maps.request import MAX_CHUNKS, InvalidType, InvalidValue, integers, map_request
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 15
-DEFAULT_VOXELS = (32, 32, 32)
+DEFAULT_CHUNK = CHUNK_SIZE
+DEFAULT_BINS = (32, 32, 32)
 AXES = ("x", "y", "z")
 
 
@@ -161,9 +163,9 @@ def xyz(p, reach):
 def max_k_voxels(
     robot,
     failures: int | None = None,
-    resolution=None,
-    voxels=DEFAULT_VOXELS,
     *,
+    resolution=None,
+    bins=DEFAULT_BINS,
     refine: bool = False,
     grid_check: bool = True,
     dtype=None,
@@ -189,14 +191,14 @@ def max_k_voxels(
     orientation at the tip position.  ``failures`` (k) defaults to the
     entry's design k, else 1.  ``resolution``: grid points per joint, an int
     or one per joint (n entries; default about 2**24 points in all);
-    ``voxels`` = (B_x, B_y, B_z) (default (32, 32, 32)) on [-R, R]^3, R =
+    ``bins`` = (B_x, B_y, B_z) (default (32, 32, 32)) on [-R, R]^3, R =
     ``robot.reach()``.  ``refine``, ``grid_check``, ``dtype``,
     ``chunk_size``, ``cache``, ``overwrite`` as for :func:`ftws.max_k_map`
     (refinement holds the tip in its voxel, and may move every joint).
 
     Example::
 
-        v = ftws.max_k_voxels("pk1996-5dof", resolution=12, voxels=(16, 16, 16))
+        v = ftws.max_k_voxels("pk1996-5dof", resolution=12, bins=(16, 16, 16))
         v.max_k.shape, v.region(0.5).fraction  # (16, 16, 16), the share of the reachable volume with K >= 0.5
     """
     request = map_request(robot, failures, dtype=dtype, name=name, k_opt=k_opt)
@@ -205,8 +207,9 @@ def max_k_voxels(
         raise InvalidValue(
             "robot", name or robot, "{name} {value} is a planar arm: its K depends on |p| only, use ftws.max_k_curve"
         )
-    voxels = integers("voxels", voxels, 3, 1, "(B_x, B_y, B_z)")
-    chunk_size = positive_int("chunk_size", chunk_size)
+    voxels = integers("bins", bins, 3, 1, "(B_x, B_y, B_z)")
+    check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, voxels))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     if resolution is None:
         resolution = default_voxel_resolution(robot)
     grid = full_grid(robot, resolution, chunk_size)

@@ -348,7 +348,7 @@ def run_study(
         curve = max_k_curve(entry, resolution=resolution, bins=bins, refine=True, dtype=np.float64, progress=progress)
         region = ft_regions(curve, rtol=TABLE_RTOL)
         path = radial_path(curve, region)
-        motion = minimum_joint_motion(curve, region, path=path)
+        motion = minimum_joint_motion(curve, region, radial=path)
         extra = {
             "m_design": float(max_k_at(curve, [entry.design_distance])[0][0]),
             "k_design_q": float(
