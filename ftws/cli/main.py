@@ -14,9 +14,11 @@ same line and exit status 1.  ``FTWS_DEBUG=1`` re-raises them instead.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 import warnings
+from pathlib import Path
 
 from ftws._version import __version__
 from ftws.cli import curve, info, paper, plot, robots, task, workspace
@@ -65,6 +67,25 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
     warn(str(message))
 
 
+def check_input_file(args: argparse.Namespace) -> None:
+    """The FILE a command reads exists and is a file: a bad argument (exit status 2), as a missing PATHFILE is."""
+    path = getattr(args, "file", None)
+    if path is None:
+        return
+    if not Path(path).exists():
+        raise UsageError(f"{args.command}: FILE {path}: no such file")
+    if not Path(path).is_file():
+        raise UsageError(f"{args.command}: FILE {path} is not a file")
+
+
+def disk_full(exc: BaseException) -> bool:
+    """``exc`` says the disk is full, whether as an OSError errno or in HDF5's own message."""
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        return True
+    text = str(exc)
+    return isinstance(exc, OSError) and ("errno = 28" in text or "No space left on device" in text)
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     debug = bool(os.environ.get("FTWS_DEBUG"))
@@ -78,6 +99,7 @@ def main(argv=None) -> int:
             warnings.simplefilter("default")
             warnings.showwarning = _warning_line
             finish_robot(args)
+            check_input_file(args)
             return int(args.run(args) or 0)
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
@@ -99,6 +121,12 @@ def main(argv=None) -> int:
         message = (
             str(exc) if expected else f"internal error ({type(exc).__name__}: {exc}); FTWS_DEBUG=1 shows the traceback"
         )
+        if disk_full(exc):
+            # HDF5 words it as a dump of its internals (time, file descriptor, offsets)
+            message = (
+                "no space left on the device: the result was not written (an earlier file of the same name is "
+                "untouched); free some space or write elsewhere with -o"
+            )
         print(f"ftws: error: {one_line(message)}", file=sys.stderr)
         return 1
 

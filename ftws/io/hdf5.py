@@ -280,6 +280,11 @@ def read_result(path, kinds: dict[str, ResultKind]):
     with _open(path) as f:
         kind = f.attrs.get("kind")
         if kind not in kinds:
+            if len(kinds) == 1:  # the cache, asking for one kind: say which, not "cannot read"
+                raise ValueError(
+                    f"{path} holds a result of kind {kind!r}, not the {next(iter(kinds))} asked for; "
+                    "overwrite=True (CLI: --force) replaces it, or choose another file"
+                )
             known = ", ".join(sorted(kinds))
             raise ValueError(f"{path} holds a result of kind {kind!r}, which this ftws cannot read (known: {known})")
         try:
