@@ -156,7 +156,9 @@ RUNNER = textwrap.dedent("""
     import sys, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import ftws
-    m = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, 8, (12, 20), dtype=np.float64, chunk_size=100, progress=False)
+    m = ftws.max_k_map(
+        ftws.catalog["pk1996-5dof"], 1, resolution=8, bins=(12, 20), dtype=np.float64, chunk_size=100, progress=False
+    )
     np.savez(sys.argv[1], devices=len(jax.devices()), max_k=m.max_k, argmax_q=m.argmax_q, sigmas=m.sigmas)
 """)
 
@@ -201,7 +203,7 @@ def test_bad_input_is_an_error_naming_it():
         ftws.max_k_map(prismatic, 1, resolution=8)
     arm = ftws.catalog["pk1996-5dof"]
     for cells in [(8,), (8, 0), (8, 2.5), "ab"]:
-        with pytest.raises((ValueError, TypeError), match="cells"):
+        with pytest.raises((ValueError, TypeError), match="bins"):
             ftws.max_k_map(arm, 1, resolution=8, bins=cells)
     with pytest.raises(ValueError, match="failures"):
         ftws.max_k_map(arm, 3, resolution=8)

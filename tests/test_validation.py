@@ -71,6 +71,8 @@ def test_complex_joint_angles_and_jacobians_are_a_type_error():
     for call in (ftws.fault_tolerance_of, ftws.reduced_sigmas_of, ftws.relative_manipulability_of):
         with pytest.raises(TypeError, match="jac must hold real numbers, got complex numbers"):
             call(jac, 1)
+    with pytest.raises(TypeError, match="jacobian must hold real numbers, got complex numbers"):
+        ftws.arm_from_jacobian(np.ones((6, 8)) * 1j)
 
 
 def test_real_input_still_passes_the_complex_check():

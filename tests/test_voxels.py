@@ -208,7 +208,7 @@ def test_bad_input_is_an_error_naming_it():
     with pytest.raises(ValueError, match="planar arm"):
         ftws.max_k_voxels(ftws.Planar([1.0, 1.0, 1.0]), 1, resolution=4)
     for voxels in [(4, 4), (4, 0, 4), (4, 4, 2.5), "abc"]:
-        with pytest.raises((ValueError, TypeError), match="voxels"):
+        with pytest.raises((ValueError, TypeError), match="bins"):
             ftws.max_k_voxels(LIMITED, 1, resolution=4, bins=voxels)
     for resolution in [(4, 4, 4), 0, (4, 4, 4, 0)]:
         with pytest.raises((ValueError, TypeError), match="resolution"):

@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from ftws.kinematics.robots import DH
+from ftws.validation import finite_number, real_array
 
 # Ben-Gharbia, Maciejewski & Roberts (IEEE T-RO 2014), Section VI: an optimally fault-tolerant 6 x 8
 # full-pose Jacobian (rows v_x, v_y, v_z, omega_x, omega_y, omega_z; 4 printed decimals).  All six
@@ -89,13 +90,12 @@ def screw_axes(jacobian, tol: float = 1e-3, length_scale: float = 1.0) -> tuple[
     with | |omega_i| - 1 | > ``tol`` or |v_i . omega_i| > ``tol`` is not a
     unit revolute screw through a point at this scale: a ValueError names it.
     """
-    jac = np.asarray(jacobian, dtype=np.float64)
+    jac = real_array("jacobian", jacobian)
     if jac.ndim != 2 or jac.shape[0] != 6 or jac.shape[1] < 1:
         raise ValueError(f"a full-pose Jacobian must have shape (6, n), got {jac.shape}")
     if not np.all(np.isfinite(jac)):
         raise ValueError("the Jacobian must be finite")
-    if not (isinstance(length_scale, (int, float)) and math.isfinite(length_scale) and length_scale > 0):
-        raise ValueError(f"length_scale must be a finite number > 0, got {length_scale!r}")
+    length_scale = finite_number("length_scale", length_scale, above=0)
     v, omega = jac[:3].T, jac[3:].T / length_scale
     norm = np.linalg.norm(omega, axis=1)
     pitch = np.einsum("ij,ij->i", v, omega)

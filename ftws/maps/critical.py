@@ -261,7 +261,7 @@ def singular_image(
     A joint grid (``resolution`` per gridded joint, an int or one per
     gridded joint; default 64 planar, 40 spatial; the first joint is
     dropped when it is free) is streamed in chunks of ``chunk_size`` points
-    (default 2**14); per cross-section cell (``bins``: an int for a planar
+    (default 2**15, as every map); per cross-section cell (``bins``: an int for a planar
     arm, default 512, (B_rho, B_z) for a spatial one, default (96, 192)) the
     configuration of smallest sigma_min(J) is kept.  Cells whose smallest
     sigma_min is below ``threshold`` (default: the change of sigma_min

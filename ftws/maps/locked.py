@@ -508,8 +508,10 @@ def locked_joint_ftws(
 
     The result holds ``annuli`` (P, 2), (r_in, r_out) per piece, and per
     failure set the margins ``margin`` (C, R) at the sampled ``radii`` (R,).
-    ``cache``: an HDF5 path, as for :func:`ftws.max_k_curve`.  Bad arguments
-    raise a ValueError or TypeError naming the parameter and the value.
+    ``dtype``, ``chunk_size`` (default None: the map's own blocks),
+    ``progress``, ``name``, ``cache``, ``overwrite``: the options every map takes (:mod:`ftws.maps.options`).
+    Bad arguments raise a ValueError or TypeError naming the parameter and
+    the value.
     """
     request = map_request(
         robot,

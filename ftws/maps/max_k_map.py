@@ -154,9 +154,7 @@ def max_k_map(
     ``resolution``: grid points per joint 2..n, an int or one per joint
     (default as for :func:`ftws.max_k_curve`: about 2**24 points);
     ``bins`` = (B_rho, B_z) (integers >= 1, default (64, 128)) on
-    [0, R] x [-R, R], R = ``robot.reach()``.  ``dtype`` float32 (default;
-    float64 when JAX's x64 mode is on) or float64; ``chunk_size`` (default
-    2**15) grid points per compiled step (it does not change the values).
+    [0, R] x [-R, R], R = ``robot.reach()``.
 
     The grid's values are a lower bound of M_k per cell.  ``refine=True``
     raises each cell by a local constrained maximization of K (the curves'
@@ -170,9 +168,9 @@ def max_k_map(
     grid of half the resolution per joint is stored as ``coarse_max_k``:
     where the two agree, the refined value does not depend on the grid
     (the summary and ``metadata["refine_*"]`` say how many cells do).
-    ``cache``: an HDF5 path, as for
-    :func:`ftws.max_k_curve`.  Bad arguments raise a ValueError or TypeError
-    naming the parameter and the value.
+    ``dtype``, ``chunk_size``, ``progress``, ``name``, ``k_opt``, ``cache``,
+    ``overwrite``: the options every map takes (:mod:`ftws.maps.options`).  Bad arguments raise a
+    ValueError or TypeError naming the parameter and the value.
 
     Example::
 

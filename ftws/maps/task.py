@@ -640,7 +640,8 @@ def task_fault_tolerance(
     regular (default 1e-3 times the reach); ``beta_joint``: the joint (1-based, default 1) whose angle
     parametrises the self-motion (pick one whose angle runs over a wide range at the path's points: for
     an arm whose joint 1 turns it about the base, theta_1 is nearly fixed by the tip's azimuth and the
-    sheets are narrow).  ``cache``: an HDF5 path, as for :func:`ftws.max_k_curve`.
+    sheets are narrow).  ``chunk_size`` (default None: the map's own), ``progress``, ``name``, ``cache``,
+    ``overwrite``: the options every map takes (:mod:`ftws.maps.options`); the map runs in float64.
 
     Example::
 

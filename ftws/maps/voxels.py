@@ -192,9 +192,9 @@ def max_k_voxels(
     entry's design k, else 1.  ``resolution``: grid points per joint, an int
     or one per joint (n entries; default about 2**24 points in all);
     ``bins`` = (B_x, B_y, B_z) (default (32, 32, 32)) on [-R, R]^3, R =
-    ``robot.reach()``.  ``refine``, ``grid_check``, ``dtype``,
-    ``chunk_size``, ``cache``, ``overwrite`` as for :func:`ftws.max_k_map`
-    (refinement holds the tip in its voxel, and may move every joint).
+    ``robot.reach()``.  ``refine`` and ``grid_check`` as for
+    :func:`ftws.max_k_map` (refinement holds the tip in its voxel, and may
+    move every joint); the other options are the options every map takes (:mod:`ftws.maps.options`).
 
     Example::
 
