@@ -170,7 +170,7 @@ ERRORS = {
     "unknown command": (lambda t: ["frobnicate"], 2, ["frobnicate"]),
     "info of a text file": (lambda t: ["info", str(_text_file(t))], 1, ["notes.txt", "not an ftws result"]),
     "info of a foreign HDF5": (lambda t: ["info", str(_foreign_h5(t))], 1, ["other.h5", "not an ftws result"]),
-    "plot of a missing file": (lambda t: ["plot", str(t / "missing.h5")], 1, ["missing.h5", "no such file"]),
+    "plot of a missing file": (lambda t: ["plot", str(t / "missing.h5")], 2, ["missing.h5", "no such file"]),
 }
 
 
