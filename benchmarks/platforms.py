@@ -36,7 +36,7 @@ TILT = np.radians(10)
 
 def ftws_rate(cells: int) -> tuple[float, int, dict]:
     """(poses per second of the second call, poses, the result's metadata)."""
-    args = dict(failures=1, workspace="total-orientation", cells=(cells,) * 3, samples=(3, 3, 1), dtype=np.float32,
+    args = dict(failures=1, workspace="total-orientation", bins=(cells,) * 3, samples=(3, 3, 1), dtype=np.float32,
                 progress=False)  # fmt: skip
     ftws.platform_map(NAME, **args)  # compiles
     start = time.perf_counter()

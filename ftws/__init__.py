@@ -3,19 +3,20 @@
 This module only re-exports the public names.  Each concept lives in the
 module named after it, in a subpackage by layer:
 
-* ``ftws.kinematics``: robot models, forward kinematics, Jacobians;
+* ``ftws.validation``: the checks of every input (one module, at the bottom);
+* ``ftws.kinematics``: robot models, forward kinematics, Jacobians, URDF;
 * ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
-* ``ftws.designs``: designs from an optimal Jacobian, the catalog, robot files, reliability;
+* ``ftws.designs``: designs from an optimal Jacobian, their bounds, the catalog, robot files, reliability;
 * ``ftws.io``: the HDF5 result format (checksums, digest), the cache, atomic writes, provenance;
 * ``ftws.platforms``: Gough-Stewart platforms (model and designs below ``ftws.designs``, maps beside ``ftws.maps``);
 * ``ftws.results``: the result types, their field tables, summaries and regions, ``save``, ``load``;
-* ``ftws.maps``: max-K curves and maps, refinement, paths, locked-joint FTWS, critical values,
-  spatial cross-sections, task fault tolerance;
+* ``ftws.maps``: the options every map shares, max-K curves and maps, refinement, paths,
+  locked-joint FTWS, critical values, spatial cross-sections, task fault tolerance;
 * ``ftws.plot``: figures;  ``ftws.view``: the browser viewer (viser, optional);
 * ``ftws.study``: reproduced studies;  ``ftws.cli``: the command line.
 
-Each layer imports only the ones before it in this list (one exception until the validators move
-to a module of their own: ``ftws.results`` takes ``finite_number`` from ``ftws.maps.request``).
+Each layer imports only the ones before it in this list; ``ftws.validation`` (the checks of every
+argument) sits below them all.
 ``ftws.kernel.devices`` comes first: it gives JAX one CPU device per core before JAX starts its
 backends.
 """

@@ -1,4 +1,4 @@
-"""The locked-joint FTWS of planar arms (SPEC §3), against independent computations.
+"""The locked-joint FTWS of planar arms (Paredis & Khosla 1996), against independent computations.
 
 Oracles: the known results of Paredis & Khosla; an interval analysis of the
 rigid segments' length ranges written here in numpy (no lock grid); and brute
@@ -290,7 +290,7 @@ def test_catalog_entry_defaults():
         ({"failures": 0}, ValueError, "failures"),
         ({"lock_resolution": 1}, ValueError, "lock_resolution"),
         ({"radii": 0}, ValueError, "radii"),
-        ({"snap_tol": -1.0}, ValueError, "snap_tol"),
+        ({"tol": -1.0}, ValueError, "tol must be a finite number >= 0, got -1.0"),
     ],
 )
 def test_bad_input(kwargs, error, match):

@@ -117,8 +117,8 @@ def test_cli_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
 def test_front_door_refuses_bad_arguments():
     with pytest.raises(ValueError, match="workspace must be one of"):
         ftws.platform_map(NAME, workspace="joint")
-    with pytest.raises(ValueError, match=r"cells must be three positive integers, got \(2, 2\)"):
-        ftws.platform_map(NAME, cells=(2, 2))
+    with pytest.raises(ValueError, match=r"bins must be three positive integers, got \(2, 2\)"):
+        ftws.platform_map(NAME, bins=(2, 2))
     with pytest.raises(TypeError, match="not .*a Planar|Gough-Stewart"):
         ftws.platform_map("equal-4r")
 

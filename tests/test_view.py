@@ -32,7 +32,7 @@ needs_viser = pytest.mark.skipif(not viewer.HAVE_VISER, reason="viser is not ins
 @pytest.fixture(scope="module")
 def voxel_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("view") / "voxels.h5"
-    ftws.max_k_voxels(ARM, 1, 6, (8, 8, 8), dtype=F64, progress=False, cache=path)
+    ftws.max_k_voxels(ARM, 1, resolution=6, bins=(8, 8, 8), dtype=F64, progress=False, cache=path)
     return path
 
 

@@ -81,7 +81,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "orientations (--orientations, --samples)",
     )
     cells = ",".join(map(str, DEFAULT_CELLS))
-    p.add_argument("--cells", type=counts, default=DEFAULT_CELLS, metavar="B1,B2,B3",
+    p.add_argument("-b", "--bins", "--cells", dest="cells", type=counts, default=DEFAULT_CELLS, metavar="B1,B2,B3",
                    help=f"cells along the three binned axes (default {cells})")  # fmt: skip
     p.add_argument("--box", type=ranges, default=None, metavar="XLO:XHI,YLO:YHI,ZLO:ZHI",
                    help="the box of positions (default: one that holds every reachable position)")  # fmt: skip
@@ -131,10 +131,10 @@ def run_map(args, *, cells, workspace: str, box=None, orientation=None, position
     output, figures = output_files(command, args, DEFAULT_RESULTS / f"{stem}.h5", inputs=[entry.source],
                                    figures=("", "-3d"))  # fmt: skip
     nbytes = math.prod(cells) * 8 * (8 + 12 + math.comb(gsp.n_struts, failures))
-    check_result_size(command, "--cells", ",".join(map(str, cells)), nbytes)
+    check_result_size(command, "--bins", ",".join(map(str, cells)), nbytes)
     try:
         result = platform_map(
-            entry, failures, workspace, cells, box=box, orientation=orientation, position=position,
+            entry, failures, workspace, bins=cells, box=box, orientation=orientation, position=position,
             orientations=orientations, samples=samples, dtype=dtype_of(args), **cached_in(output, args),
         )  # fmt: skip
     except (TypeError, ValueError) as exc:

@@ -26,6 +26,7 @@ from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import Planar
+from ftws.maps.options import CHUNK_SIZE, check_options
 from ftws.maps.request import (
     InvalidType,
     finite_number,
@@ -33,12 +34,12 @@ from ftws.maps.request import (
     integer_at_least,
     integers,
     map_request,
-    positive_int,
     robot_entry,
 )
 from ftws.results.critical import SingularImage
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 14
+DEFAULT_CHUNK = CHUNK_SIZE
 
 
 # ------------------------------------------------------------ closed form
@@ -199,12 +200,12 @@ def _bucket(size: int) -> int:
 
 def singular_image(
     robot,
+    *,
     resolution=None,
     bins=None,
-    *,
     threshold: float | None = None,
     iterations: int = 30,
-    tolerance: float | None = None,
+    tol: float | None = None,
     dtype=None,
     chunk_size: int = DEFAULT_CHUNK,
     progress: bool = True,
@@ -220,14 +221,14 @@ def singular_image(
     A joint grid (``resolution`` per gridded joint, an int or one per
     gridded joint; default 64 planar, 40 spatial; the first joint is
     dropped when it is free) is streamed in chunks of ``chunk_size`` points
-    (default 2**14); per cross-section cell (``bins``: an int for a planar
+    (default 2**15, as every map); per cross-section cell (``bins``: an int for a planar
     arm, default 512, (B_rho, B_z) for a spatial one, default (96, 192)) the
     configuration of smallest sigma_min(J) is kept.  Cells whose smallest
     sigma_min is below ``threshold`` (default: the change of sigma_min
     across half a grid cell, ~ reach * step * sqrt(joints)) are refined by
     ``iterations`` (default 30) Gauss-Newton steps onto the set where every
     maximal minor of J vanishes; the refined points with sigma_min <=
-    ``tolerance`` (default reach * 1e-9 in float64, reach * 1e-4 in float32)
+    ``tol`` (default reach * 1e-9 in float64, reach * 1e-4 in float32)
     are returned: ``points`` (P, 1) distances or (P, 2) (rho, z), ``q``
     (P, n) radians.  ``dtype``: float32 (default) or float64.  Bad
     arguments raise a ValueError or TypeError naming the parameter and the
@@ -238,17 +239,17 @@ def singular_image(
     planar = isinstance(robot, Planar)
     if resolution is None:
         resolution = 64 if planar else 40
-    chunk_size = positive_int("chunk_size", chunk_size)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress)
     iterations = integer_at_least("iterations", iterations, 0)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)
     if bins is None:
         bins = 512 if planar else (96, 192)
     bounds = section_bounds(robot)
     bins = integers("bins", bins, len(bounds), 1, "for this arm's cross-section")
+    check_result_size("bins", bins, 8 * (2 + robot.n_joints) * math.prod(bins))  # per cell a sigma and a q
     if threshold is not None:
         threshold = finite_number("threshold", threshold, at_least=0)
-    if tolerance is not None:
-        tolerance = finite_number("tolerance", tolerance, at_least=0)
+    tolerance = None if tol is None else finite_number("tol", tol, at_least=0)
     reach = robot.reach()
     if threshold is None:
         threshold = 0.5 * reach * max(grid.step) * math.sqrt(len(grid.joints))

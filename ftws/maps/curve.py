@@ -19,6 +19,7 @@ from ftws.kernel.grid import JointGrid
 from ftws.kernel.measures import failure_label
 from ftws.kinematics.robots import Planar, robot_label
 from ftws.maps.curve_grid import evaluate_at, scan_grid
+from ftws.maps.options import CHUNK_SIZE, check_options, curve_bytes
 from ftws.maps.refine import refine_curve
 from ftws.maps.request import (
     InvalidValue,
@@ -28,19 +29,21 @@ from ftws.maps.request import (
     gridded_joints,
     map_request,
     positive_int,
+    resolution_per_joint,
 )
 from ftws.results.curve import MaxKCurve, never_tolerant
 from ftws.results.kinds import obtained
+from ftws.validation import check_result_size
 
-DEFAULT_CHUNK = 1 << 15
+DEFAULT_CHUNK = CHUNK_SIZE  # the name the CLI and benchmarks import
 
 
 def max_k_curve(
     robot,
     failures: int | None = None,
+    *,
     resolution=None,
     bins: int = 400,
-    *,
     ranges=None,
     drop_idle: bool = True,
     refine: bool = False,
@@ -85,9 +88,6 @@ def max_k_curve(
     fewer axes.  ``metadata["dropped_joints"]`` lists the joints held fixed
     (1-based) and why.  A ``UserWarning`` says when K_k is zero on every
     configuration evaluated, and which failure sets make it so.
-    ``bins`` (default 400): distance bins of equal width on [0, reach].
-    ``dtype``: float32 (default) or float64.  ``chunk_size`` (default 2**15):
-    grid points per compiled step.
 
     The grid alone gives a lower bound of M_k(d) per bin; ``refine=True``
     raises it to the envelope by local optimization from the best grid
@@ -95,10 +95,9 @@ def max_k_curve(
     (B,), ``argmax_q`` (B, n) radians, ``argmax_distance`` (B,), ``sigmas``
     (B, C(n, k)).
 
-    ``bins`` (default 400) distance bins of equal width on [0, reach];
-    ``dtype`` float32 (default; float64 when JAX's x64 mode is on) or
-    float64; ``chunk_size`` grid points per compiled step (default 2**15;
-    it does not change the values); ``progress`` shows a bar on long runs.
+    ``bins`` (default 400) distance bins of equal width on [0, reach].
+    ``dtype``, ``chunk_size``, ``progress``, ``name``, ``k_opt``, ``cache``,
+    ``overwrite``: the options every map takes (:mod:`ftws.maps.options`).
 
     ``center``: a point (2 coordinates for a planar arm, 3 for a DH arm,
     in the length unit) to measure the distance d = |p - center| from
@@ -123,7 +122,8 @@ def max_k_curve(
     request = map_request(robot, failures, dtype=dtype, name=name, k_opt=k_opt)
     robot, failures, dtype = request.robot, request.failures, request.dtype
     bins = positive_int("bins", bins)
-    chunk_size = positive_int("chunk_size", chunk_size)
+    check_result_size("bins", bins, curve_bytes(robot.n_joints, failures, bins))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     drop_idle = bool(drop_idle)
     center = center_point(robot, center)
     if center is not None and refine:
@@ -230,24 +230,8 @@ def grid_of_every_joint(robot, resolution, ranges, chunk_size: int) -> JointGrid
     n = robot.n_joints
     if not robot.free_first_joint:
         return grid_for(robot, resolution, ranges, chunk_size=chunk_size, drop_idle=False)  # joint 1 is gridded
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        entries: tuple = (resolution,) * n
-    else:
-        try:
-            entries = tuple(resolution)
-        except TypeError:
-            raise InvalidValue(
-                "resolution", resolution, "{name} must be an integer or one integer per joint, got {value}"
-            ) from None
-        if len(entries) != n:
-            raise InvalidValue(
-                "resolution",
-                resolution,
-                f"{{name}} needs one entry per joint ({n}: the centre is off joint 1's axis) or one integer, "
-                "got {value}",
-            )
+    entries = resolution_per_joint(resolution, range(n), 1, "joint", ": the centre is off joint 1's axis")
     first, rest = entries[0], entries[1:]
-    positive_int("resolution", first)
     others = grid_for(robot, rest, ranges, chunk_size=chunk_size, drop_idle=False)
     span = (ranges[0] if ranges is not None else None) or ((robot.limits or [None])[0])
     lo, hi, periodic = (-np.pi, np.pi, True) if span is None else (float(span[0]), float(span[1]), False)

@@ -210,8 +210,8 @@ def platform_map(
     platform,
     failures: int | None = None,
     workspace: str = "position",
-    cells=DEFAULT_CELLS,
     *,
+    bins=DEFAULT_CELLS,
     box=None,
     orientation=None,
     position=None,
@@ -230,11 +230,11 @@ def platform_map(
     name (``"ogsp-4-4"``) or a robot file.  ``failures`` k struts lost,
     1 <= k <= n - 6 (default the entry's, else 1).  ``workspace``:
 
-    * ``"position"`` (default): ``cells`` = (B_x, B_y, B_z) over ``box``
+    * ``"position"`` (default): ``bins`` = (B_x, B_y, B_z) over ``box``
       ((lo, hi) per axis, length; default :func:`workspace_box`, which holds
       every reachable position) at ``orientation`` (roll, pitch, yaw in
       radians; default the home pose's);
-    * ``"orientation"``: ``cells`` = (B_roll, B_pitch, B_yaw) over
+    * ``"orientation"``: ``bins`` = (B_roll, B_pitch, B_yaw) over
       ``orientations`` ((lo, hi) radians per angle; default -+30 degrees
       each) at ``position`` (default the home pose's);
     * ``"total-orientation"``: cells over ``box`` as for "position", each
@@ -251,7 +251,7 @@ def platform_map(
 
     Example::
 
-        m = ftws.platform_map("ogsp-4-4", 1, cells=(8, 8, 8))
+        m = ftws.platform_map("ogsp-4-4", 1, bins=(8, 8, 8))
         m.region(0.5).fraction  # share of the reachable volume keeping rho >= 0.5 after any one strut failure
     """
     gsp, entry = platform_of(platform)
@@ -260,7 +260,7 @@ def platform_map(
     failures = gsp.check_failures(failures)
     if workspace not in WORKSPACES:
         raise ValueError(f"workspace must be one of {', '.join(map(repr, WORKSPACES))}, got {workspace!r}")
-    cells = _counts("cells", cells)
+    cells = _counts("bins", bins)
     home = pose_vector(gsp.home)
     orientation = _triple("orientation", home[3:] if orientation is None else orientation, "(roll, pitch, yaw) in rad")
     position = _triple("position", home[:3] if position is None else position, "(x, y, z)")
@@ -280,9 +280,7 @@ def platform_map(
     dtype = dtype_of(dtype)
     grid, binned, edges = pose_grid(workspace, cells, box, orientation, position, orientations, samples)
     if grid.size > MAX_POSES:
-        raise ValueError(
-            f"cells {cells} and samples {samples} give {grid.size:,} poses, more than 2^31 - 1; lower them"
-        )
+        raise ValueError(f"bins {cells} and samples {samples} give {grid.size:,} poses, more than 2^31 - 1; lower them")
     name = name if name is not None else (entry.name if entry is not None else gsp.name)
     key = {
         "kind": RESULT_KIND.kind,

@@ -163,7 +163,7 @@ def measure_arm(jacobian, ordering, settings: Settings) -> dict:
     k_opt = float(fault_tolerance(robot, q0, 1, dtype=np.float64))
     threshold = FRACTION * k_opt
     section = max_k_map(
-        robot, 1, resolution=settings.resolution, cells=settings.cells, refine=settings.refine, grid_check=False,
+        robot, 1, resolution=settings.resolution, bins=settings.cells, refine=settings.refine, grid_check=False,
         progress=False, dtype=np.float32,
     )  # fmt: skip
     if settings.samples:

@@ -6,6 +6,7 @@ The terms are defined in :mod:`ftws.maps.task`.
 from __future__ import annotations
 
 import time
+import warnings
 
 import jax.numpy as jnp
 import numpy as np
@@ -13,12 +14,14 @@ import numpy as np
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kinematics.robots import Planar, has_prismatic
-from ftws.maps.request import InvalidType, InvalidValue, finite_number, integer_at_least, map_request
+from ftws.maps.options import check_options, task_bytes
+from ftws.maps.request import InvalidType, InvalidValue, finite_number, integer_at_least, is_integer, map_request
 from ftws.maps.task.closed_form import cell_grid, cells_3r, closed_form_kernel
 from ftws.maps.task.continuation import continuation_kernel, continuation_postures
 from ftws.maps.task.search import joint_intervals, refined_trajectory, search_trajectory
 from ftws.results.kinds import obtained
 from ftws.results.task import TaskFaultTolerance
+from ftws.validation import check_result_size
 
 DEFAULT_ALPHA = 128  # path points a callable path is sampled at
 DEFAULT_BETA = 360  # beta cells
@@ -29,7 +32,7 @@ POINTS_PER_CALL = 1 << 20  # (grid posture, path point) pairs per chunk
 
 def _path_points(path, resolution, m):
     """(path (A, m) float64, B) from the path argument and the resolution."""
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+    if is_integer(resolution):
         points, cells = None, integer_at_least("resolution", resolution, 2)
     elif resolution is None:
         points, cells = None, DEFAULT_BETA
@@ -92,28 +95,28 @@ def _method_for(robot, method):
 
 def task_fault_tolerance(
     robot,
-    path,
+    waypoints,
     failures: int = 1,
-    resolution=None,
     *,
+    resolution=None,
     max_step: int = DEFAULT_MAX_STEP,
     method: str | None = None,
     sigma_threshold: float | None = None,
     beta_joint: int = 1,
     chunk_size: int | None = None,
-    progress: bool = False,
+    progress: bool = True,
     name: str | None = None,
     cache=None,
     overwrite: bool = False,
 ) -> TaskFaultTolerance:
-    """The acceptable-posture map of ``robot`` along ``path``, a fault-tolerant joint trajectory and its intervals.
+    """The acceptable-posture map of ``robot`` along the path through ``waypoints``, a fault-tolerant trajectory.
 
     A posture on the path is *acceptable* when, whichever joint locks there, the other joints can still
     follow the rest of the path without a singularity; a *fault-tolerant joint trajectory* runs through
     acceptable postures only (module :mod:`ftws.maps.task` and the docs page "Task-specific fault
     tolerance" define the terms).  ``robot``: an arm with one degree of redundancy (n = m + 1): a
     planar 3R (closed form), or any other arm by numerical continuation; anything
-    :func:`ftws.max_k_curve` takes.  ``path``: an (A, m) array of task points in order, or a callable
+    :func:`ftws.max_k_curve` takes.  ``waypoints``: an (A, m) array of task points in order, or a callable
     alpha -> p sampled at A points of [0, 1].  ``failures``: 1 (k = 2 is not done).  ``resolution``: B
     (beta cells, default 360) or (A, B) (A: points of a callable path, default 128; for an array path
     None or its length).  ``max_step``: beta cells a trajectory may move per path step (default 3).
@@ -122,12 +125,13 @@ def task_fault_tolerance(
     regular (default 1e-3 times the reach); ``beta_joint``: the joint (1-based, default 1) whose angle
     parametrises the self-motion (pick one whose angle runs over a wide range at the path's points: for
     an arm whose joint 1 turns it about the base, theta_1 is nearly fixed by the tip's azimuth and the
-    sheets are narrow).  ``cache``: an HDF5 path, as for :func:`ftws.max_k_curve`.
+    sheets are narrow).  ``chunk_size`` (default None: the map's own), ``progress``, ``name``, ``cache``,
+    ``overwrite``: the options every map takes (:mod:`ftws.maps.options`); the map runs in float64.
 
     Example::
 
-        path = np.column_stack([np.linspace(0.8, 1.8, 64), np.full(64, 0.5)])
-        result = ftws.task_fault_tolerance(ftws.Planar([1, 1, 1]), path, resolution=180)
+        waypoints = np.column_stack([np.linspace(0.8, 1.8, 64), np.full(64, 0.5)])
+        result = ftws.task_fault_tolerance(ftws.Planar([1, 1, 1]), waypoints, resolution=180)
         result.trajectory.shape, result.intervals.shape  # (64, 3), (64, 3, 2)
     """
     request = map_request(robot, failures, dtype=np.float64, name=name)
@@ -155,7 +159,9 @@ def task_fault_tolerance(
             "maps arms whose joints turn fully: give those joints no limit to map the arm without them",
         )
     method = _method_for(robot, method)
-    points, cells = _path_points(path, resolution, m)
+    points, cells = _path_points(waypoints, resolution, m)
+    check_result_size("resolution", resolution, task_bytes(n, points.shape[0], cells))
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     max_step = integer_at_least("max_step", max_step, 1)
     threshold, joint = None, None
     if method == "continuation":
@@ -180,7 +186,22 @@ def task_fault_tolerance(
     def compute() -> TaskFaultTolerance:
         return _compute(robot, points, cells, max_step, method, threshold, joint, chunk_size, progress, request.name)
 
-    return obtained(TaskFaultTolerance, key, compute, cache=cache, overwrite=overwrite)
+    result = obtained(TaskFaultTolerance, key, compute, cache=cache, overwrite=overwrite)
+    warn_if_out_of_reach(result)
+    return result
+
+
+def warn_if_out_of_reach(result: TaskFaultTolerance) -> None:
+    """A UserWarning naming the waypoints no posture reaches: there the path leaves the workspace."""
+    out = np.flatnonzero(~result.reachable.any(axis=(0, 2)))
+    if out.size:
+        first = np.array2string(result.path[out[0]], precision=4)
+        warnings.warn(
+            f"{out.size} of {result.path.shape[0]} waypoints are out of the arm's reach (no posture puts the tip "
+            f"there; the first is waypoint {out[0] + 1}, {first}): no trajectory follows this path",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def _compute(
