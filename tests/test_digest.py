@@ -267,17 +267,18 @@ def imported_modules(path: Path) -> set[str]:
 
 
 def test_results_sit_below_the_maps_and_plots_use_result_types():
-    """io imports no result or map; the results wing and the plots import no map (but the request's validators)."""
+    """io imports no result or map; the results wing imports no map; the plots import no map (but the request's
+    robot helpers)."""
     for path in (PACKAGE / "io").glob("*.py"):
         assert not {m for m in imported_modules(path) if m.startswith(("ftws.maps", "ftws.results"))}, path
     for path in (PACKAGE / "results").glob("*.py"):
         upward = {m for m in imported_modules(path) if m.startswith(("ftws.maps", "ftws.plot", "ftws.cli"))}
-        assert upward <= {"ftws.maps.request"}, path
+        assert not upward, path
     for path in (PACKAGE / "plot").glob("*.py"):
         assert {m for m in imported_modules(path) if m.startswith("ftws.maps")} <= {"ftws.maps.request"}, path
 
 
 def test_one_compute_or_load_step():
     """Every map goes through ftws.results.kinds.obtained: none imports the cache or the file format itself."""
-    for path in (PACKAGE / "maps").rglob("*.py"):
+    for path in [*(PACKAGE / "maps").rglob("*.py"), *(PACKAGE / "platforms").rglob("*.py")]:
         assert not {m for m in imported_modules(path) if m.startswith("ftws.io") and m != "ftws.io.provenance"}, path

@@ -6,11 +6,11 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from ftws.maps.request import InvalidType, finite_number
 from ftws.plot.style import STYLE, k_unit, length_unit, new_figure, result_label, save_figure
 from ftws.results.binned import MaxKMap, MaxKVoxels
 from ftws.results.critical import SingularImage
 from ftws.results.spatial import SpatialFTWS
+from ftws.validation import InvalidType, finite_number
 
 
 def _critical_points(critical) -> np.ndarray:

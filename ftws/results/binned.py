@@ -15,10 +15,10 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH
+from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout
 
 # The one validator of the request module; it moves to the bottom validation module with the api work.
-from ftws.maps.request import finite_number
-from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout
+from ftws.validation import finite_number
 
 LENGTH = "length unit of the robot"
 SIGMA = "length unit of the robot per radian"

@@ -17,10 +17,10 @@ import h5py
 import numpy as np
 
 from ftws.io.hdf5 import read_attrs, write_attrs, write_dataset
+from ftws.results.catalog import design_distance_of
 
 # The one validator of the request module; it moves to the bottom validation module with the api work.
-from ftws.maps.request import finite_number
-from ftws.results.catalog import design_distance_of
+from ftws.validation import finite_number
 
 # Refined float64 curves sit on a K_opt plateau to ~1e-15; float32 ones to a few float32 eps.
 DEFAULT_RTOL = {"float64": 1e-9, "float32": 1e-6}
