@@ -15,6 +15,7 @@ import ftws
 from ftws.cli.main import main
 from ftws.kinematics import urdf as urdf_module
 from ftws.maps import curve as curve_module
+from ftws.results.summaries import curve_summary
 
 pytest.importorskip("yourdfpy")
 
@@ -135,7 +136,7 @@ def test_float32_curve_keeps_to_the_limits_and_prints_each_joint_in_its_unit(arm
 
 
 def _at_q(curve):
-    (row,) = [row for row in curve_module.curve_summary(curve) if row[0].startswith("at q")]
+    (row,) = [row for row in curve_summary(curve) if row[0].startswith("at q")]
     return row
 
 
