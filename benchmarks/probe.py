@@ -52,7 +52,7 @@ def main(argv=None) -> dict:
 
     import ftws
     from benchmarks.cases import CURVES
-    from ftws.kernel import measures
+    from ftws.kernel.measures import policy
 
     case = next(c for c in CURVES if c.name == args.case)
     dtype = np.dtype(args.dtype)
@@ -60,7 +60,7 @@ def main(argv=None) -> dict:
     if args.chunk:
         kwargs["chunk_size"] = args.chunk
         # The lever measures the chunk asked for: lift the m >= 4 kernel's CPU ceiling above it.
-        measures.CPU_CHUNK_GRAM = max(measures.CPU_CHUNK_GRAM, args.chunk)
+        policy.CPU_CHUNK_GRAM = max(policy.CPU_CHUNK_GRAM, args.chunk)
     ftws.max_k_curve(case.robot, case.failures, resolution=4, **kwargs)
     floor = max_rss_mib()
     times = []

@@ -1,0 +1,286 @@
+"""The reduced sigma_min of Jacobians with m >= 4 rows: a shared Gram eigensystem.
+
+No closed form: each reduced Gram ^F G = G_P - c_l c_l^T, where P = F minus its last joint l, is
+a rank-one downdate of a Gram G_P shared by every set with that prefix (the intact Gram for
+k = 1).  Each G_P is diagonalized once, without forming it, by a one-sided Jacobi on the rows of
+J_P; each set's smallest eigenvalue is then the smallest root of the secular equation; and where
+that root is small, the determinant (from a Householder QR of the reduced Jacobian, relatively
+accurate) divided by the product of the other eigenvalues restores its relative accuracy.
+Everything is elementwise over the batch: no LAPACK, so it runs on every device.
+"""
+
+from __future__ import annotations
+
+import functools
+import operator
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ftws.kernel import fusion
+from ftws.kernel.measures.closed_forms import _sum
+from ftws.kernel.measures.combinatorics import failure_sets
+
+# Sweeps of the Jacobi, measured (tests/test_measures_m6.py): the off-diagonal mass of a 6 x 6 Gram
+# falls below eps ||G|| after 5 sweeps in float32 and 6 in float64 (quadratic convergence); 4 sweeps
+# in float32 left errors of 8e-4 sigma_max.
+JACOBI_SWEEPS = {np.dtype(np.float32): 5, np.dtype(np.float64): 6}
+# Steps of the two-pole model on the secular equation (measured: 4 reach float32, 5 float64).
+SECULAR_STEPS = {np.dtype(np.float32): 5, np.dtype(np.float64): 7}
+# Below this fraction of lambda_max(G_P), a set's sigma_min^2 comes from det / (product of the
+# other eigenvalues): the secular root has absolute error ~eps lambda_max, the quotient ~eps cond.
+DETERMINANT_BELOW = 1e-2
+
+
+@functools.cache
+def _round_robin_shift(size: int) -> np.ndarray:
+    """The permutation that takes one round of the round-robin (circle) ordering to the next.
+
+    In each round the pairs are (0, 1), (2, 3), ...; permuting rows and columns by this after every round
+    meets every pair of indices once in ``size - 1`` rounds (one sweep), and the sweep ends in the order it
+    began (tests/test_measures_m6.py checks both).
+    """
+    players = list(range(size))
+    layouts = []
+    for _ in range(2):
+        layout = [0] * size
+        for i in range(size // 2):
+            layout[2 * i], layout[2 * i + 1] = players[i], players[size - 1 - i]
+        layouts.append(layout)
+        players = [players[0], players[-1]] + players[1:-1]
+    return np.asarray([layouts[0].index(x) for x in layouts[1]])
+
+
+def _jacobi_rows(x, sweeps: int):
+    """x (m, c, *batch) with its m rows rotated to be orthogonal: one-sided (Hestenes) Jacobi.
+
+    The rotations are those of the cyclic Jacobi on the Gram x x^T, each computed from the current
+    rows' dot products, so the result is V^T x with V the Gram's eigenvectors: its squared row norms
+    are the eigenvalues, its columns the eigenbasis coordinates of x's columns, and neither V nor the
+    Gram is formed.  Round-robin ordering: each round rotates the disjoint row pairs (0, 1), (2, 3), ...
+    at once and then permutes the rows, so a round is a few whole-array operations (one loop step), not
+    m / 2 rotations of per-entry arrays, which XLA fused into one computation per entry that redid the
+    rotations before it (twice as slow, measured).  A fixed number of sweeps, no data-dependent control
+    flow: elementwise over the batch.  Odd m is padded with a zero row, which no rotation moves.
+    """
+    m = x.shape[0]
+    if m % 2:
+        x = jnp.concatenate([x, jnp.zeros_like(x[:1])])
+    size = x.shape[0]
+    half = size // 2
+    shift = _round_robin_shift(size)
+
+    def round_(_, x):
+        pairs = x.reshape((half, 2) + x.shape[1:])
+        first, second = pairs[:, 0], pairs[:, 1]
+        # Dot products as unrolled sums: as a reduction XLA hands them to a library kernel (YNNPACK)
+        # that took 30x as long on these short rows.
+        app, aqq, apq = (
+            _sum(u[:, i] * v[:, i] for i in range(x.shape[1]))
+            for u, v in ((first, first), (second, second), (first, second))
+        )
+        # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 (theta =
+        # (aqq - app) / (2 apq)), written without dividing by apq.
+        d = aqq - app
+        den = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
+        t = jnp.where(den > 0, 2 * apq * jnp.where(d >= 0, 1, -1) / jnp.where(den > 0, den, 1), 0)
+        c = jax.lax.rsqrt(1 + t * t)[:, None]
+        s = t[:, None] * c
+        rotated = jnp.stack([c * first - s * second, s * first + c * second], axis=1)
+        # A gather (static slices stacked were slower); in bounds by construction.
+        return rotated.reshape(x.shape)[jnp.asarray(shift.tolist())]
+
+    # A loop over rounds: one round compiled, not sweeps x (size - 1) copies of it.
+    return jax.lax.fori_loop(0, sweeps * (size - 1), round_, x)[:m]
+
+
+def _smallest_of(values, *others):
+    """The smallest of ``values`` (a list of arrays) and, for each list in ``others``, its entry at that index."""
+    best, picked = values[0], [o[0] for o in others]
+    for i in range(1, len(values)):
+        smaller = values[i] < best
+        best = jnp.where(smaller, values[i], best)
+        picked = [jnp.where(smaller, o[i], p) for o, p in zip(others, picked)]
+    return best, picked
+
+
+def _secular_smallest_root(lam, w, steps: int):
+    """Smallest eigenvalue mu of diag(lam) - w w^T (lam unsorted), by a fixed number of model steps.
+
+    mu solves 1 = sum_j w_j^2 / (lam_j - mu) below lambda_1 = min lam (interlacing).  In delta =
+    lambda_1 - mu > 0 the sum is S(delta) = w_1^2 / delta + phi(delta), phi the terms of the other
+    poles (gaps d_j = lam_j - lambda_1 >= d_2).  Each step models phi by A + B / (d_2 + delta),
+    matching its value and slope at the current delta (exact when two poles carry all the weight),
+    and solves the model's quadratic: measured, 4 steps reach float32 and 5 float64 from the start
+    below, where one-pole Newton took 9 to 12.  The root lies in [w_1^2, min(lambda_1, |w|^2)]
+    (S >= w_1^2 / delta, S <= |w|^2 / delta, mu >= 0 as a Gram eigenvalue); each step is clamped there.
+    """
+    m = len(lam)
+    lam1, (w1,) = _smallest_of(lam, w)
+    _, (first,) = _smallest_of(lam, list(range(m)))
+    gaps = [jnp.maximum(x - lam1, 0) for x in lam]
+    wsq = [x * x for x in w]
+    others = [jnp.where(first == j, 0, x) for j, x in enumerate(wsq)]  # the weights of phi
+    big = jnp.finfo(lam1.dtype).max
+    d2 = functools.reduce(jnp.minimum, [jnp.where(first == j, big, g) for j, g in enumerate(gaps)])
+    w1sq = w1 * w1
+    lo = w1sq
+    hi = jnp.maximum(jnp.minimum(jnp.maximum(lam1, 0), _sum(wsq)), lo)
+    tiny = jnp.finfo(lam1.dtype).tiny
+
+    def step(_, delta):
+        r = [1 / jnp.maximum(g + delta, tiny) for g in gaps]
+        phi = _sum(x * y for x, y in zip(others, r))
+        slope = _sum(x * y * y for x, y in zip(others, r))
+        near = d2 + delta
+        b_model = slope * near * near
+        a = jnp.maximum(1 - (phi - slope * near), tiny)  # 1 - A; A = sum w_j^2 (d_j - d_2) / (d_j + delta)^2 >= 0
+        # a delta^2 + b delta - w_1^2 d_2 = 0, its positive root in the form without cancellation.
+        b = a * d2 - w1sq - b_model
+        disc = jnp.sqrt(b * b + 4 * a * w1sq * d2)
+        delta = jnp.where(b <= 0, (disc - b) / (2 * a), 2 * w1sq * d2 / jnp.maximum(b + disc, tiny))
+        return jnp.clip(delta, lo, hi)
+
+    # A loop: one step compiled, not ``steps`` copies.
+    delta = jax.lax.fori_loop(0, steps, step, hi)
+    return delta, lam1 - delta
+
+
+def _poly_times_linear(poly, root):
+    """Coefficients (ascending) of poly(x) * (root - x)."""
+    out = [root * poly[0]]
+    for i in range(1, len(poly)):
+        out.append(root * poly[i] - poly[i - 1])
+    out.append(-poly[-1])
+    return out
+
+
+def _others_product(lam, w, mu):
+    """prod_{j >= 2} mu_j: the product of all but the smallest eigenvalue mu of diag(lam) - w w^T.
+
+    p(x) = det(diag(lam) - w w^T - x I) = prod_i (lam_i - x) - sum_j w_j^2 prod_{i != j} (lam_i - x)
+    (the secular determinant), and p(x) = (mu - x) R(x) with R(0) the product wanted: synthetic
+    division of p's coefficients by (mu - x).  R(0) = e_{m-1} - e_{m-2} mu + ... decreases
+    geometrically when mu is small, so mu's absolute error barely moves it.
+    """
+    m = len(lam)
+    one = jnp.ones_like(lam[0])
+    coeffs = [one]
+    for x in lam:
+        coeffs = _poly_times_linear(coeffs, x)
+    for j in range(m):
+        part = [w[j] * w[j]]
+        for i in range(m):
+            if i != j:
+                part = _poly_times_linear(part, lam[i])
+        coeffs = [a - (b if d < len(part) else 0) for d, (a, b) in enumerate(zip(coeffs, part + [0]))]
+    r = -coeffs[m]
+    for d in range(m - 1, 0, -1):
+        r = mu * r - coeffs[d]
+    return r
+
+
+def _det_sq(columns):
+    """det(M^T M) of the L x m matrix M (L >= m) with these m columns (each a tuple of L arrays): det(M)^2
+    when M is square.  By Householder QR on per-entry arrays: det(M^T M) = prod_s R_ss^2, and R_ss^2 is
+    the squared norm of column s below row s once the reflections of the columns before it are applied.
+
+    Backward stable without pivoting (so the relative error of det is ~eps cond(M), as with pivoted
+    elimination), and branch-free: partial pivoting's row swaps, written as selects on per-entry arrays,
+    were recomputed by XLA inside their consumers, and the minors took about twice the time.
+    """
+    cols = [list(c) for c in columns]
+    m = len(cols)
+    det = None
+    for s in range(m):
+        x = cols[s][s:]
+        norm_sq = _sum(xi * xi for xi in x)
+        det = norm_sq if det is None else det * norm_sq
+        if s == m - 1:
+            break
+        # The reflection I - 2 v v^T / v^T v with v = x + sign(x_0) |x| e_0 (no cancellation in v_0);
+        # v^T v = 2 |x| (|x| + |x_0|).
+        alpha = jnp.sqrt(norm_sq)
+        x0 = x[0]
+        v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
+        half_vv = alpha * (alpha + jnp.abs(x0))
+        inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
+        for c in range(s + 1, m):
+            y = cols[c][s:]
+            beta = (v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv
+            # Row s of the reflected column is R's row s: not needed for the determinant, dropped.
+            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], y[1:])]
+    return det
+
+
+def _pick(x, index):
+    """x[index] along the leading axis for static ``index``: stacked static slices (XLA fuses a gather
+    into its consumers and recomputes its indices there, several times slower)."""
+    if all(i == index[0] for i in index):
+        return jnp.broadcast_to(x[index[0]], (len(index),) + x.shape[1:])
+    return jnp.stack([x[i] for i in index])
+
+
+def _sigma_min_gram(cols, k: int, dtype):
+    """^F sigma_m for every F of size k (k >= 0), m >= 4: shared Jacobi, secular roots, determinant refinement.
+
+    As in the m = 3 form, the per-set (per-minor, per-prefix) quantities carry a leading axis over
+    the sets, so that each solver is written and compiled once, not once per set.
+    """
+    m, n = len(cols[0]), len(cols)
+    dtype = np.dtype(cols[0][0].dtype if dtype is None else dtype)
+    sweeps, steps = JACOBI_SWEEPS[dtype], SECULAR_STEPS[dtype]
+    jac = jnp.stack([jnp.stack(col) for col in cols], axis=1)  # (m, n, *batch)
+    # Each Jacobian scaled by a power of two (exact) to entries below 1: the minors and the
+    # products of eigenvalues reach length^(2m), which would leave float32's range for arms of
+    # reach outside ~0.03 .. 30; scaled, the range is that of the squares, as for an SVD.
+    _, exponent = jnp.frexp(jnp.max(jnp.abs(jac), axis=(0, 1)))
+    unit = jnp.ldexp(jnp.ones_like(jac[0, 0]), exponent)
+    jac = jac / unit
+    sets = failure_sets(n, k)
+
+    # det(^F J ^F J^T) = prod_s R_ss^2 for the QR of (^F J)^T, (n - k) x m: one Householder QR per set.
+    # (The Binet-Cauchy sum of the C(n - k, m) squared maximal minors ^F J keeps is the same number;
+    # for n - k > m the QR takes fewer operations: 8-DOF k = 1, 8 QRs of 7 x 6 against 28 minors.)
+    def determinants(jac):
+        kept_by_set = [[c for c in range(n) if c not in f] for f in sets]
+        entry = [[_pick(jac[r], [kept[j] for kept in kept_by_set]) for j in range(n - k)] for r in range(m)]
+        if n - k == m:  # square: det(^F J)^2 from the QR of ^F J itself (measured 8% faster than of its transpose)
+            return _det_sq([tuple(entry[r][j] for r in range(m)) for j in range(m)])
+        return _det_sq([tuple(row) for row in entry])  # (C, *batch)
+
+    # Each stage below computed once (see ftws.kernel.fusion), not fused into the next and recomputed.
+    det = fusion.computed_once(determinants, jac)
+
+    # One Gram per prefix P (the set without its last joint), diagonalized once: the one-sided
+    # Jacobi on the rows of J_P (J without P's columns) leaves V^T J_P, whose squared row norms are
+    # the eigenvalues of G_P = J_P J_P^T and whose column l is w = V^T c_l for the set P + {l}.
+    prefixes: list[tuple[int, ...]] = sorted({f[:-1] for f in sets}) if k else [()]
+    kept = [[c for c in range(n) if c not in pre] for pre in prefixes]
+    rows = _jacobi_rows(jnp.stack([jnp.stack([jac[:, c] for c in cs], 1) for cs in kept], 2), sweeps)
+
+    def spectrum(rows):
+        lam = [_sum(x * x for x in rows[i]) for i in range(m)]  # (P, *batch) each
+        if not k:
+            return lam, []
+        which = [prefixes.index(f[:-1]) for f in sets]
+        # The downdated column of each set in the eigenbasis of its prefix's Gram: (C, *batch) per row.
+        w = [jnp.stack([rows[j, kept[p].index(f[-1]), p] for p, f in zip(which, sets)]) for j in range(m)]
+        return [_pick(x, which) for x in lam], w
+
+    lam, w = fusion.computed_once(spectrum, rows)  # (C, *batch) each; for k = 0, (1, *batch)
+    scale = functools.reduce(jnp.maximum, lam)
+
+    if not k:
+        mu, (index,) = _smallest_of(lam, list(range(m)))
+        others = functools.reduce(
+            operator.mul, [jnp.where(index == i, 1, jnp.maximum(x, 0)) for i, x in enumerate(lam)]
+        )
+    else:
+        _, mu = _secular_smallest_root(lam, w, steps)
+        others = fusion.computed_once(_others_product, lam, w, mu)
+    mu = jnp.maximum(mu, 0)
+    refined = jnp.where(others > 0, det / jnp.where(others > 0, others, 1), 0)
+    sigma = jnp.sqrt(jnp.where(mu < DETERMINANT_BELOW * scale, refined, mu)) * unit
+    return list(sigma)
