@@ -16,7 +16,7 @@ from ftws.kernel.measures.columns import (
     relative_manipulability_single,
 )
 from ftws.kernel.measures.policy import _dtype_for, _host_chunk, _in_chunks, precision
-from ftws.kernel.measures.scaling import unit_robot
+from ftws.kernel.measures.scaling import check_representable, unit_robot
 from ftws.kernel.measures.traces import TRACES
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import check_failures
@@ -143,13 +143,19 @@ def _robot_measure(robot, q, failures, measure, dtype):
 
 def _jacobian_measure_np(jac, failures, measure, dtype):
     dtype = _dtype_for(dtype)
-    jac = _as_jac(jac, dtype)
+    # Read in float64 and scaled there, before the cast to ``dtype``: a float32 cast first turned
+    # entries beyond its range into 0 or inf.
+    jac = _as_jac(jac, np.float64)
     if failures is not None:
         failures = _check_jac_failures(jac, failures)
     finite, jac = _finite_rows(jac, 2)
     # Each Jacobian scaled by the power of two nearest its largest entry (exact), so that the squared
     # minors of the closed forms stay inside the dtype's range whatever the units.
     largest = np.max(np.abs(jac), axis=(-2, -1), initial=0.0)
+    if measure != "rho" and largest.size:
+        positive = largest[largest > 0]
+        for extreme in (positive.min(), positive.max()) if positive.size else ():
+            check_representable(float(extreme), dtype, "a Jacobian whose largest entry is")
     _, exponent = np.frexp(np.where(largest > 0, largest, 1))
     scale = np.ldexp(np.ones_like(largest), exponent - 1)  # entries in [1, 2): 2^exponent can overflow
     with precision(dtype):

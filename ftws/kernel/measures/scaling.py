@@ -31,6 +31,33 @@ def _safe_exponent(dtype, m: int, measure: str) -> int:
     return (np.finfo(dtype).maxexp // 2) // _largest_power(m, measure)
 
 
+def representable_range(dtype) -> tuple[float, float]:
+    """The lengths (reach, largest Jacobian entry) whose sigmas ``dtype`` holds: [tiny / eps, max * eps].
+
+    Inside it a value of that size and its rounding error (eps times it) are normal numbers; outside, a
+    float32 result of the exact rescaling would underflow to 0 or overflow to inf.
+    """
+    info = np.finfo(dtype)
+    return float(info.tiny) / float(info.eps), float(info.max) * float(info.eps)
+
+
+def check_representable(magnitude: float, dtype, what: str) -> None:
+    """Refuse a length ``magnitude`` whose sigmas ``dtype`` cannot hold (never a silent 0 or inf).
+
+    Only float32 refuses: float64 rescales exactly by a power of two whatever the size, as far as its own
+    range reaches, and float64 is the way out that the message names.
+    """
+    if np.dtype(dtype) == np.float64 or not magnitude > 0:
+        return
+    lo, hi = representable_range(dtype)
+    if not lo <= magnitude <= hi:
+        raise ValueError(
+            f"{what} {magnitude:.3g} is outside the {np.dtype(dtype)} range {lo:.3g}..{hi:.3g} of its sigmas "
+            "(they would round to 0 or overflow): pass dtype=np.float64 (CLI: --dtype float64), or change the "
+            "length unit"
+        )
+
+
 def unit_robot(robot, measure, dtype):
     """(the robot the kernel runs on, the factor its K and sigmas are multiplied by).
 
@@ -41,8 +68,11 @@ def unit_robot(robot, measure, dtype):
     entries fell below the smallest normal number, which the CPU flushes to
     zero.  Other arms run as given (so no new trace).  Prismatic joints have
     unit, not length, Jacobian columns, so those arms cannot be rescaled:
-    outside the range they are refused.
+    outside the range they are refused, as is, in float32, an arm whose sigmas float32 cannot hold
+    (:func:`check_representable`; the unitless relative manipulability always runs).
     """
+    if measure != "rho":
+        check_representable(robot.reach(), dtype, "this arm's reach")
     bound = _safe_exponent(dtype, robot.task_dim, measure)
     exponent = round(math.log2(unit_scale(robot)))
     if abs(exponent) <= bound:
