@@ -66,3 +66,41 @@ def test_the_users_own_jax_setting_is_left_alone(env, tmp_path):
     env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "mine")
     choice = run(env)["choice"]
     assert choice["compile_cache"] == str(tmp_path / "mine") and "user" in choice["compile_cache_reason"]
+
+
+def test_import_creates_nothing_on_disk(env, tmp_path):
+    """``import ftws`` only chooses the folder; JAX creates it when it first stores a program."""
+    env.pop("FTWS_COMPILE_CACHE", None)
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    (tmp_path / "cache").mkdir()
+    env["MPLCONFIGDIR"] = str(tmp_path / "matplotlib")  # matplotlib's own font cache, made by the plot wing
+    code = "import ftws, json; from ftws.kernel import compile_cache; print(json.dumps(compile_cache.CHOICE))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert str(tmp_path / "cache" / "ftws" / "jax") in out.stdout
+    assert list((tmp_path / "cache").iterdir()) == []
+
+
+def test_a_read_only_cache_home_switches_the_cache_off(env, tmp_path):
+    home = tmp_path / "read-only"
+    home.mkdir()
+    home.chmod(0o500)
+    try:
+        if os.access(home, os.W_OK):
+            pytest.skip("running as a user who can write anywhere (root)")
+        env.pop("FTWS_COMPILE_CACHE", None)
+        env["XDG_CACHE_HOME"] = str(home)
+        result = run(env)
+        assert result["choice"]["compile_cache"] is None and "cannot create" in result["choice"]["compile_cache_reason"]
+    finally:
+        home.chmod(0o700)
+
+
+def test_ftws_reads_no_private_jax_module():
+    """Private JAX modules change without notice between releases; ftws uses the public API only."""
+    import pathlib
+
+    import ftws
+
+    package = pathlib.Path(ftws.__file__).parent
+    assert [str(p) for p in package.rglob("*.py") if "jax._src" in p.read_text()] == []

@@ -39,6 +39,14 @@ def _user_dir() -> str | None:
     return jax.config.jax_compilation_cache_dir  # type: ignore[attr-defined]
 
 
+def _creatable(folder: Path) -> bool:
+    """Whether ``folder`` exists as a writable folder or could be made in its nearest existing parent."""
+    for candidate in (folder, *folder.parents):
+        if candidate.exists():
+            return candidate.is_dir() and os.access(candidate, os.W_OK | os.X_OK)
+    return False
+
+
 def _choose() -> dict:
     requested = os.environ.get(ENV, "").strip()
     if requested.lower() in _OFF:
@@ -52,10 +60,10 @@ def _choose() -> dict:
         }
     else:
         folder, reason = default_dir(), "the user's cache folder (default)"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:  # a read-only home: compile every time rather than fail
-        return {"compile_cache": None, "compile_cache_reason": f"off: cannot create {folder} ({exc})"}
+    # Not created here (``import ftws`` creates nothing on disk): JAX creates it at the first compile it
+    # stores.  A folder that could not be created (a read-only home) means compiling every time.
+    if not _creatable(folder):
+        return {"compile_cache": None, "compile_cache_reason": f"off: cannot create {folder} (not writable)"}
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
     return {"compile_cache": str(folder), "compile_cache_reason": reason}

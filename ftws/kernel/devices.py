@@ -20,7 +20,6 @@ from __future__ import annotations
 import os
 
 import jax
-from jax._src import xla_bridge
 
 ENV = "FTWS_CPU_DEVICES"
 
@@ -49,12 +48,13 @@ def _choose() -> dict:
         }
     else:
         count, reason = os.cpu_count() or 1, "one per CPU core (os.cpu_count())"
-    if xla_bridge.backends_are_initialized():
+    try:
+        jax.config.update("jax_num_cpu_devices", count)
+    except RuntimeError:  # JAX refuses once its backends run (its public check, no private module read)
         return {
             "cpu_devices": None,
             "cpu_devices_reason": f"not set: JAX started its backends before import ftws (wanted {count}: {reason})",
         }
-    jax.config.update("jax_num_cpu_devices", count)
     return {"cpu_devices": count, "cpu_devices_reason": reason}
 
 
