@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -55,6 +55,18 @@ QP_ITERATIONS = 20  # interior-point steps per QP
 STALL = 6  # rejected steps in a row that end a start
 HESSIAN_STEP = 1e-5  # radians, central differences of the gradients
 CHUNK = 128  # starts per compiled call
+
+
+class SQPState(NamedTuple):
+    """The SQP's loop state for one start (a pytree, so ``lax.while_loop`` carries it)."""
+
+    x: jax.Array  # (n_q,) the gridded angles, radians
+    k: jax.Array  # () K at x (-inf while infeasible)
+    delta: jax.Array  # () the prox step Delta, per length^2
+    y_sig: jax.Array  # (C,) the multipliers of the rows sigma_F >= t
+    y_con: jax.Array  # (m,) the multipliers of the constraint on the tip
+    iteration: jax.Array  # () int32, steps taken
+    stall: jax.Array  # () int32, rejected steps in a row
 
 
 def _bounds(grid, dtype):
@@ -178,8 +190,8 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
     pinned = constraint.pinned
     lo, hi = constraint.lo, constraint.hi
 
-    def step(state):
-        x, k, delta, y_sig, y_con, it, stall = state
+    def step(state: SQPState) -> SQPState:
+        x, k, delta, y_sig, y_con = state.x, state.k, state.delta, state.y_sig, state.y_con
         c, dc = constraint.linearize(x)
         # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, lo <= c <= hi.
         # Central differences of the exact gradients: forward mode through the
@@ -236,32 +248,33 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
         y_sig = jnp.where(ok, y[:n_sets], y_sig)
         # The multiplier of c_i: its upper row's minus its lower row's, or the equality's when pinned.
         y_con = jnp.where(ok, y[n_sets : n_sets + m] - y[n_sets + m : n_sets + 2 * m] + nu, y_con)
-        return (
-            jnp.where(better, trial, x),
-            jnp.where(better, k_trial, k),
-            jnp.maximum(delta, 1e-14 / scale),
-            y_sig,
-            y_con,
-            it + 1,
-            jnp.where(better, 0, stall + 1),
+        return SQPState(
+            x=jnp.where(better, trial, x),
+            k=jnp.where(better, k_trial, k),
+            delta=jnp.maximum(delta, 1e-14 / scale),
+            y_sig=y_sig,
+            y_con=y_con,
+            iteration=state.iteration + 1,
+            stall=jnp.where(better, 0, state.stall + 1),
         )
 
-    def going(state):
+    def going(state: SQPState):
         # STALL rejections in a row shrink Delta by 4^STALL: converged.
-        return (state[5] < iterations) & (state[6] < STALL)
+        return (state.iteration < iterations) & (state.stall < STALL)
 
     x = into(x0, 8)
     k, _, _ = k_of(x)
-    state = (
-        x,
-        k,
-        jnp.asarray(0.05, dtype) / scale,
-        jnp.zeros(math.comb(robot.n_joints, failures), dtype),
-        jnp.zeros(m, dtype),
-        jnp.zeros((), jnp.int32),
-        jnp.zeros((), jnp.int32),
+    state = SQPState(
+        x=x,
+        k=k,
+        delta=jnp.asarray(0.05, dtype) / scale,
+        y_sig=jnp.zeros(math.comb(robot.n_joints, failures), dtype),
+        y_con=jnp.zeros(m, dtype),
+        iteration=jnp.zeros((), jnp.int32),
+        stall=jnp.zeros((), jnp.int32),
     )
-    x, k, *_ = jax.lax.while_loop(going, step, state)
+    final = jax.lax.while_loop(going, step, state)
+    x, k = final.x, final.k
     _, c, inside = k_of(x)
     return x, k, c, inside
 
