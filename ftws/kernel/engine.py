@@ -63,7 +63,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid
-from ftws.kernel.progress import progress_bar
+from ftws.kernel.progress import note, progress_bar
 
 AXIS = "chunks"
 # Work (points times ``cost``) per device per dispatched call: about one progress tick per few ms.
@@ -349,7 +349,7 @@ def _sharded_step(kernel, statics, folds, layout, chunks, devices, name):
         spec = PartitionSpec(AXIS)
 
         def per_device(replicated, *args):
-            measures.TRACES[name] += 1
+            measures.traced(name)
             digits, first, end, carry = jax.tree_util.tree_map(lambda x: x[0], args)
             out = _device_step(
                 replicated,
@@ -450,6 +450,7 @@ def scan(
     processes still split the grid).
     """
     static_items = tuple(sorted((statics or {}).items()))
+    replicated = measures.structure_only(replicated)  # another arm of the same structure reuses the step
     folds_key = tuple(folds.items())
     name = kernel.__name__ if name is None else name
     devices = scan_devices(jax.local_devices(), lapack)
@@ -461,6 +462,9 @@ def scan(
     n_dev = len(devices)
     lo, hi = process_slab(n_chunks)
     per_call = max(1, min(math.ceil(max(hi - lo, 1) / n_dev), call_work_for(platform) // max(layout.points * cost, 1)))
+    key = (kernel, static_items, folds_key, layout, per_call, devices, name)
+    if key not in _STEPS:
+        note(f"{desc}: compiling the grid step (once per arm structure and grid layout in a process)", progress)
     step, mesh = _sharded_step(kernel, static_items, folds_key, layout, per_call, devices, name)
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
     carry = {key: _initial(spec) for key, spec in folds.items()}

@@ -102,7 +102,8 @@ def _find_idle(robot, bounds) -> dict[int, str]:
     moved = np.broadcast_to(q, (n, SAMPLES, n)).copy()
     moved[np.arange(n), :, np.arange(n)] = other.T
     with measures.precision(np.float64):
-        p, jac, p_moved, jac_moved = (np.asarray(x, dtype=np.float64) for x in _kinematics(robot, q, moved))
+        arrays = _kinematics(measures.structure_only(robot), q, moved)
+        p, jac, p_moved, jac_moved = (np.asarray(x, dtype=np.float64) for x in arrays)
     scale = max(float(robot.reach()), float(np.abs(jac).max(initial=0.0)), np.finfo(np.float64).tiny)
     tol = RTOL * scale
     still_p = np.abs(p_moved - p[None]).max(axis=(1, 2)) <= tol
@@ -129,7 +130,7 @@ def singular_failure_sets(robot, failures: int, ranges=None) -> tuple[tuple[int,
     lo, hi = np.asarray(bounds, dtype=np.float64).T
     q = lo + (hi - lo) * rng.random((4 * SAMPLES, n))
     with measures.precision(np.float64):
-        jac = np.asarray(_jacobian(robot, q), dtype=np.float64)
+        jac = np.asarray(_jacobian(measures.structure_only(robot), q), dtype=np.float64)
     tol = RTOL * max(float(np.abs(jac).max(initial=0.0)), float(robot.reach()), np.finfo(np.float64).tiny)
     out = []
     for failed in measures.failure_sets(n, failures):

@@ -124,10 +124,7 @@ def _singular_kernel(replicated, chunk, *, bounds, bins):
     """
     robot, reach = replicated
     dtype = reach.dtype
-    cols, p, unit = measures.jacobian_columns_once(robot, chunk.block(dtype), dtype)
-    (sigma,) = measures.reduced_sigma_min_columns(cols, 0, dtype)
-    if unit is not None:
-        sigma = sigma * unit
+    (sigma,), p = measures.reduced_sigmas_and_tip(robot, chunk.block(dtype), 0, dtype)
     if isinstance(robot, Planar):
         coords = (jnp.hypot(p[0], p[1]),)
     else:
@@ -169,7 +166,7 @@ def _project_onto_singular_set(robot, q, scale, iterations):
     error only slows the convergence to the exact zero of the exact minors,
     and it compiles much faster than differentiating the kinematics).
     """
-    measures.TRACES["singular_refine"] += 1
+    measures.traced("singular_refine")
     n = q.shape[-1]
     h = jnp.asarray(1e-6 if q.dtype == jnp.float64 else 1e-3, q.dtype)
     probes = jnp.concatenate(

@@ -22,9 +22,7 @@ from ftws.kinematics import forward as kinematics
 # ------------------------------------------------------------- the kernel
 def k_and_tip_block(robot, values, failures: int, dtype):
     """(K, tip position as a list of coordinate arrays) on per-joint value arrays of broadcastable shapes."""
-    columns, p, unit = measures.jacobian_columns_once(robot, values, dtype)
-    k = measures.fault_tolerance_columns(columns, failures, dtype)
-    return (k if unit is None else k * unit), p
+    return measures.fault_tolerance_and_tip(robot, values, failures, dtype)
 
 
 def k_and_distance_block(robot, values, failures: int, dtype, center=None):
@@ -103,6 +101,7 @@ def sigmas_at(robot, q, failures, dtype):
 def evaluate_at(robot, q, failures, dtype, center=None):
     """sigmas (B, C), K (B,) and |p - center| (B,) (center None: |p|) at configurations (B, n); NaN rows stay NaN."""
     sigmas, finite, safe = sigmas_at(robot, q, failures, dtype)
+    robot = measures.structure_only(robot)  # another arm of the same structure: no new trace
     with measures.precision(dtype):
         if center is None:
             dist = np.array(_distance(robot, jnp.asarray(safe, dtype)), dtype=np.float64)

@@ -327,7 +327,7 @@ def _refine_margins(lengths, radius, centres, spacing, *, k, rounds):
     a step, and its length is a cone there (error linear in the miss); this
     takes the miss down by 2^rounds.  Returns (B, C).
     """
-    measures.TRACES["lock_refine"] += 1
+    measures.traced("lock_refine")
     failed, member = segment_structure(lengths.shape[0], k)
     offsets = jnp.asarray(np.array(list(itertools.product(np.linspace(-1.0, 1.0, 5), repeat=k))), lengths.dtype)
 

@@ -21,19 +21,22 @@ the kernel of its m), :mod:`~ftws.kernel.measures.policy` (dtype and chunks), :m
 (powers of two that keep a kernel in range), :mod:`~ftws.kernel.measures.traces` and
 :mod:`~ftws.kernel.measures.batched` (the public functions and their jitted cores).  Every name is
 re-exported here, so ``ftws.kernel.measures.NAME`` keeps working.
+
+Shapes in the docstrings: ``(*batch, n)`` an array with any leading batch shape, ``n x m x (*batch)`` the
+column form (a list of n tuples of m arrays, each broadcastable to the batch), C = C(n, k) failure sets.
 """
 
 from ftws.kernel.measures.batched import _as_jac as _as_jac
 from ftws.kernel.measures.batched import _as_q as _as_q
 from ftws.kernel.measures.batched import _batch_jac as _batch_jac
 from ftws.kernel.measures.batched import _check_jac_failures as _check_jac_failures
-from ftws.kernel.measures.batched import _columns_measure as _columns_measure
 from ftws.kernel.measures.batched import _finite_rows as _finite_rows
 from ftws.kernel.measures.batched import _jacobian_core as _jacobian_core
 from ftws.kernel.measures.batched import _jacobian_measure as _jacobian_measure
 from ftws.kernel.measures.batched import _jacobian_measure_np as _jacobian_measure_np
 from ftws.kernel.measures.batched import _robot_core as _robot_core
 from ftws.kernel.measures.batched import _robot_measure as _robot_measure
+from ftws.kernel.measures.batched import _stacked as _stacked
 from ftws.kernel.measures.batched import _with_nan_rows as _with_nan_rows
 from ftws.kernel.measures.batched import fault_tolerance as fault_tolerance
 from ftws.kernel.measures.batched import fault_tolerance_of as fault_tolerance_of
@@ -52,10 +55,12 @@ from ftws.kernel.measures.closed_forms import _sigma_min_m3 as _sigma_min_m3
 from ftws.kernel.measures.closed_forms import _sum as _sum
 from ftws.kernel.measures.closed_forms import _sym3_extreme_eigenvalues as _sym3_extreme_eigenvalues
 from ftws.kernel.measures.columns import columns_of as columns_of
+from ftws.kernel.measures.columns import fault_tolerance_and_tip as fault_tolerance_and_tip
 from ftws.kernel.measures.columns import fault_tolerance_columns as fault_tolerance_columns
 from ftws.kernel.measures.columns import jacobian_columns_once as jacobian_columns_once
 from ftws.kernel.measures.columns import reduced_sigma_min_columns as reduced_sigma_min_columns
 from ftws.kernel.measures.columns import reduced_sigma_min_single as reduced_sigma_min_single
+from ftws.kernel.measures.columns import reduced_sigmas_and_tip as reduced_sigmas_and_tip
 from ftws.kernel.measures.columns import relative_manipulability_single as relative_manipulability_single
 from ftws.kernel.measures.combinatorics import _keep_masks as _keep_masks
 from ftws.kernel.measures.combinatorics import _kept as _kept
@@ -92,4 +97,13 @@ from ftws.kernel.measures.scaling import _safe_exponent as _safe_exponent
 from ftws.kernel.measures.scaling import unit_robot as unit_robot
 from ftws.kernel.measures.traces import (
     TRACES as TRACES,
+)
+from ftws.kernel.measures.traces import (
+    counting as counting,
+)
+from ftws.kernel.measures.traces import (
+    structure_only as structure_only,
+)
+from ftws.kernel.measures.traces import (
+    traced as traced,
 )

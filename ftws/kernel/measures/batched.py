@@ -11,13 +11,13 @@ import numpy as np
 
 from ftws.kernel.measures.columns import (
     columns_of,
-    jacobian_columns_once,
     reduced_sigma_min_columns,
+    reduced_sigmas_and_tip,
     relative_manipulability_single,
 )
 from ftws.kernel.measures.policy import _dtype_for, _host_chunk, _in_chunks, precision
 from ftws.kernel.measures.scaling import check_representable, unit_robot
-from ftws.kernel.measures.traces import TRACES
+from ftws.kernel.measures.traces import structure_only, traced
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import check_failures
 
@@ -47,15 +47,15 @@ def _batch_jac(fn, jac, *args):
 
 @functools.partial(jax.jit, static_argnames=("failures", "measure"))
 def _robot_core(robot, q, failures, measure):
-    TRACES["robot", measure] += 1
+    """``q`` (*batch, n) -> (*batch, C(n, k)) for "sigmas" and "k" (callers take the min), "rho"; (*batch, m)."""
+    traced(("robot", measure))
     if measure in ("sigmas", "k"):
 
         def kernel(flat):
             # Structure of arrays: one (N,) array per joint, so the kinematics and
             # the closed forms are elementwise over configurations.
-            cols, _, unit = jacobian_columns_once(robot, list(flat.T), q.dtype)
-            out = _columns_measure(cols, failures, measure, flat.shape[:1], q.dtype)
-            return out if unit is None else out * unit[:, None]
+            sigmas, _ = reduced_sigmas_and_tip(robot, list(flat.T), failures, q.dtype)
+            return _stacked(sigmas, flat.shape[:1], q.dtype)
 
         out = _in_chunks(kernel, q.reshape((-1, q.shape[-1])), _host_chunk(robot.task_dim))
         return out.reshape(q.shape[:-1] + out.shape[1:])
@@ -65,15 +65,15 @@ def _robot_core(robot, q, failures, measure):
 
 @functools.partial(jax.jit, static_argnames=("failures", "measure"))
 def _jacobian_core(jac, failures, measure):
-    TRACES["jacobian", measure] += 1
+    """``jac`` (*batch, m, n) -> (*batch, C(n, k)), or (*batch, m) for "singular_values"."""
+    traced(("jacobian", measure))
     return _jacobian_measure(jac, failures, measure)
 
 
-def _columns_measure(cols, failures, measure, lead, dtype):
+def _stacked(sigmas, lead, dtype):
+    """The C sigmas (each broadcastable to ``lead``) as one array (*lead, C)."""
     n_configs = math.prod(lead)
-    sig = [
-        jnp.broadcast_to(jnp.asarray(s, dtype), (n_configs,)) for s in reduced_sigma_min_columns(cols, failures, dtype)
-    ]
+    sig = [jnp.broadcast_to(jnp.asarray(s, dtype), (n_configs,)) for s in sigmas]
     return jnp.stack(sig, axis=-1).reshape(lead + (len(sig),))
 
 
@@ -88,7 +88,8 @@ def _jacobian_measure(jac, failures, measure):
     if measure in ("sigmas", "k"):
 
         def kernel(flat):
-            return _columns_measure(columns_of(jnp.moveaxis(flat, 0, -1)), failures, measure, flat.shape[:1], jac.dtype)
+            cols = columns_of(jnp.moveaxis(flat, 0, -1))
+            return _stacked(reduced_sigma_min_columns(cols, failures, jac.dtype), flat.shape[:1], jac.dtype)
 
         out = _in_chunks(kernel, jac.reshape((-1,) + jac.shape[-2:]), _host_chunk(jac.shape[-2]))
         return out.reshape(jac.shape[:-2] + out.shape[1:])
@@ -133,7 +134,7 @@ def _robot_measure(robot, q, failures, measure, dtype):
     with precision(dtype):
         q = _as_q(robot, q, dtype)
         finite, q = _finite_rows(q, 1)
-        out = np.asarray(_robot_core(unit, q, failures, measure))
+        out = np.asarray(_robot_core(structure_only(unit), q, failures, measure))
     if measure == "k":
         out = out.min(axis=-1)
     if scale != 1.0:

@@ -18,6 +18,9 @@ from ftws.kinematics import forward as kinematics
 def jacobian_columns_once(robot, values, dtype):
     """``(columns, tip position, unit)`` of the kinematics on per-joint ``values``, for m >= 3 computed once.
 
+    Shapes: ``values`` n x (*batch) (a list of n broadcastable arrays) -> columns n x m x (*batch),
+    tip d x (*batch), unit (*batch) or None.
+
     Every closed-form term and every Gram or minor entry reads the columns; without
     :func:`ftws.kernel.fusion.computed_once` XLA recomputes the whole chain inside each reader (measured:
     the 7-DOF full-pose kernel took 1.9x as long).  For m = 2 the recomputation is cheaper than the
@@ -59,6 +62,8 @@ def columns_of(jac):
 def reduced_sigma_min_columns(cols, k: int, dtype=None):
     """^F sigma_m for every failure set F of size k, a list of C(n, k) arrays, from column form.
 
+    Shapes: ``cols`` n x m x (*batch) (lists of tuples of arrays) -> C(n, k) x (*batch).
+
     Every form broadcasts over any batch shape: the closed forms for m = 2, 3,
     the shared Gram eigensystem for m >= 4.
     """
@@ -75,13 +80,31 @@ def reduced_sigma_min_columns(cols, k: int, dtype=None):
     return out
 
 
+def reduced_sigmas_and_tip(robot, values, k: int, dtype):
+    """(^F sigma_m for every F of size k, tip position) on per-joint ``values``: kinematics once, then the kernel.
+
+    The one place where the unit of :func:`jacobian_columns_once` is multiplied back (an exact power of
+    two per configuration, so min and max commute with it): every kernel that starts from joint values
+    calls this, not the two steps.  Shapes: ``values`` n x (*batch) -> C(n, k) x (*batch), tip d x (*batch).
+    """
+    cols, p, unit = jacobian_columns_once(robot, values, dtype)
+    sigmas = reduced_sigma_min_columns(cols, k, dtype)
+    return (sigmas if unit is None else [s * unit for s in sigmas]), p
+
+
+def fault_tolerance_and_tip(robot, values, k: int, dtype):
+    """(K_k, tip position) on per-joint ``values``: :func:`reduced_sigmas_and_tip` and the min over the sets."""
+    sigmas, p = reduced_sigmas_and_tip(robot, values, k, dtype)
+    return functools.reduce(jnp.minimum, sigmas), p
+
+
 def fault_tolerance_columns(cols, k: int, dtype=None):
-    """K_k = min over failure sets, elementwise over the batch."""
+    """K_k = min over failure sets, elementwise over the batch: ``cols`` n x m x (*batch) -> (*batch)."""
     return functools.reduce(jnp.minimum, reduced_sigma_min_columns(cols, k, dtype))
 
 
 def reduced_sigma_min_single(jac, k: int):
-    """^F sigma_m for every failure set F of size k: (C(n, k),)."""
+    """^F sigma_m for every failure set F of size k: ``jac`` (m, n) -> (C(n, k),)."""
     m, n = jac.shape
     out = jnp.stack([jnp.asarray(s, jac.dtype) for s in reduced_sigma_min_columns(columns_of(jac), k, jac.dtype)])
     assert out.shape == (math.comb(n, k),), out.shape
@@ -89,7 +112,7 @@ def reduced_sigma_min_single(jac, k: int):
 
 
 def relative_manipulability_single(jac, k: int):
-    """^F rho = sqrt(det(^F J ^F J^T) / det(J J^T)) for every F: (C(n, k),).
+    """^F rho = sqrt(det(^F J ^F J^T) / det(J J^T)) for every F: ``jac`` (m, n) -> (C(n, k),).
 
     Both determinants are Binet-Cauchy sums of squared maximal minors, so
     they come from one set of minors; NaN where J itself is singular.

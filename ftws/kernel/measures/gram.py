@@ -225,6 +225,8 @@ def _pick(x, index):
 def _sigma_min_gram(cols, k: int, dtype):
     """^F sigma_m for every F of size k (k >= 0), m >= 4: shared Jacobi, secular roots, determinant refinement.
 
+    Shapes: ``cols`` n x m x (*batch) -> C(n, k) x (*batch).
+
     As in the m = 3 form, the per-set (per-minor, per-prefix) quantities carry a leading axis over
     the sets, so that each solver is written and compiled once, not once per set.
     """

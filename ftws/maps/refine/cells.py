@@ -102,9 +102,9 @@ def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coo
     return maximize_subject_to(robot, x0, box, scale, grid=grid, failures=failures, iterations=iterations)
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "failures", "coordinates", "iterations"))
+@functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations"))
 def _maximize(robot, x0, lo, hi, scale, *, grid, failures, coordinates, iterations):
-    measures.TRACES["refine_cells"] += 1
+    measures.traced("refine_cells")
     return jax.vmap(
         lambda x, a, b: maximize_in_box_single(
             robot, x, a, b, scale, grid=grid, failures=failures, coordinates=coordinates, iterations=iterations

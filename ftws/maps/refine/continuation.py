@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.kernel import measures
+from ftws.kernel import measures, stages
+from ftws.kernel.progress import note, progress_bar
 from ftws.maps.curve_grid import evaluate_at
 from ftws.maps.refine.discovery import (
     DISCOVERY_POINTS,
@@ -67,7 +67,15 @@ def _nearest_filled(valid: np.ndarray) -> np.ndarray:
     return np.where(np.abs(bins - below) <= np.abs(above - bins), below, above)
 
 
-def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, keep: int = KEEP, hop: float = HOP):
+def refine_curve(
+    curve,
+    *,
+    iterations: int = ITERATIONS,
+    rounds: int = ROUNDS,
+    keep: int = KEEP,
+    hop: float = HOP,
+    progress: bool = False,
+):
     """The curve with each bin's max_k raised to the best local maximum of K over the bin found.
 
     K has many local maxima on a distance shell, often of nearly equal
@@ -83,9 +91,20 @@ def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, k
     2% of the best, until no branch is new or ``rounds`` is reached.  The
     result keeps the grid value and configuration wherever refinement does
     not strictly raise K as evaluated in the curve's dtype, so it never
-    decreases.
+    decreases.  ``progress``: a bar over the rounds (at most ``rounds``), whose first round compiles the SQP.
+
+    The metadata gains ``refine_wall_time_s``, ``refine_cpu_time_s`` and ``refine_compile_time_s``
+    (:func:`ftws.kernel.stages.timed`), and ``wall_time_s`` becomes the grid's and the refinement's together.
     """
-    start = time.perf_counter()
+    times: dict = {}
+    with stages.timed("refine", times):
+        out = _refine_curve(curve, iterations, rounds, keep, hop, progress)
+    out.metadata.update(times)
+    out.metadata["wall_time_s"] = float(curve.metadata.get("wall_time_s", 0.0)) + times["refine_wall_time_s"]
+    return out
+
+
+def _refine_curve(curve, iterations, rounds, keep, hop, progress):
     robot, bins, joints = curve.robot, curve.bins, curve.grid.joints
     lo, hi = curve.bin_edges[:-1], curve.bin_edges[1:]
     grid_q = np.array(curve.argmax_q, np.float64)
@@ -93,6 +112,8 @@ def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, k
     branches = Branches(robot, joints, bins, keep)
     solved = 0
     done = 0
+    note(f"refine: {bins} bins by multi-start SQP; its first round compiles the optimizer", progress)
+    bar = progress_bar(rounds, progress, "refine (compiling)", unit="round")
     for done in range(1, rounds + 1):
         if done == 1:
             near = filled[np.clip(np.arange(bins)[:, None] + np.array([-1, 0, 1]), 0, bins - 1)]
@@ -123,8 +144,11 @@ def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, k
         )
         solved += target.size
         branches.merge(target, q, k)
+        bar.set_description("refine", refresh=False)
+        bar.update()
         if not branches.fresh.any() and done >= 2:
             break
+    bar.close()
     best_k, best_q = branches.k[:, 0], branches.q[:, 0]
     dtype = np.dtype(curve.dtype)
     found = np.isfinite(best_k)
@@ -154,14 +178,13 @@ def refine_curve(curve, *, iterations: int = ITERATIONS, rounds: int = ROUNDS, k
         refine_starts=int(solved),
         refine_raised_bins=int(np.sum(raised & np.isfinite(curve.max_k))),
         refine_filled_bins=int(np.sum(raised & ~np.isfinite(curve.max_k))),
-        refine_wall_time_s=time.perf_counter() - start,
     )
     return out
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "failures", "iterations"))
+@functools.partial(jax.jit, static_argnames=("failures", "iterations"))
 def _follow(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
-    measures.TRACES["follow"] += 1
+    measures.traced("follow")
 
     def step(x, bounds):
         x, k, s, inside = maximize_single(
@@ -198,7 +221,7 @@ def follow_branch(
         lower, upper = (np.concatenate([a, np.repeat(a[-1:], pad_to - steps)]) for a in (lower, upper))
     with measures.precision(np.float64):
         x, k, s, inside = _follow(
-            robot,
+            measures.structure_only(robot),
             jnp.asarray(q0[joints]),
             jnp.asarray(lower**2),
             jnp.asarray(upper**2),

@@ -23,7 +23,7 @@ grid's fixed values.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -32,14 +32,22 @@ from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
 
 
-class JointSpace(NamedTuple):
-    """The joints refinement moves (a grid's, without its resolution, so grids share compiled code)."""
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class JointSpace:
+    """The joints refinement moves (a grid's, without its resolution, so grids share compiled code).
 
-    joints: tuple[int, ...]
+    A pytree: which joints move and which turn fully (``joints``, ``periodic``) are its structure, the
+    values of the others and the limits (``fixed`` (n,), ``lower``, ``upper`` (n_q,)) its data, so that
+    arms with other joint limits share the compiled optimizer.  Hashable, so also usable as a static
+    argument.
+    """
+
+    joints: tuple[int, ...] = dataclasses.field(metadata=dict(static=True))
     fixed: tuple[float, ...]
     lower: tuple[float, ...]
     upper: tuple[float, ...]
-    periodic: tuple[bool, ...]
+    periodic: tuple[bool, ...] = dataclasses.field(metadata=dict(static=True))
 
     @classmethod
     def of(cls, grid) -> JointSpace:

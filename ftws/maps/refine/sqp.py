@@ -291,9 +291,9 @@ def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iteratio
     return x, k, c[0], inside
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "failures", "iterations"))
+@functools.partial(jax.jit, static_argnames=("failures", "iterations"))
 def _maximize(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
-    measures.TRACES["refine"] += 1
+    measures.traced("refine")
     return jax.vmap(
         lambda x, lo, hi: maximize_single(robot, x, lo, hi, scale, grid=grid, failures=failures, iterations=iterations)
     )(x0, lo2, hi2)
@@ -340,7 +340,7 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
             part = slice(i, i + CHUNK)
             out.append(
                 maximize(
-                    robot,
+                    measures.structure_only(robot),  # another arm of the same structure reuses the program
                     jnp.asarray(x0[part]),
                     jnp.asarray(lo[part]),
                     jnp.asarray(hi[part]),

@@ -1,0 +1,69 @@
+"""A second arm of the same structure reuses the compiled programs: link parameters and names are data.
+
+Each jitted core counts its traces (``measures.counting``); a second arm with the same joint count, joint
+types and task must add none, and its values must still be its own (checked against the measures at the
+configurations found, and those against numpy SVD).
+"""
+
+import numpy as np
+from helpers import numpy_reduced_sigmas
+
+import ftws
+from ftws.kernel import measures
+
+FIRST = ftws.DH(d=[0.3, 0.0, 0.1, 0.2], a=[0.0, 0.5, 0.4, 0.1], alpha=[np.pi / 2, 0.0, np.pi / 2, 0.0], name="first")
+SECOND = ftws.DH(d=[0.2, 0.1, 0.0, 0.3], a=[0.1, 0.7, 0.2, 0.3], alpha=[np.pi / 2, 0.3, -np.pi / 2, 0.5], name="second")
+
+
+def curve(arm):
+    return ftws.max_k_curve(arm, 1, resolution=5, bins=4, dtype=np.float64, refine=True, progress=False)
+
+
+def test_a_second_arm_of_the_same_structure_traces_nothing():
+    q = np.random.default_rng(5).uniform(-np.pi, np.pi, (6, 4))
+    curve(FIRST)  # compiles (or reuses) the grid step and the refinement for this structure
+    ftws.reduced_sigmas(FIRST, q, 1, dtype=np.float64)
+    with measures.counting() as traces:
+        second = curve(SECOND)
+        sigmas = ftws.reduced_sigmas(SECOND, q, 1, dtype=np.float64)
+    assert not traces, dict(traces)
+    # The second arm's own values, not the first's: its sigmas against numpy SVD, and each bin's K is the
+    # K of that arm at the configuration reported for it.
+    jac = np.asarray(ftws.jacobian(SECOND, q), np.float64)
+    np.testing.assert_allclose(sigmas, numpy_reduced_sigmas(jac, 1), rtol=1e-9, atol=1e-12)
+    found = np.isfinite(second.max_k)
+    assert found.any()
+    at_q = ftws.fault_tolerance(SECOND, second.argmax_q[found], 1, dtype=np.float64)
+    np.testing.assert_allclose(second.max_k[found], at_q, rtol=1e-12)
+
+
+def test_counting_scopes_nest_and_count_only_their_block():
+    arm = ftws.Planar([1.0, 0.9, 0.8, 0.7, 0.6])  # a structure no other test here compiles
+    with measures.counting() as outer:
+        with measures.counting() as inner:
+            ftws.fault_tolerance(arm, np.zeros((13, 5)), 2, dtype=np.float64)
+        ftws.fault_tolerance(arm, np.ones((17, 5)), 2, dtype=np.float64)  # a new shape of q: a new trace
+    assert inner == {("robot", "k"): 1}
+    assert outer == {("robot", "k"): 2}
+
+
+def test_other_joint_limits_share_the_refinement_program():
+    """The limits are data of the optimizer (``JointSpace``): only which joints move and which turn fully
+    are its structure.  Each result stays within its own limits, and its K is the arm's K there."""
+    from ftws.maps.refine.sqp import maximize_k
+
+    wide = ftws.joint_grid(FIRST, 4, [None, (-2.0, 2.0), (-2.5, 2.5), (-3.0, 3.0)])
+    narrow = ftws.joint_grid(FIRST, 4, [None, (-0.5, 0.4), (-1.0, 1.5), (-0.2, 0.3)])
+    q0 = np.zeros((3, 4))
+    q0[:, 1:] = [[0.1, 0.2, 0.0], [0.3, -0.5, 0.1], [-0.2, 1.0, 0.2]]
+    lower, upper = np.array([0.2, 0.3, 0.4]), np.array([0.9, 0.9, 0.9])
+    maximize_k(FIRST, 1, q0, lower, upper, grid=wide)
+    with measures.counting() as traces:
+        q, k, dist = maximize_k(SECOND, 1, q0, lower, upper, grid=narrow)
+    assert not traces, dict(traces)
+    inside = np.isfinite(k)
+    assert inside.any()
+    lo, hi = np.asarray(narrow.lower), np.asarray(narrow.upper)
+    moved = q[inside][:, list(narrow.joints)]
+    assert np.all((moved >= lo - 1e-12) & (moved <= hi + 1e-12))
+    np.testing.assert_allclose(k[inside], ftws.fault_tolerance(SECOND, q[inside], 1, dtype=np.float64), rtol=1e-9)
