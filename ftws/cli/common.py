@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ftws.designs.catalog import resolve, urdf_entry
+from ftws.kernel.stages import stage_line
 from ftws.kinematics.urdf import URDF_SUFFIX
 from ftws.maps.request import RequestError
 
@@ -252,6 +253,9 @@ def report(
     else:
         where = f" on {', '.join(result.metadata.get('devices', []))}" if devices else ""
         out(f"  computed in {result.metadata.get('wall_time_s', float('nan')):.2f} s{where}; wrote {output}")
+        line = stage_line(result.metadata)
+        if line:
+            out(f"  stages: {line}")
     out_rows(rows())
     for path in figures:
         out(f"  wrote {path}")

@@ -19,7 +19,7 @@ from ftws.io import hdf5
 from ftws.io.cache import cached
 from ftws.io.hdf5 import dataset_reader, read_attrs, write_dataset, write_inputs
 from ftws.io.provenance import provenance
-from ftws.kernel import engine, measures
+from ftws.kernel import engine, measures, stages
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.joints import singular_failure_sets
 from ftws.kernel.measures import failure_label
@@ -211,7 +211,7 @@ def max_k_curve(
         curve.metadata["request"] = key
         curve.metadata["dropped_joints"] = dropped
         if refine:
-            curve = refine_curve(curve)
+            curve = refine_curve(curve, progress=progress)
         return curve
 
     if cache is None:
@@ -353,7 +353,8 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
     reach = robot.reach() + (0.0 if center is None else float(np.linalg.norm(center)))
     start = time.perf_counter()
     unit, scale = measures.unit_robot(robot, "k", dtype)  # too small or large for dtype: run at unit reach
-    with measures.precision(dtype):
+    times: dict = {}
+    with stages.timed("grid", times), measures.precision(dtype):
         best_k, best_q = scan_grid(
             unit,
             grid,
@@ -369,6 +370,7 @@ def _grid_curve(robot, failures, grid, bins, dtype, chunk_size, progress, k_opt,
     argmax_q = np.where(empty[:, None], np.nan, best_q.astype(np.float64))
     sigmas, k, dist = evaluate_at(robot, argmax_q.astype(dtype), failures, dtype, center)
     meta = provenance(dtype, time.perf_counter() - start)
+    meta.update(times)
     meta.update(chunk_size=engine.chunk_size_used(chunk_size, measures.cpu_chunk_limit(robot.task_dim)), refined=False)
     return MaxKCurve(
         robot=robot,
