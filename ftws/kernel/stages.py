@@ -53,7 +53,7 @@ def timed(stage: str, into: dict):
     try:
         yield into
     finally:
-        _OPEN.remove(compile_seconds)
+        del _OPEN[next(i for i, s in enumerate(_OPEN) if s is compile_seconds)]  # by identity, not by value
         into[f"{stage}_wall_time_s"] = time.perf_counter() - wall
         into[f"{stage}_cpu_time_s"] = time.process_time() - cpu
         into[f"{stage}_compile_time_s"] = compile_seconds[0]

@@ -47,7 +47,8 @@ def counting() -> Iterator[collections.Counter]:
     try:
         yield scope
     finally:
-        _SCOPES.remove(scope)
+        # By identity: Counters with equal counts compare equal, so list.remove could drop another scope.
+        del _SCOPES[next(i for i, s in enumerate(_SCOPES) if s is scope)]
 
 
 # Static fields of the robot classes that no kernel reads: labels, and the joint limits of arms without
