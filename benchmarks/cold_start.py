@@ -1,0 +1,96 @@
+"""Cold start: a first refined curve per stage (grid pass, refinement), compile and run, in a fresh process.
+
+    python -m benchmarks.cold_start [--quick] [--case NAME ...]
+
+Each case runs in a new process with the persistent compile cache off (``FTWS_COMPILE_CACHE=0``), as a
+new user's first run on a new machine, in a notebook on a cluster node or in CI: ``max_k_curve`` with
+``refine=True`` (the CLI's default) at the default grid (``--quick``: a small one), then the same for a
+second arm of the same structure (the UR5's links scaled by 1.1, another name), which must compile
+nothing.  Per stage it prints the wall, CPU and compile seconds the result records (``metadata``, see
+:mod:`ftws.kernel.stages`).  There is no numpy baseline: numpy compiles nothing, and the numpy rates of
+the grid kernels are in ``python -m benchmarks``.  On a loaded machine read the CPU seconds: the wall
+seconds include waiting for a core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import platform
+import subprocess
+import sys
+
+import jax
+import numpy as np
+
+import ftws
+
+# name: (URDF under example-robot-data's robots/, tip link or None, task)
+CASES = {
+    "UR5 position": ("ur_description/urdf/ur5_robot.urdf", "tool0", "position"),
+    "Panda position": ("panda_description/urdf/panda.urdf", "panda_link8", "position"),
+    "UR5 full pose": ("ur_description/urdf/ur5_robot.urdf", "tool0", "full"),
+}
+
+CHILD = """
+import json, sys, time
+start = time.perf_counter()
+import ftws
+path, tip, task, resolution = {path!r}, {tip!r}, {task!r}, {resolution!r}
+kw = {{}} if task == "position" else {{"task": "full", "length_scale": 0.5}}
+arm = ftws.load_urdf(path, tip_link=tip, **kw)
+imported = time.perf_counter() - start
+keys = [f"{{s}}_{{t}}_time_s" for s in ("grid", "refine") for t in ("wall", "cpu", "compile")]
+rows = {{"import_s": imported}}
+for label, robot in (("first", arm), ("second", arm.scaled(1.1))):
+    curve = ftws.max_k_curve(robot, 1, resolution=resolution, refine=True, progress=False)
+    rows[label] = {{k: curve.metadata.get(k) for k in keys}}
+    rows[label]["grid"] = "x".join(map(str, curve.grid.resolution))
+print(json.dumps(rows))
+"""
+
+
+def robot_file(relative: str) -> str:
+    """A URDF of the example-robot-data wheel, wherever its cmeel prefix lies (the wheel is a test extra)."""
+    suffix = "example-robot-data/robots/" + relative
+    files = importlib.metadata.files("example-robot-data") or []
+    found = [f.locate() for f in files if str(f).replace("\\", "/").endswith(suffix)]
+    if not found:
+        raise SystemExit(f"example-robot-data (pip install example-robot-data) has no {relative}")
+    return str(found[0])
+
+
+def run_case(urdf: str, tip: str | None, task: str, resolution: int | None) -> dict:
+    env = dict(os.environ, FTWS_COMPILE_CACHE="0")
+    code = CHILD.format(path=robot_file(urdf), tip=tip, task=task, resolution=resolution)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> list[dict]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a 4-point-per-joint grid (compile time is the same)")
+    parser.add_argument("--case", action="append", choices=sorted(CASES), help="only these cases (default all)")
+    args = parser.parse_args(argv)
+    print(f"{platform.processor() or platform.machine()} x{os.cpu_count()}, {platform.platform()}")
+    print(f"ftws {ftws.__version__}, jax {jax.__version__}, numpy {np.__version__}, python {platform.python_version()}")
+    print("seconds; wall / CPU / of which compiling; the second arm has the first's structure")
+    rows = []
+    for name in args.case or list(CASES):
+        urdf, tip, task = CASES[name]
+        out = run_case(urdf, tip, task, 4 if args.quick else None)
+        for label in ("first", "second"):
+            r = out[label]
+            stages = "  ".join(
+                f"{s} {r[f'{s}_wall_time_s']:7.1f} / {r[f'{s}_cpu_time_s']:7.1f} / {r[f'{s}_compile_time_s']:6.1f}"
+                for s in ("grid", "refine")
+            )
+            print(f"{name:<16} {label:<7} grid {r['grid']:<12} {stages}")
+            rows.append({"case": name, "arm": label, **r})
+    return rows
+
+
+if __name__ == "__main__":
+    main()
