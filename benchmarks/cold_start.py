@@ -5,7 +5,7 @@
 Each case runs in a new process with the persistent compile cache off (``FTWS_COMPILE_CACHE=0``), as a
 new user's first run on a new machine, in a notebook on a cluster node or in CI: ``max_k_curve`` with
 ``refine=True`` (the CLI's default) at the default grid (``--quick``: a small one), then the same for a
-second arm of the same structure (the UR5's links scaled by 1.1, another name), which must compile
+second arm of the same structure (the first's link offsets times 1.1, another name), which must compile
 nothing.  Per stage it prints the wall, CPU and compile seconds the result records (``metadata``, see
 :mod:`ftws.kernel.stages`).  There is no numpy baseline: numpy compiles nothing, and the numpy rates of
 the grid kernels are in ``python -m benchmarks``.  On a loaded machine read the CPU seconds: the wall
@@ -35,8 +35,9 @@ CASES = {
 }
 
 CHILD = """
-import json, sys, time
+import dataclasses, json, sys, time
 start = time.perf_counter()
+import numpy as np
 import ftws
 path, tip, task, resolution = {path!r}, {tip!r}, {task!r}, {resolution!r}
 kw = {{}} if task == "position" else {{"task": "full", "length_scale": 0.5}}
@@ -44,7 +45,9 @@ arm = ftws.load_urdf(path, tip_link=tip, **kw)
 imported = time.perf_counter() - start
 keys = [f"{{s}}_{{t}}_time_s" for s in ("grid", "refine") for t in ("wall", "cpu", "compile")]
 rows = {{"import_s": imported}}
-for label, robot in (("first", arm), ("second", arm.scaled(1.1))):
+# Other link offsets, the same structure (not arm.scaled(), which also scales the static length_scale).
+other = dataclasses.replace(arm, xyz=np.asarray(arm.xyz) * 1.1, name="second")
+for label, robot in (("first", arm), ("second", other)):
     curve = ftws.max_k_curve(robot, 1, resolution=resolution, refine=True, progress=False)
     rows[label] = {{k: curve.metadata.get(k) for k in keys}}
     rows[label]["grid"] = "x".join(map(str, curve.grid.resolution))
