@@ -174,7 +174,8 @@ def test_html_export_and_cli_errors(voxel_file, tmp_path, capsys):
     text = page.read_text()
     assert "window.__VISER_EMBED_DATA__=" in text and len(text) > 100_000
     assert main(["view", str(voxel_file), "--port", "70000"]) == 2
-    assert main(["view", str(tmp_path / "none.h5"), "--html", str(tmp_path / "x.html")]) == 2  # a missing FILE is a bad argument, as for info and plot
+    # A missing FILE is a bad argument (exit 2), as for info and plot.
+    assert main(["view", str(tmp_path / "none.h5"), "--html", str(tmp_path / "x.html")]) == 2
     assert main(["view", str(voxel_file), "--screenshot", str(tmp_path / "x.jpg")]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 3 and all(line.startswith("ftws: error:") for line in err)
