@@ -1,14 +1,32 @@
-"""Tests run in float64: results are compared with numpy to 1e-9.
+"""The test session's settings: float64, one fresh compile cache for all workers, hypothesis profiles.
 
-JAX's on-disk compilation cache is off for the suite (and the processes it starts), so that no test
-depends on what an earlier run left in the user's cache folder; tests/test_compile_cache.py turns it on
-in its own processes.
+Tests run in float64: results are compared with numpy to 1e-9.
+
+JAX's on-disk compilation cache is a fresh temporary folder for the session, made by the first pytest
+process and inherited by its xdist workers and every process a test starts; it is removed when the
+session ends.  So a program one test file compiled is loaded, not compiled again, by the other files
+and workers (the suite is compile-bound), and still no test depends on what an earlier run left in
+the user's cache folder.  ``FTWS_COMPILE_CACHE`` set in the environment wins (``0``: off);
+tests/test_compile_cache.py sets its own in its own processes.
+
+Hypothesis runs the profile ``ci`` when the environment has ``CI=true`` (``.ci/run`` sets it):
+derandomized, so that a landing is never failed by an old bug that a new random example happened to
+hit.  Elsewhere the profile ``dev`` explores new examples on every run; a bug it finds becomes an
+explicit ``@example`` (or a regression test) next to the property.  ``--hypothesis-profile=NAME``
+picks one by name.
 """
 
 import gc
 import os
+import shutil
+import tempfile
 
-os.environ.setdefault("FTWS_COMPILE_CACHE", "0")
+# Before ftws is imported (ftws.kernel.compile_cache reads it once, at import).  Only the first
+# process makes the folder: xdist workers find it in the environment they inherit.
+_SESSION_CACHE = None
+if not os.environ.get("FTWS_COMPILE_CACHE"):
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="ftws-test-jax-")
+    os.environ["FTWS_COMPILE_CACHE"] = _SESSION_CACHE
 
 import jax  # noqa: E402
 
@@ -16,8 +34,26 @@ jax.config.update("jax_enable_x64", True)
 
 
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 
 from ftws.maps import curve as _curve  # noqa: E402
+
+# The test modules' own settings(...) objects are made at their import, after this, and take every
+# value they do not set (derandomize, database) from the loaded profile.
+# No deadline: a JAX compile inside an example, or a loaded machine, is not a bug (no test asserts speed).
+settings.register_profile("ci", derandomize=True, database=None, deadline=None, print_blob=True)
+settings.register_profile("dev", deadline=None, print_blob=True)
+settings.load_profile("ci" if os.environ.get("CI", "").lower() == "true" else "dev")
+
+
+def pytest_report_header(config):
+    cache = os.environ.get("FTWS_COMPILE_CACHE")
+    return f"hypothesis profile: {settings.get_current_profile_name()}; compile cache: {cache}"
+
+
+def pytest_unconfigure(config):
+    if _SESSION_CACHE is not None:
+        shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -26,6 +62,7 @@ def _release_compiled_programs():
 
     One pytest process otherwise keeps every XLA program the suite compiles (hundreds, the full-pose
     ones large), which is far more than any user's process holds and made a late compile crash once.
+    The session's compile cache on disk keeps them for the modules that need them again.
     """
     yield
     jax.clear_caches()

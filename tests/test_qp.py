@@ -19,7 +19,7 @@ from ftws.maps.refine.sqp import QP_ITERATIONS
 
 solve = jax.jit(qp_interior_point, static_argnums=7)
 ROWS = 6  # every random problem has this many inequality rows (zero rows pad), so few shapes compile
-RANDOM = settings(max_examples=60, deadline=None, derandomize=True, database=None)
+RANDOM = settings(max_examples=60, deadline=None, database=None)  # derandomized in CI (conftest)
 
 
 def qp(hess, f, ineq, ineq_rhs, eq=None, eq_rhs=0.0, iterations=QP_ITERATIONS):
