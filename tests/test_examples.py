@@ -32,7 +32,12 @@ def test_every_example_is_listed():
     assert scripts == set(FIGURES)
 
 
-@pytest.mark.parametrize("name", sorted(FIGURES))
+# Full-pose 7- and 8-joint arms and the planar study: each compiles for minutes in a fresh process, even
+# with --quick, so they run in the slow set (`-m slow`); the planar and 5-joint ones run everywhere.
+SLOW = {"real_arms", "spatial_design", "dextrous_ftws", "design_study"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(FIGURES)])
 def test_example_quick(name, tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]), MPLBACKEND="Agg")
     done = subprocess.run(

@@ -201,7 +201,10 @@ def test_max_k_at_pins_the_distance_and_never_beats_its_bin(refined_3r):
 
 
 # -------------------------------------------------------- grid independence
-@pytest.mark.parametrize("name", THREE_R + ["bg2014-4r-1", "bg2014-4r-2"])
+# The 4R arms refine a 256^3 grid (16.8 million configurations): the slow set.
+@pytest.mark.parametrize(
+    "name", THREE_R + [pytest.param(n, marks=pytest.mark.slow) for n in ("bg2014-4r-1", "bg2014-4r-2")]
+)
 def test_resolutions_48_and_256_agree(refined_3r, name):
     coarse = (
         refined_3r[name]
