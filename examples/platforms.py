@@ -39,7 +39,7 @@ def main(argv=None) -> list[Path]:
     rows, maps = [], {}
     for name in names:
         for workspace in workspaces:
-            result = ftws.platform_map(name, 1, workspace, cells, progress=False,
+            result = ftws.platform_map(name, 1, workspace, bins=cells, progress=False,
                                        cache=out / f"{name}-platform-{workspace}-k1.h5")  # fmt: skip
             maps[name, workspace] = result
             rank, half, near = result.keeps_rank(), result.region(0.5), result.region(0.9 * result.bound)

@@ -62,7 +62,7 @@ def test_design_revolute_writes_an_arm_every_command_reads(capsys, tmp_path):
         (["design", "3", "5", "--joints", "revolute"], ["joints='revolute'", "got m=3"]),
         (["design", "3", "5", "--robot-file", "arm.json"], ["--robot-file needs --joints revolute"]),
         (["design", "3", "5", "-o", "J.txt"], ["name a .json file"]),
-        (["design", "3", "5", "--failures", "3"], ["failures must be at most"]),
+        (["design", "3", "5", "--failures", "3"], ["failures must be between 1 and n - m"]),
         (["design-study", "--jacobian", "missing.json"], ["design-study: --jacobian", "missing.json"]),
     ],
 )

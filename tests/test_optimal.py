@@ -198,16 +198,16 @@ def test_two_failures_of_a_planar_4r_reach_the_published_optimum():
     "args, kwargs, error, words",
     [
         ((7, 9), {}, ValueError, "m must be at most 6"),
-        ((0, 3), {}, ValueError, "m must be at least 1"),
+        ((0, 3), {}, ValueError, "m must be an integer >= 1"),
         ((3, 3), {}, ValueError, "n must exceed m"),
-        ((3, 5, 3), {}, ValueError, "failures must be at most"),
+        ((3, 5, 3), {}, ValueError, "failures must be between 1 and n - m"),
         ((3, 5, 1.0), {}, TypeError, "failures must be an integer"),
         ((3, 5), {"joints": "prismatic"}, ValueError, "joints must be one of"),
         ((3, 5), {"joints": "revolute"}, ValueError, "got m=3"),
         ((3, 5), {"length_scale": 2.0}, ValueError, "length_scale=2.0"),
         ((6, 7), {"joints": "revolute", "length_scale": -1.0}, ValueError, "length_scale must be"),
         ((3, 5), {"seed": -1}, ValueError, "seed must be"),
-        ((6, 7), {"joints": "revolute", "starts": 0}, ValueError, "starts must be at least 1"),
+        ((6, 7), {"joints": "revolute", "starts": 0}, ValueError, "starts must be an integer >= 1"),
     ],
 )
 def test_bad_arguments_name_the_parameter(args, kwargs, error, words):

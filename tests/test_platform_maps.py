@@ -19,7 +19,7 @@ ORIENTATIONS = ((-math.radians(10), math.radians(10)), (0.0, 0.0), (0.0, 0.0))
 @pytest.fixture(scope="module")
 def total(tmp_path_factory):
     path = tmp_path_factory.mktemp("maps") / "total.h5"
-    result = ftws.platform_map(NAME, 1, "total-orientation", CELLS, orientations=ORIENTATIONS, samples=SAMPLES,
+    result = ftws.platform_map(NAME, 1, "total-orientation", bins=CELLS, orientations=ORIENTATIONS, samples=SAMPLES,
                                dtype=np.float64, progress=False, cache=path)  # fmt: skip
     return result, path
 
@@ -77,7 +77,7 @@ def test_regions_and_critical_struts(total):
 
 def test_file_and_cache(total):
     result, path = total
-    again = ftws.platform_map(NAME, 1, "total-orientation", CELLS, orientations=ORIENTATIONS, samples=SAMPLES,
+    again = ftws.platform_map(NAME, 1, "total-orientation", bins=CELLS, orientations=ORIENTATIONS, samples=SAMPLES,
                               dtype=np.float64, progress=False, cache=path)  # fmt: skip
     assert again.metadata["cache"] == "hit"
     loaded = ftws.load(path)
@@ -87,7 +87,7 @@ def test_file_and_cache(total):
     for key in ("jax_version", "devices", "dtype", "ftws_version"):
         assert key in loaded.metadata
     with pytest.raises(ValueError, match="holds a different result"):
-        ftws.platform_map(NAME, 1, "position", CELLS, dtype=np.float64, progress=False, cache=path)
+        ftws.platform_map(NAME, 1, "position", bins=CELLS, dtype=np.float64, progress=False, cache=path)
 
 
 def test_cli_total_orientation_reuses_the_file(total, capsys):

@@ -309,7 +309,7 @@ def test_urdf_meshes_follow_the_picked_configuration(voxels, tmp_path):
     path = tmp_path / "arm.urdf"
     path.write_text(URDF)
     (tmp_path / "link.stl").write_text(STL)
-    chain = ftws.load_urdf(path)
+    chain = ftws.load_urdf(path, tip_link="tip")
     assert chain.joint_names == ("j1", "j2", "j3", "j4")
     # the voxel map's cells and configurations, drawn with this arm (four joints too)
     scene = dataclasses.replace(view_scene(voxels), robot=chain)

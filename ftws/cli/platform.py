@@ -153,13 +153,13 @@ def run_map(args, *, cells, workspace: str, box=None, orientation=None, position
 
 
 def run_from_map(args) -> int:
-    """``ftws map PLATFORM``: the position map on ``--voxels`` (or ``--cells``); ``ftws platform`` has the rest."""
+    """``ftws map PLATFORM``: the position map on ``--voxels`` (or ``--bins``); ``ftws platform`` has the rest."""
     for flag, given in (("--resolution", args.resolution is not None), ("--refine", args.refine)):
         if given:
             raise UsageError(f"map: {flag} does not apply to a platform (its grid is its cells: --voxels BX,BY,BZ)")
-    if args.cells is not None and len(args.cells) != 3:
-        raise UsageError(f"map: --cells of a platform are three counts BX,BY,BZ, got {args.cells}")
-    cells = args.voxels or args.cells or DEFAULT_CELLS
+    if args.bins is not None and len(args.bins) != 3:
+        raise UsageError(f"map: --bins of a platform are three counts BX,BY,BZ, got {args.bins}")
+    cells = args.voxels or args.bins or DEFAULT_CELLS
     if len(cells) != 3:
         raise UsageError(f"map: --voxels needs three counts BX,BY,BZ, got {cells}")
     return run_map(args, cells=tuple(cells), workspace="position", command="map")
