@@ -57,7 +57,7 @@ from ftws._version import __version__
 from ftws.designs.bounds import optimal_fault_tolerance, optimal_relative_manipulability
 from ftws.designs.screws import ScrewDesign, arm_from_jacobian
 from ftws.kernel.measures import failure_sets, precision
-from ftws.kinematics.validation import as_count
+from ftws.validation import as_count
 
 JOINTS = ("any", "revolute")
 DEFAULT_STARTS = 32

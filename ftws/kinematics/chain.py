@@ -25,7 +25,8 @@ import jax
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ftws.kinematics import robots, validation
+from ftws import validation
+from ftws.kinematics import robots
 from ftws.kinematics.robots import DH, scaled_limits
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
