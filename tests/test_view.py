@@ -26,6 +26,8 @@ ARM = ftws.DH(
     limits=[(-1.0, 2.0), (-2.0, 2.5), None, None],
 )  # fmt: skip
 
+PLATFORM_FILE = RESULTS / "ogsp-4-4-platform-position-k1.h5"
+
 needs_viser = pytest.mark.skipif(not viewer.HAVE_VISER, reason="viser is not installed (pip install 'ftws[view]')")
 
 
@@ -141,8 +143,80 @@ def test_pick_finds_the_point_a_ray_passes_through(voxels):
     assert scene.pick(origin, (0.0, 0.0, 1.0), shown) is None  # pointing away
 
 
+def rotation_numpy(roll, pitch, yaw):
+    """Rz(yaw) Ry(pitch) Rx(roll), built from the three elementary rotations."""
+    c, s = np.cos, np.sin
+    rx = np.array([[1, 0, 0], [0, c(roll), -s(roll)], [0, s(roll), c(roll)]])
+    ry = np.array([[c(pitch), 0, s(pitch)], [0, 1, 0], [-s(pitch), 0, c(pitch)]])
+    rz = np.array([[c(yaw), -s(yaw), 0], [s(yaw), c(yaw), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def check_platform_scene(result, scene):
+    """The drawn struts, critical struts and measures of a platform scene against numpy at each cell's pose."""
+    gsp = result.platform
+    n = gsp.n_struts
+    assert len(scene.cells) == result.reachable.sum() > 3
+    for tau in (0.0, 0.5 * np.nanmax(result.k_worst)):
+        volume = scene.region(tau)[1]
+        expected = sum(result.cell_volumes[i] for i in zip(*np.nonzero(result.reachable)) if result.k_worst[i] >= tau)
+        assert volume == pytest.approx(expected, rel=1e-12)
+        assert scene.region(tau, RHO_MEASURE)[1] == pytest.approx(result.region(tau).volume, rel=1e-12)
+    for point in np.random.default_rng(1).choice(len(scene.points), min(12, len(scene.points)), replace=False):
+        pose = scene.configuration_at(point)
+        r = rotation_numpy(*pose[3:])
+        posed = pose[:3] + gsp.platform @ r.T  # b_i in the base frame
+        mechanism = scene.mechanism(point)
+        np.testing.assert_allclose(mechanism.segments[:n, 0], gsp.base, atol=1e-12)
+        np.testing.assert_allclose(mechanism.segments[:n, 1], posed, atol=1e-12)
+        lengths = np.linalg.norm(posed - gsp.base, axis=1)
+        assert np.all((lengths >= gsp.l_min * (1 - 1e-9)) & (lengths <= gsp.l_max * (1 + 1e-9)))
+        # the platform polygon joins the posed b_i, each twice (a closed loop)
+        loop = mechanism.segments[2 * n :]
+        for b in posed:
+            assert np.sum(np.all(np.isclose(loop.reshape(-1, 3), b, atol=1e-12), axis=1)) == 2
+        u = (posed - gsp.base) / lengths[:, None]
+        m = np.concatenate([u, np.cross(posed - pose[:3], u) / gsp.length_scale], axis=1)
+        sigmas = [np.linalg.svd(np.delete(m, f, axis=0), compute_uv=False)[-1] for f in map(list, scene.failure_sets)]
+        assert scene.values(K_MEASURE)[scene.owner[point]] == pytest.approx(min(sigmas), rel=1e-4)
+        # the critical set attains the minimum (a symmetric platform's struts may tie)
+        critical = scene.critical_struts(point)
+        assert sigmas[scene.failure_sets.index(critical)] == pytest.approx(min(sigmas), rel=1e-4)
+        red = np.all(mechanism.colors[:n] == (220, 40, 40), axis=1)
+        assert set(np.flatnonzero(red)) == set(critical)
+        full = np.linalg.det(m.T @ m)
+        rho = [
+            np.sqrt(max(np.linalg.det(np.delete(m, f, 0).T @ np.delete(m, f, 0)), 0.0) / full)
+            for f in map(list, scene.failure_sets)
+        ]
+        np.testing.assert_allclose(scene.relative_manipulability()[scene.owner[point]], rho, rtol=1e-9, atol=1e-6)
+
+
+def test_platform_scene_struts_against_inverse_kinematics():
+    result = ftws.load(PLATFORM_FILE)
+    scene = view_scene(result)
+    check_platform_scene(result, scene)
+    np.testing.assert_allclose(scene.points, scene.cells)  # a position map's cloud is where its cells are
+    assert scene.extent_unit == "length^3" and "platform" in scene.notes + scene.robot_word
+
+
+def test_platform_orientation_scene_is_drawn_over_degrees():
+    cells = (3, 3, 2)
+    result = ftws.platform_map("ogsp-4-3", 1, "orientation", bins=cells, dtype=F64, progress=False)
+    scene = view_scene(result)
+    check_platform_scene(result, scene)
+    # each cell drawn at its angles in degrees, angle_scale length units per degree from angle_origin
+    angles = np.degrees(scene.cells)
+    np.testing.assert_allclose(scene.points, scene.angle_origin + scene.angle_scale * angles, atol=1e-12)
+    inside = np.nonzero(result.reachable)
+    np.testing.assert_allclose(angles, np.degrees(np.stack([c[i] for c, i in zip(result.centres, inside)], 1)))
+    assert [label.split()[0] for label, _, _ in scene.axes] == ["roll", "pitch", "yaw"]
+    assert all("deg" in label for label, _, _ in scene.axes) and "degrees" in scene.notes
+    assert scene.extent_unit == "rad^3" and scene.region(0.0)[1] == pytest.approx(result.region(-1.0).volume)
+
+
 def test_other_results_are_refused():
-    with pytest.raises(TypeError, match="MaxKCurve"):
+    with pytest.raises(TypeError, match="MaxKCurve.*PlatformMap"):
         view_scene(ftws.load(RESULTS / "pk1996-5dof-ftws-k1.h5"))
 
 
@@ -237,9 +311,15 @@ def _browser_reason() -> str | None:
 
 
 @pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
-def test_page_in_headless_chromium(voxels, tmp_path):
+@pytest.mark.parametrize("kind", ["voxels", "platform"])
+def test_page_in_headless_chromium(kind, voxels, tmp_path):
+    if kind == "voxels":
+        result, top, volume_of = voxels, float(np.nanmax(voxels.max_k)), lambda tau: voxels.region(tau).volume
+    else:
+        result = ftws.load(PLATFORM_FILE)
+        top, volume_of = float(np.nanmax(result.k_worst)), lambda tau: result.region(tau, "k").volume
     port = free_port()
-    v = ftws.view(voxels, port=port, block=False, verbose=False)
+    v = ftws.view(result, port=port, block=False, verbose=False)
     try:
         assert v.port == port
         with browser.page(v.url, size=(800, 600), timeout=90) as tab:
@@ -252,15 +332,15 @@ def test_page_in_headless_chromium(voxels, tmp_path):
             # move the slider in the page: its number box takes the new tau
             boxes = tab.locator("input:visible")
             box = next(boxes.nth(i) for i in range(boxes.count()) if boxes.nth(i).input_value() == f"{v.tau:g}")
-            tau = 0.75 * float(np.nanmax(voxels.max_k))
+            tau = 0.75 * top
             box.fill(f"{tau:.4f}")
             box.press("Enter")
             deadline = time.monotonic() + 30
             while abs(v.tau - tau) > 1e-3 and time.monotonic() < deadline:
                 time.sleep(0.2)
             assert v.tau == pytest.approx(tau, abs=1e-3)
-            expected = voxels.region(v.tau).volume
-            assert v.shown[1] == pytest.approx(expected, rel=1e-12) and expected < voxels.region(0.0).volume
+            expected = volume_of(v.tau)
+            assert v.shown[1] == pytest.approx(expected, rel=1e-12) and expected < volume_of(0.0)
             tab.get_by_text(f"{expected:.4g}").first.wait_for(timeout=30_000)
             assert tab.get_by_text("W(tau =").first.inner_text() != start
             after = browser.wait_for_colors(tab, v.drawn_colors(), timeout=60)

@@ -12,9 +12,11 @@ from ftws.view.viewer import DEFAULT_PORT, HAVE_VISER, INSTALL_HINT, screenshot,
 
 DESCRIPTION = """\
 Show a result file in 3-D in the browser: voxel maps as boxes, (rho, z) maps revolved about the base z axis,
-max-K curves as the annuli (or solids of revolution) of their bins, coloured by K or the relative
+max-K curves as the annuli (or solids of revolution) of their bins, Gough-Stewart platform maps as their
+reachable cells (an orientation map's over roll, pitch, yaw axes in degrees), coloured by K or the relative
 manipulability, with a slider for tau showing W(tau) and its volume, a failure-set selector, and the arm
-at the cell you click.  It serves http://HOST:PORT until Ctrl-C; with --screenshot or --html it writes
+(or the platform, its struts from the base to the posed platform points, the critical ones red) at the
+cell you click.  It serves http://HOST:PORT until Ctrl-C; with --screenshot or --html it writes
 those files and exits instead.  Needs the view extra: pip install 'ftws[view]'; --screenshot also needs
 Chromium (Debian: apt-get install chromium)."""
 
@@ -51,7 +53,9 @@ def window_size(text: str) -> tuple[int, int]:
 
 # ----------------------------------------------------------------- view
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", metavar="FILE", help="an ftws HDF5 result file (max-K voxels, (rho, z) map or curve)")
+    p.add_argument(
+        "file", metavar="FILE", help="an ftws HDF5 result file (max-K voxels, (rho, z) map, curve or platform map)"
+    )
     p.add_argument(
         "--port",
         type=port_number,

@@ -4,10 +4,11 @@ A :class:`ViewScene` is independent of the browser: the viewer
 (:mod:`ftws.view.viewer`) turns it into viser scene nodes, and the tests
 check it against the result it came from.  A result type is drawn by the
 builder registered for it in :data:`BUILDERS` (voxel maps, (rho, z) maps
-revolved about the base z axis, max-K curves revolved into their annuli);
-another kind of result (a platform's pose workspace, say) registers its own
-builder with :func:`register` and, when it draws something other than a
-serial arm, its own ``draw_robot`` in the scene.
+revolved about the base z axis, max-K curves revolved into their annuli, a
+Gough-Stewart platform's pose-workspace maps); another kind of result
+registers its own builder with :func:`register` and, when it draws
+something other than a serial arm, returns a scene whose ``mechanism(point)``
+gives the :class:`Mechanism` to draw (as :class:`PlatformScene` does).
 """
 
 from __future__ import annotations
@@ -22,9 +23,11 @@ import numpy as np
 from ftws.kernel.measures import failure_label, relative_manipulability
 from ftws.kinematics.forward import joint_positions, position
 from ftws.kinematics.robots import DH, Planar
+from ftws.platforms.model import StewartPlatform
 from ftws.results.binned import MaxKMap, MaxKVoxels
 from ftws.results.curve import MaxKCurve
 from ftws.results.kinds import load
+from ftws.results.platform import PlatformMap
 
 # Points drawn for a solid of revolution, at most: enough for a smooth solid, few enough for a browser.
 MAX_POINTS = 100_000
@@ -32,6 +35,18 @@ MAX_POINTS = 100_000
 K_MEASURE = "K (sigma_min)"
 RHO_MEASURE = "relative manipulability"
 WORST_CASE = "worst case (K_k)"
+
+
+@dataclasses.dataclass
+class Mechanism:
+    """What is drawn of a mechanism at one pose: ``segments`` (S, 2, 3) drawn as cylinders of ``radii`` (S,)
+    in ``colors`` (S, 3) uint8, spheres at ``joints`` (J, 3), and ``text``, a line saying what is shown."""
+
+    segments: np.ndarray
+    radii: np.ndarray
+    colors: np.ndarray
+    joints: np.ndarray
+    text: str
 
 
 @dataclasses.dataclass
@@ -51,6 +66,11 @@ class ViewScene:
     cell stands for a ring about the base z axis), ``point_size`` in length.
     ``reach`` the arm's reach bound (sets the axes), ``k_opt`` the design's
     optimal K when known (the slider's start), ``title`` a line for the page.
+    ``k_unit`` the unit of K and ``extent_unit`` that of W(tau)'s extent
+    (None: length^3, length^2 or length as ``extent`` says); ``robot_word``
+    what the page calls the mechanism ("arm"), ``notes`` a line saying what
+    is drawn, ``axes`` extra labelled axes (label, start (3,), end (3,)) for
+    a cloud that is not over positions.
     """
 
     title: str
@@ -68,6 +88,11 @@ class ViewScene:
     reach: float
     extent: str = "volume"
     k_opt: float | None = None
+    k_unit: str = "length/rad"
+    extent_unit: str | None = None
+    robot_word: str = "arm"
+    notes: str = ""
+    axes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
     _rho: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     @property
@@ -132,6 +157,10 @@ class ViewScene:
         """
         p = self.arm_points(q)
         return np.stack([p[:-1], p[1:]], axis=1)
+
+    def mechanism(self, point: int) -> Mechanism | None:
+        """What to draw of a mechanism other than a serial arm at drawn point ``point`` (None: the arm's links)."""
+        return None
 
     def best_point(self, measure: str = K_MEASURE, failure: int = 0, azimuth: float = -math.pi / 4) -> int:
         """A drawn point of the cell with the largest value (the arm drawn when the page opens).
@@ -296,6 +325,175 @@ def _curve_scene(c: MaxKCurve) -> ViewScene:
     )
 
 
+STRUT_COLOR = np.array([90, 90, 100], np.uint8)
+CRITICAL_COLOR = np.array([220, 40, 40], np.uint8)
+BASE_COLOR = np.array([40, 40, 40], np.uint8)
+PLATFORM_COLOR = np.array([40, 90, 200], np.uint8)
+
+
+def _polygon(points: np.ndarray, frame_points: np.ndarray) -> np.ndarray:
+    """(V, 2, 3): the closed polygon through ``points`` (V, 3), ordered by the angle of ``frame_points``
+    (the same points in their own frame, whose z axis the polygon winds about)."""
+    centre = frame_points.mean(axis=0)
+    order = np.argsort(np.arctan2(frame_points[:, 1] - centre[1], frame_points[:, 0] - centre[0]))
+    loop = points[order]
+    return np.stack([loop, np.roll(loop, -1, axis=0)], axis=1)
+
+
+@dataclasses.dataclass
+class PlatformScene(ViewScene):
+    """The scene of a :class:`ftws.PlatformMap`: its reachable cells, and the platform at a cell's pose.
+
+    ``configurations`` (N, 6) are the cells' worst poses [x, y, z, roll,
+    pitch, yaw] (the pose attaining K_k; radians), ``sigmas`` (N, C) the
+    reduced sigma_6 there; K is unitless (M's rows [u, (R b) x u / L]).  The
+    worst-case relative manipulability of a cell is the map's ``rho_worst``
+    (the worst over its set of orientations in a total-orientation map), a
+    failure set's the one at the worst pose.  Over positions the cloud is
+    drawn where the cells are; an orientation map's cells (roll, pitch, yaw)
+    are drawn beside the platform, ``angle_scale`` length units per degree
+    from ``angle_origin`` (the cloud's (0, 0, 0) degrees), with labelled
+    axes.
+    """
+
+    result: PlatformMap | None = None
+    angle_scale: float | None = None
+    angle_origin: np.ndarray | None = None
+    rho_worst: np.ndarray | None = None
+
+    @property
+    def platform(self) -> StewartPlatform:
+        """The scene's robot, a :class:`ftws.StewartPlatform`."""
+        assert isinstance(self.robot, StewartPlatform)
+        return self.robot
+
+    def values(self, measure: str = K_MEASURE, failure: int = 0) -> np.ndarray:
+        """As :meth:`ViewScene.values`; the relative manipulability's worst case is the map's ``rho_worst``."""
+        if measure == RHO_MEASURE and failure == 0 and self.rho_worst is not None:
+            return self.rho_worst
+        return super().values(measure, failure)
+
+    def relative_manipulability(self) -> np.ndarray:
+        """(N, C): ^F rho of each failure set at the cells' worst poses (numpy, float64)."""
+        if self._rho is None:
+            rho = self.platform.relative_manipulability(self.configurations, self.failures)
+            self._rho = np.asarray(rho, float).reshape(len(self.configurations), -1)
+        return self._rho
+
+    def configuration_at(self, point: int) -> np.ndarray:
+        """(6,): the pose drawn for drawn point ``point``, its cell's worst pose."""
+        return np.array(self.configurations[self.owner[point]], float)
+
+    def strut_ends(self, pose) -> tuple[np.ndarray, np.ndarray]:
+        """(a (n, 3), p + R b (n, 3)): the struts' base and platform ends at ``pose``, in the base frame."""
+        lengths, u, _ = self.platform.struts(pose)
+        return np.array(self.platform.base, float), self.platform.base + lengths[:, None] * u
+
+    def critical_struts(self, point: int) -> tuple[int, ...]:
+        """The failure set (0-based struts) attaining K_k at ``point``'s cell (empty when k = 0)."""
+        return self.failure_sets[int(np.argmin(self.sigmas[self.owner[point]]))]
+
+    def links(self, q) -> np.ndarray:
+        """(n, 2, 3): the struts at pose ``q``, from a_i to the posed b_i."""
+        a, b = self.strut_ends(q)
+        return np.stack([a, b], axis=1)
+
+    def mechanism(self, point: int) -> Mechanism:
+        """The platform at ``point``'s pose: struts (the critical ones red), base and platform polygons."""
+        gsp = self.platform
+        pose = self.configuration_at(point)
+        a, b = self.strut_ends(pose)
+        n = gsp.n_struts
+        critical = self.critical_struts(point)
+        base_loop = _polygon(a, gsp.base)
+        platform_loop = _polygon(b, gsp.platform)
+        radius = 0.012 * self.reach
+        segments = np.concatenate([np.stack([a, b], axis=1), base_loop, platform_loop])
+        failed = np.isin(np.arange(n), critical)
+        colors = np.concatenate([
+            np.where(failed[:, None], CRITICAL_COLOR, STRUT_COLOR),
+            np.broadcast_to(BASE_COLOR, (n, 3)),
+            np.broadcast_to(PLATFORM_COLOR, (n, 3)),
+        ]).astype(np.uint8)  # fmt: skip
+        radii = np.concatenate([np.where(failed, 1.6 * radius, radius), np.full(2 * n, 0.6 * radius)])
+        cell = self.owner[point]
+        k = self.values(K_MEASURE)[cell]
+        which = "no strut failure" if not critical else failure_label(critical).replace("F = ", "critical struts ")
+        angles = ", ".join(f"{math.degrees(x):.3g}" for x in pose[3:])
+        text = (
+            f"platform at ({', '.join(f'{x:.3g}' for x in pose[:3])}), roll, pitch, yaw ({angles}) deg: "
+            f"K_{self.failures} = {k:.4g}, {which} (red); lengths "
+            f"{', '.join(f'{x:.3g}' for x in gsp.strut_lengths(pose))}"
+        )
+        return Mechanism(segments, radii, colors, np.concatenate([a, b]), text)
+
+
+def _platform_reach(gsp) -> float:
+    home = gsp.home[:3, 3] + gsp.platform @ gsp.home[:3, :3].T
+    return float(max(np.linalg.norm(gsp.base, axis=1).max(), np.linalg.norm(home, axis=1).max()))
+
+
+def _platform_scene(m: PlatformMap) -> PlatformScene:
+    gsp = m.platform
+    inside = np.flatnonzero(m.reachable.ravel())
+    grids = np.meshgrid(*m.centres, indexing="ij")
+    cells = np.stack([g.ravel() for g in grids], axis=1)[inside]
+    reach = _platform_reach(gsp)
+    sizes = [float(np.diff(e).min()) for e in m.edges]
+    axes: tuple = ()
+    notes = f"cells over ({', '.join(m.axes)}) in the platform's length unit, at the cells' worst poses"
+    points, scale, origin = cells, None, None
+    if m.workspace == "orientation":
+        # Angles are no positions: the cloud goes beside the platform, on axes of degrees.
+        spans = [math.degrees(e[-1] - e[0]) for e in m.edges]
+        scale = reach / max(spans)
+        lows = np.array([math.degrees(e[0]) for e in m.edges])
+        origin = np.array([2.2 * reach, 0.0, 0.0]) - scale * (lows + 0.5 * np.array(spans))
+        points = origin + scale * np.degrees(cells)
+        corner = origin + scale * lows
+        axes = tuple(
+            (f"{name} {lo:.3g}..{lo + span:.3g} deg", corner, corner + scale * span * np.eye(3)[i])
+            for i, (name, lo, span) in enumerate(zip(m.axes, lows, spans))
+        )
+        sizes = [scale * math.degrees(s) for s in sizes]
+        notes = (
+            "orientation map: the cells are drawn over roll, pitch, yaw axes in degrees "
+            f"({1 / scale:.3g} deg per length unit) beside the platform, which is drawn at the picked cell's pose "
+            f"(at position {', '.join(f'{x:.3g}' for x in m.grid.lower[:3])})"
+        )
+    elif m.workspace == "total-orientation":
+        notes = (
+            "total-orientation map: cells over (x, y, z) reachable at every orientation of the set; "
+            "each cell's values are the worst over the set, the platform is drawn at the worst orientation"
+        )
+    volumes = m.cell_volumes.ravel()[inside]
+    return PlatformScene(
+        title=f"{m.name or repr(gsp)}: {m.workspace} workspace, k = {m.failures}",
+        robot=gsp,
+        failures=m.failures,
+        failure_sets=m.failure_sets,
+        cells=cells,
+        volumes=volumes,
+        sigmas=m.sigmas.reshape(-1, m.sigmas.shape[-1])[inside].astype(float),
+        configurations=m.worst_pose.reshape(-1, 6)[inside].astype(float),
+        points=points,
+        owner=np.arange(len(inside)),
+        turn=np.zeros(len(inside)),
+        point_size=min(sizes),
+        reach=reach,
+        k_unit="unitless: M's rows [u, (R b) x u / L]",
+        extent_unit="rad^3" if m.workspace == "orientation" else "length^3",
+        robot_word="platform",
+        notes=notes,
+        axes=axes,
+        result=m,
+        angle_scale=scale,
+        angle_origin=origin,
+        rho_worst=m.rho_worst.ravel()[inside].astype(float),
+    )
+
+
 register(MaxKVoxels, _voxel_scene)
 register(MaxKMap, _map_scene)
 register(MaxKCurve, _curve_scene)
+register(PlatformMap, _platform_scene)

@@ -19,7 +19,7 @@ from matplotlib import colormaps
 
 from ftws.io.atomic import atomic_write
 from ftws.view import browser
-from ftws.view.scene import K_MEASURE, WORST_CASE, ViewScene, view_scene
+from ftws.view.scene import K_MEASURE, WORST_CASE, Mechanism, ViewScene, view_scene
 
 HAVE_VISER = importlib.util.find_spec("viser") is not None
 INSTALL_HINT = "pip install 'ftws[view]'"
@@ -29,6 +29,7 @@ DEFAULT_PORT = 8080
 SLIDER_STEPS = 200
 ARM_COLOR = (90, 90, 100)
 TIP_COLOR = (220, 40, 40)
+AXIS_COLOR = (60, 60, 60)
 
 
 def require_viser():
@@ -100,6 +101,8 @@ class Viewer:
         self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
         gui = self.server.gui
         gui.add_markdown(f"**{scene.title}**")
+        if scene.notes:
+            gui.add_markdown(scene.notes)
         self._measure = gui.add_dropdown("measure", scene.measures, initial_value=K_MEASURE)
         self._failure = gui.add_dropdown("failure", scene.failure_choices, initial_value=WORST_CASE)
         vmax = self._vmax()
@@ -112,7 +115,7 @@ class Viewer:
         solid = bool((scene.turn != 0).any()) and scene.extent != "area"
         self._cutaway = gui.add_checkbox("cut away a quarter", initial_value=solid)
         self._picked_text = gui.add_markdown("")
-        best = gui.add_button("show the arm at the best cell")
+        best = gui.add_button(f"show the {scene.robot_word} at the best cell")
         self._add_frame()
         self.picked = scene.best_point()
         try:
@@ -208,7 +211,7 @@ class Viewer:
         return top if top > 0 else 1.0
 
     def _value_label(self) -> str:
-        unit = "length/rad" if self.measure == K_MEASURE else "unitless"
+        unit = self.scene.k_unit if self.measure == K_MEASURE else "unitless"
         return f"{self.measure}, {self._failure.value} ({unit})"
 
     def _new_measure(self) -> None:
@@ -246,7 +249,7 @@ class Viewer:
                 )
             else:
                 self.server.scene.remove_by_name("/cells")
-            unit = {"volume": "length^3", "area": "length^2", "width": "length"}[scene.extent]
+            unit = scene.extent_unit or {"volume": "length^3", "area": "length^2", "width": "length"}[scene.extent]
             self._volume.content = (
                 f"W(tau = {self.tau:.4g}): {scene.extent} **{extent:.4g}** {unit}, "
                 f"{100 * share:.1f} % of the reachable {scene.extent} ({int(mask.sum())} of {len(mask)} cells)"
@@ -267,11 +270,39 @@ class Viewer:
         )
         self.server.gui.add_markdown(
             f"base frame: x red, y green, z blue, {length:g} long; grid in z = 0: {spacing:g} per section, "
-            f"{spacing / 10:g} per cell (the robot's length unit)"
+            f"{spacing / 10:g} per cell (the {self.scene.robot_word}'s length unit)"
         )
+        for i, (label, start, end) in enumerate(self.scene.axes):
+            scene.add_line_segments(
+                f"/axes/{i}", points=np.array([[start, end]], np.float32), colors=AXIS_COLOR, thickness=0.005 * reach
+            )
+            scene.add_label(f"/axes/{i}/label", label, position=tuple(end))
+
+    def _draw_mechanism(self, mechanism: Mechanism) -> None:
+        """Draw the scene's own mechanism (a platform's struts and polygons) at the picked point."""
+        draw = self.server.scene
+        draw.remove_by_name("/arm")
+        for i, ((a, b), radius, color) in enumerate(zip(mechanism.segments, mechanism.radii, mechanism.colors)):
+            length = float(np.linalg.norm(b - a))
+            if length > 1e-9 * self.scene.reach:
+                draw.add_cylinder(
+                    f"/arm/link{i + 1}",
+                    radius=float(radius),
+                    height=length,
+                    color=tuple(int(c) for c in color),
+                    wxyz=_link_rotation((b - a) / length),
+                    position=0.5 * (a + b),
+                )
+        for i, joint in enumerate(mechanism.joints):
+            draw.add_icosphere(f"/arm/joint{i + 1}", radius=0.025 * self.scene.reach, color=ARM_COLOR, position=joint)
+        self._picked_text.content = mechanism.text
 
     def _draw_arm(self) -> None:
         scene = self.scene
+        mechanism = scene.mechanism(self.picked)
+        if mechanism is not None:
+            self._draw_mechanism(mechanism)
+            return
         q = scene.configuration_at(self.picked)
         links = scene.links(q)
         radius = 0.02 * scene.reach
@@ -341,8 +372,13 @@ def view(
     ``result_or_path``: a :class:`ftws.MaxKVoxels`, :class:`ftws.MaxKMap`
     (its (rho, z) cells revolved about the base z axis) or
     :class:`ftws.MaxKCurve` (each bin's best tip swept about the base z axis,
-    so W(tau) is the annulus or its solid of revolution), or the path of
-    such a result file.  The page shows the cells reached as a cloud of
+    so W(tau) is the annulus or its solid of revolution), a
+    :class:`ftws.PlatformMap` (its reachable cells, K_k and the relative
+    manipulability at each cell's worst pose, the platform drawn at the
+    picked cell's pose: struts from a_i to the posed b_i, the critical ones
+    red, base and platform polygons; an orientation map's cells over roll,
+    pitch, yaw axes in degrees beside the platform), or the path of such a
+    result file.  The page shows the cells reached as a cloud of
     boxes coloured by the chosen measure (K, the sigma_min of the reduced
     Jacobian in length per radian, or the relative manipulability, unitless,
     at each cell's max-K configuration; worst case over the failure sets or
