@@ -216,7 +216,7 @@ def test_bad_platforms_are_refused_with_the_value():
         ftws.StewartPlatform(good.base, good.platform, (2.0, 1.0))
     with pytest.raises(ValueError, match=r"home pose .* outside the strokes: strut 1 has length 1.5.*\[1.6, 2\]"):
         ftws.StewartPlatform(good.base, good.platform, (1.6, 2.0))
-    with pytest.raises(ValueError, match="between 1 and n - 6 = 2 .* got 3"):
+    with pytest.raises(ValueError, match="between 0 and n - 6 = 2 .* got 3"):
         good.relative_manipulability(good.home, 3)
     with pytest.raises(ValueError, match="tolerates no strut failure"):
         ftws.catalog["hexapod-6-6"].robot.fault_tolerance(np.zeros(6), 1)
@@ -236,3 +236,20 @@ def test_robot_files_hold_platforms(tmp_path):
     (tmp_path / "bad.json").write_text('{"platform": {"base": [[0, 0, 0]], "platform": [[0, 0, 1]], "stroke": [1, 2]}}')
     with pytest.raises(ValueError, match="bad.json: platform: base has 1 points"):
         ftws.load_robot_file(tmp_path / "bad.json")
+
+
+def test_six_struts_with_no_failure_against_numpy():
+    """k = 0 (a 6-strut platform tolerates no failure): sigma_6 of the intact M, rho 1 where M has rank 6."""
+    gsp = random_platform(6)
+    poses = random_poses(5)
+    m = [numpy_m(gsp, pose) for pose in poses]
+    assert gsp.failure_sets(0) == ((),)
+    np.testing.assert_allclose(gsp.reduced_sigmas(poses, 0), [[numpy_sigma_min(x, ())] for x in m], rtol=1e-12)
+    np.testing.assert_allclose(gsp.fault_tolerance(poses, 0), [np.linalg.svd(x)[1][-1] for x in m], rtol=1e-12)
+    np.testing.assert_array_equal(gsp.relative_manipulability(poses, 0), np.ones((5, 1)))
+    np.testing.assert_array_equal(gsp.robust_rank(poses, 0), [np.linalg.matrix_rank(x) for x in m])
+    # the compiled kernel's rho of no failure: 1 for a rank-6 M
+    rows, _ = model.strut_rows(gsp.kernel_parameters(np.float64), list(poses[0, :3]), list(poses[0, 3:]), np)
+    assert model.relative_manipulability_rows([tuple(np.float64(x) for x in r) for r in rows], 0, np) == [1.0]
+    with pytest.raises(ValueError, match="tolerates no strut failure"):
+        gsp.check_failures(1)

@@ -71,7 +71,8 @@ def ranges(text: str) -> tuple:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_robot_argument(p, "the platform: a catalog name (ogsp-4-4, ogsp-5-3, ogsp-4-3, ...) or a robot file")
-    add_failures_option(p, "number of struts lost k, 1 <= k <= n - 6 (default: the design's, else 1)")
+    add_failures_option(p, "number of struts lost k, 0 <= k <= n - 6 (default: the design's, else 1; 0 for a "
+                        "6-strut platform: the intact platform's reachability and sigma_6)")  # fmt: skip
     p.add_argument(
         "--workspace",
         choices=WORKSPACES,
@@ -94,16 +95,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=ranges,
         default=None,
         metavar="LO:HI,LO:HI,LO:HI",
-        help="roll, pitch, yaw ranges in degrees: the cells of an orientation map (default -30:30 each), the set of "
-        "a total-orientation map (default -10:10,-10:10,0:0)",
+        help="roll, pitch, yaw ranges in degrees: the cells of an orientation map (default -30:30 each), the box of "
+        "orientations of a total-orientation map (default -10:10,-10:10,0:0)",
+    )
+    p.add_argument(
+        "--tilt",
+        type=_number,
+        default=None,
+        metavar="DEG",
+        help="a total-orientation map over the tilt cone instead of a box: every orientation tilted by at most DEG "
+        "degrees (0 < DEG < 90) about any horizontal axis through the platform centre, from --orientation (default "
+        "the home pose's); --samples are then S_TILT,S_AZIMUTH,S_TORSION (tilts 0..DEG ends included, azimuths "
+        "over a full turn; default 3,8,1)",
+    )
+    p.add_argument(
+        "--torsion",
+        type=_range,
+        default=None,
+        metavar="LO:HI",
+        help="with --tilt: the torsion about the platform's normal, degrees (default 0:0)",
     )
     samples = ",".join(map(str, DEFAULT_SAMPLES))
     p.add_argument(
         "--samples",
         type=counts,
-        default=DEFAULT_SAMPLES,
+        default=None,
         metavar="S1,S2,S3",
-        help=f"orientations per angle in a total-orientation map, ends included (default {samples})",
+        help=f"orientations per angle in a total-orientation map, ends included (default {samples}; with --tilt 3,8,1)",
     )
     add_dtype_option(p)
     add_output_options(p, "the HDF5 result file (default results/<name>-platform-<workspace>-k<K>.h5); the plots "
@@ -115,19 +133,20 @@ def _degrees(value):
 
 
 def run_map(args, *, cells, workspace: str, box=None, orientation=None, position=None, orientations=None,
-            samples=DEFAULT_SAMPLES, command: str = "platform") -> int:  # fmt: skip
+            samples=None, tilt=None, torsion=None, command: str = "platform") -> int:  # fmt: skip
     """Compute, plot and report a platform map for the options of ``command`` (``platform`` or ``map``)."""
     entry = args.robot
     if not isinstance(entry.robot, StewartPlatform):
         raise UsageError(f"{command}: ROBOT {entry.name!r} is a {type(entry.robot).__name__}, not a Gough-Stewart "
                          "platform (see `ftws robots`)")  # fmt: skip
     gsp = entry.robot
-    failures = args.failures if args.failures is not None else (entry.failures or 1)
+    default = entry.failures if entry.failures is not None else min(1, gsp.n_struts - 6)
+    failures = args.failures if args.failures is not None else default
     try:
         failures = gsp.check_failures(failures)
     except (TypeError, ValueError) as exc:
         raise UsageError(f"{command}: --failures: {exc}") from None
-    stem = f"{file_stem(entry.name)}-platform-{workspace}-k{failures}"
+    stem = f"{file_stem(entry.name)}-platform-{workspace}{'-tilt' if tilt is not None else ''}-k{failures}"
     output, figures = output_files(command, args, DEFAULT_RESULTS / f"{stem}.h5", inputs=[entry.source],
                                    figures=("", "-3d"))  # fmt: skip
     nbytes = math.prod(cells) * 8 * (8 + 12 + math.comb(gsp.n_struts, failures))
@@ -135,17 +154,23 @@ def run_map(args, *, cells, workspace: str, box=None, orientation=None, position
     try:
         result = platform_map(
             entry, failures, workspace, bins=cells, box=box, orientation=orientation, position=position,
-            orientations=orientations, samples=samples, dtype=dtype_of(args), **cached_in(output, args),
+            orientations=orientations, tilt=tilt, torsion=torsion, samples=samples, dtype=dtype_of(args),
+            **cached_in(output, args),
         )  # fmt: skip
     except (TypeError, ValueError) as exc:
         if "holds a different result" in str(exc):
             raise
         raise UsageError(f"{command}: {exc}") from None
     if figures:
-        plot_platform_slices(result, figures[0])
-        plot_platform_3d(result, figures[1], threshold=0.5 * result.bound)
+        if failures == 0:  # nothing lost, rho is 1: draw the intact platform's sigma_6
+            plot_platform_slices(result, figures[0], measure="k", threshold=None)
+            plot_platform_3d(result, figures[1], measure="k")
+        else:
+            plot_platform_slices(result, figures[0])
+            plot_platform_3d(result, figures[1], threshold=0.5 * result.bound)
+    lost = "no strut failure" if failures == 0 else f"{failures} strut failure{'s' if failures > 1 else ''}"
     header = (
-        f"{result.name or entry.name}: {workspace} workspace, {failures} strut failure{'s' if failures > 1 else ''}, "
+        f"{result.name or entry.name}: {workspace} workspace, {lost}, "
         + "x".join(map(str, result.bins))
         + f" cells, {result.grid.size:,} poses, {result.dtype}"
     )
@@ -175,6 +200,8 @@ def run(args) -> int:
         position=args.position,
         orientations=_degrees(args.orientations),
         samples=args.samples,
+        tilt=None if args.tilt is None else math.radians(args.tilt),
+        torsion=_degrees(args.torsion),
     )
 
 

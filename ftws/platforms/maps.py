@@ -35,23 +35,30 @@ from ftws.designs.catalog import CatalogEntry, resolve
 from ftws.io.provenance import provenance
 from ftws.kernel import engine, measures
 from ftws.kernel.grid import JointGrid
+from ftws.maps.options import check_options
 from ftws.maps.request import dtype_of
 from ftws.platforms.model import (
     StewartPlatform,
     as_pose,
     pose_vector,
     relative_manipulability_rows,
+    rotation_product,
+    rotation_tilt,
+    rpy_of,
     strut_rows,
+    tilt_matrix,
     within_strokes_rows,
 )
 from ftws.results.kinds import obtained
 from ftws.results.platform import RESULT_KIND, WORKSPACES, PlatformMap
+from ftws.validation import finite_number
 
 DEFAULT_CELLS = (16, 16, 16)
 DEFAULT_CHUNK = 1 << 10
 DEFAULT_TILT = math.radians(10)
 DEFAULT_ORIENTATIONS = ((-DEFAULT_TILT, DEFAULT_TILT), (-DEFAULT_TILT, DEFAULT_TILT), (0.0, 0.0))
 DEFAULT_SAMPLES = (3, 3, 1)
+DEFAULT_CONE_SAMPLES = (3, 8, 1)
 DEFAULT_ORIENTATION_RANGE = math.radians(30)
 MAX_POSES = 2**31 - 1  # the kernel numbers the poses in int32
 PAD_POSES = 1 << 10
@@ -90,6 +97,19 @@ def _ranges(name: str, value, closed: bool) -> tuple[tuple[float, float], ...]:
     return tuple((float(lo), float(hi)) for lo, hi in x)
 
 
+def _torsion(value) -> tuple[float, float]:
+    """The torsion range (lo, hi) of a tilt cone, radians, lo <= hi (None: (0, 0))."""
+    if value is None:
+        return (0.0, 0.0)
+    try:
+        x = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"torsion must be a (lo, hi) range in radians, got {value!r}") from None
+    if x.shape != (2,) or not np.all(np.isfinite(x)) or x[0] > x[1]:
+        raise ValueError(f"torsion must be a finite (lo, hi) range in radians with lo <= hi, got {value!r}")
+    return (float(x[0]), float(x[1]))
+
+
 def _counts(name: str, value) -> tuple[int, int, int]:
     try:
         counts = tuple(value)
@@ -120,9 +140,15 @@ def _cell_axis(lo: float, hi: float, cells: int) -> tuple[float, float, np.ndarr
     return float(centres[0]), float(centres[-1]), edges
 
 
-def pose_grid(workspace: str, cells, box, orientation, position, orientations, samples):
-    """(the grid over [x, y, z, roll, pitch, yaw], the binned axes, the cells' edges)."""
+def pose_grid(workspace: str, cells, box, orientation, position, orientations, samples, cone: bool = False):
+    """(the grid over [x, y, z, roll, pitch, yaw], the binned axes, the cells' edges).
+
+    With ``cone`` (a total-orientation map over a tilt cone) the last three coordinates are the
+    tilt-and-torsion angles (tilt, azimuth, torsion) of :func:`ftws.platforms.model.rotation_tilt`
+    instead, ``orientations`` their ranges: the azimuth runs over a full turn, endpoint left out.
+    """
     lower, upper, resolution, edges = [0.0] * 6, [0.0] * 6, [1] * 6, []
+    periodic = [False] * 6
     binned = (3, 4, 5) if workspace == "orientation" else (0, 1, 2)
     bin_ranges = orientations if workspace == "orientation" else box
     for axis, (lo, hi), count in zip(binned, bin_ranges, cells):
@@ -137,20 +163,26 @@ def pose_grid(workspace: str, cells, box, orientation, position, orientations, s
     else:
         values = {}
         for axis, (lo, hi), count in zip(held, orientations, samples):
-            if count == 1 or lo == hi:
+            if cone and axis == 4:
+                lower[axis], upper[axis], resolution[axis], periodic[axis] = lo, hi, count, True
+            elif count == 1 or lo == hi:
                 values[axis] = 0.5 * (lo + hi)
             else:
                 lower[axis], upper[axis], resolution[axis] = lo, hi, count  # closed: the extremes are in the set
     for axis, value in values.items():
         lower[axis] = upper[axis] = value
-    grid = JointGrid(6, tuple(range(6)), tuple(resolution), tuple(lower), tuple(upper), (False,) * 6, (0.0,) * 6)
+    grid = JointGrid(6, tuple(range(6)), tuple(resolution), tuple(lower), tuple(upper), tuple(periodic), (0.0,) * 6)
     return grid, binned, tuple(edges)
 
 
 # ------------------------------------------------------------ the kernel
-def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
-    """Per pose of a chunk: strokes, K_k and min_F rho, and the cell it falls in (a kernel of engine.scan)."""
-    parameters = replicated
+def _pose_kernel(replicated, chunk, *, failures, resolution, binned, cone):
+    """Per pose of a chunk: strokes, K_k and min_F rho, and the cell it falls in (a kernel of engine.scan).
+
+    ``replicated``: the platform's kernel parameters and the 3 x 3 orientation a tilt cone is about;
+    with ``cone`` the last three coordinates are (tilt, azimuth, torsion), else (roll, pitch, yaw).
+    """
+    parameters, centre = replicated[:-1], replicated[-1]
     dtype = parameters[0].dtype
     poses = chunk.points(dtype)  # (P, 6)
     coordinates = [poses[:, a] for a in range(6)]
@@ -162,7 +194,11 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
         digits[axis] = rest % resolution[axis]
         rest = rest // resolution[axis]
     cell = functools.reduce(lambda acc, a: acc * resolution[a] + digits[a], binned[1:], digits[binned[0]])
-    rows, lengths = strut_rows(parameters, coordinates[:3], coordinates[3:], jnp)
+    rotation = None
+    if cone:
+        tilted = rotation_tilt(*coordinates[3:], xp=jnp)
+        rotation = rotation_product(tilted, [[centre[i, j] for j in range(3)] for i in range(3)])
+    rows, lengths = strut_rows(parameters, coordinates[:3], coordinates[3:], jnp, rotation=rotation)
     inside = within_strokes_rows(parameters, rows, lengths, jnp)
     k = functools.reduce(jnp.minimum, measures.reduced_sigma_min_columns(rows, failures, dtype))
     rho = functools.reduce(jnp.minimum, relative_manipulability_rows(rows, failures, jnp))
@@ -181,8 +217,12 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned):
 
 
 def scan_poses(platform: StewartPlatform, failures: int, grid: JointGrid, binned, dtype, chunk_size: int,
-               progress: bool) -> dict:  # fmt: skip
-    """The engine's per-cell carry over ``grid``: Extremes for k and rho, worst and best (-inf: unreachable)."""
+               progress: bool, centre=None) -> dict:  # fmt: skip
+    """The engine's per-cell carry over ``grid``: Extremes for k and rho, worst and best (-inf: unreachable).
+
+    ``centre`` (3, 3): the orientation a tilt cone is about, whose grid's last three coordinates are then
+    tilt-and-torsion angles; None: they are roll, pitch, yaw.
+    """
     cells = tuple(grid.resolution[a] for a in binned)
     spec = {
         "k_worst": engine.Min(cells, np.dtype(dtype), payload=(6,)),
@@ -196,8 +236,10 @@ def scan_poses(platform: StewartPlatform, failures: int, grid: JointGrid, binned
             spec,
             grid,
             chunk_size,
-            platform.kernel_parameters(dtype),
-            statics=dict(failures=failures, resolution=tuple(grid.resolution), binned=tuple(binned)),
+            platform.kernel_parameters(dtype) + (np.asarray(np.eye(3) if centre is None else centre, dtype),),
+            statics=dict(
+                failures=failures, resolution=tuple(grid.resolution), binned=tuple(binned), cone=centre is not None
+            ),
             progress=progress,
             desc=f"platform map k={failures}",
             name="platform_step",
@@ -216,7 +258,9 @@ def platform_map(
     orientation=None,
     position=None,
     orientations=None,
-    samples=DEFAULT_SAMPLES,
+    tilt=None,
+    torsion=None,
+    samples=None,
     dtype=None,
     chunk_size: int = DEFAULT_CHUNK,
     progress: bool = True,
@@ -228,7 +272,9 @@ def platform_map(
 
     ``platform``: an :class:`ftws.StewartPlatform`, its catalog entry or
     name (``"ogsp-4-4"``) or a robot file.  ``failures`` k struts lost,
-    1 <= k <= n - 6 (default the entry's, else 1).  ``workspace``:
+    0 <= k <= n - 6 (default the entry's, else 1, or 0 for a 6-strut
+    platform, which tolerates no failure: its map is the intact platform's
+    reachability and sigma_6).  ``workspace``:
 
     * ``"position"`` (default): ``bins`` = (B_x, B_y, B_z) over ``box``
       ((lo, hi) per axis, length; default :func:`workspace_box`, which holds
@@ -238,16 +284,29 @@ def platform_map(
       ``orientations`` ((lo, hi) radians per angle; default -+30 degrees
       each) at ``position`` (default the home pose's);
     * ``"total-orientation"``: cells over ``box`` as for "position", each
-      with the orientations of a ``samples`` = (S_roll, S_pitch, S_yaw)
-      grid over ``orientations`` (closed ranges; default roll and pitch
-      -+10 degrees, yaw 0, samples (3, 3, 1)).
+      with a set of orientations: with ``tilt`` = alpha (radians, 0 < alpha
+      < pi/2) the tilt cone, every orientation R = Rz(phi) Ry(theta)
+      Rz(sigma - phi) R_0 tilted by theta <= alpha about a horizontal axis
+      through the platform centre (theta the angle between the platform's
+      and the base's normals), turned by the torsion sigma in ``torsion``
+      ((lo, hi) radians, default (0, 0)) about its normal, about R_0 the
+      ``orientation`` (default the home pose's), sampled on a ``samples`` =
+      (S_tilt, S_azimuth, S_torsion) grid (tilts 0 .. alpha ends included,
+      S_tilt >= 2; azimuths phi over a full turn; torsions ends included;
+      default (3, 8, 1)); else the box of ``orientations`` (closed (lo, hi)
+      ranges of roll, pitch, yaw; default roll and pitch -+10 degrees about
+      the orientation, yaw 0) sampled on a (S_roll, S_pitch, S_yaw) grid
+      (default (3, 3, 1)).
 
     The values are per cell the worst case (and the best) over its poses,
     NaN where some pose is outside the strokes (:class:`ftws.PlatformMap`).
-    ``dtype`` float32 (default) or float64; ``chunk_size`` poses per
-    streamed chunk (no effect on the values); ``cache`` an HDF5 file that
-    holds the result (loaded when it holds this request, else computed and
-    written), ``overwrite`` to recompute it.
+    The shared map options (:mod:`ftws.maps.options`, checked by
+    :func:`ftws.maps.options.check_options`): ``dtype`` float32 (default)
+    or float64; ``chunk_size`` poses per streamed chunk (default 1024; no
+    effect on the values); ``progress`` a progress bar on stderr; ``name``
+    the result's label; ``cache`` an HDF5 file that holds the result
+    (loaded when it holds this request, else computed and written),
+    ``overwrite`` to recompute it.
 
     Example::
 
@@ -256,29 +315,44 @@ def platform_map(
     """
     gsp, entry = platform_of(platform)
     if failures is None:
-        failures = entry.failures if entry is not None and entry.failures else 1
+        failures = entry.failures if entry is not None and entry.failures is not None else min(1, gsp.n_struts - 6)
     failures = gsp.check_failures(failures)
     if workspace not in WORKSPACES:
         raise ValueError(f"workspace must be one of {', '.join(map(repr, WORKSPACES))}, got {workspace!r}")
     cells = _counts("bins", bins)
+    cone = tilt is not None
+    if (cone or torsion is not None) and workspace != "total-orientation":
+        raise ValueError(
+            f"tilt and torsion set the orientations of a total-orientation map, got workspace={workspace!r}"
+        )
+    if cone and orientations is not None:
+        raise ValueError(f"give either orientations (a roll-pitch-yaw box) or tilt (a cone), got both: tilt={tilt!r}")
+    if cone:
+        tilt = finite_number("tilt", tilt, above=0.0, below=math.pi / 2)
+    torsion = _torsion(torsion)
+    if torsion != (0.0, 0.0) and not cone:
+        raise ValueError(f"torsion applies to a tilt cone (give tilt), got torsion={torsion!r}")
     home = pose_vector(gsp.home)
     orientation = _triple("orientation", home[3:] if orientation is None else orientation, "(roll, pitch, yaw) in rad")
     position = _triple("position", home[:3] if position is None else position, "(x, y, z)")
-    if orientations is None:
+    if cone:
+        orientations = ((0.0, tilt), (0.0, 2 * math.pi), torsion)
+    elif orientations is None:
         centre = orientation if workspace == "total-orientation" else home[3:]
         spread = DEFAULT_TILT if workspace == "total-orientation" else DEFAULT_ORIENTATION_RANGE
         widths = (spread, spread, 0.0 if workspace == "total-orientation" else spread)
         orientations = tuple((c - w, c + w) for c, w in zip(centre, widths))
     orientations = _ranges("orientations", orientations, closed=workspace == "total-orientation")
-    centre_orientation = tuple(0.5 * (lo + hi) for lo, hi in orientations)
+    centre_orientation = orientation if cone else tuple(0.5 * (lo + hi) for lo, hi in orientations)
     if box is None:
         box = workspace_box(gsp, orientation if workspace == "position" else centre_orientation)
     box = _ranges("box", box, closed=False)
-    samples = _counts("samples", samples)
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    samples = _counts("samples", (DEFAULT_CONE_SAMPLES if cone else DEFAULT_SAMPLES) if samples is None else samples)
+    if cone and samples[0] < 2:
+        raise ValueError(f"samples of a tilt cone must have S_tilt >= 2 (tilt 0 and alpha at least), got {samples!r}")
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     dtype = dtype_of(dtype)
-    grid, binned, edges = pose_grid(workspace, cells, box, orientation, position, orientations, samples)
+    grid, binned, edges = pose_grid(workspace, cells, box, orientation, position, orientations, samples, cone)
     if grid.size > MAX_POSES:
         raise ValueError(f"bins {cells} and samples {samples} give {grid.size:,} poses, more than 2^31 - 1; lower them")
     name = name if name is not None else (entry.name if entry is not None else gsp.name)
@@ -290,24 +364,38 @@ def platform_map(
         "grid": grid.describe(),
         "dtype": str(dtype),
     }
+    if cone:
+        key["orientation_set"] = {"tilt": tilt, "torsion": list(torsion), "centre": list(orientation)}
 
     def compute() -> PlatformMap:
-        result = _compute(gsp, failures, workspace, grid, binned, edges, dtype, int(chunk_size), progress, name)
+        cone_set = (tilt, torsion, orientation) if cone else None
+        result = _compute(gsp, failures, workspace, grid, binned, edges, dtype, int(chunk_size), progress, name,
+                          cone_set)  # fmt: skip
         result.metadata["request"] = key
         return result
 
     return obtained(PlatformMap, key, compute, cache=cache, overwrite=overwrite)
 
 
-def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, progress, name) -> PlatformMap:
+def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, progress, name, cone) -> PlatformMap:
     start = time.perf_counter()
-    carry = scan_poses(gsp, failures, grid, binned, dtype, chunk_size, progress)
+    centre = None if cone is None else as_pose(np.concatenate([np.zeros(3), cone[2]]))[1]
+    carry = scan_poses(gsp, failures, grid, binned, dtype, chunk_size, progress, centre)
     worst, best = carry["k_worst"], carry["k_best"]
     reachable = np.isfinite(worst.value) & (worst.value > -np.inf)
     some = best.value > -np.inf  # the best over the set is -inf only where no pose of it is reachable
     cells = reachable.shape
-    worst_pose = np.where(reachable[..., None], worst.payload.astype(np.float64), np.nan)
-    best_pose = np.where(some[..., None], best.payload.astype(np.float64), np.nan)
+
+    def poses(payload):
+        payload = payload.astype(np.float64)
+        if centre is None:
+            return payload
+        # The grid's (tilt, azimuth, torsion) as the roll-pitch-yaw of every stored pose.
+        r = tilt_matrix(payload[..., 3], payload[..., 4], payload[..., 5], centre)
+        return np.concatenate([payload[..., :3], rpy_of(r)], axis=-1)
+
+    worst_pose = np.where(reachable[..., None], poses(worst.payload), np.nan)
+    best_pose = np.where(some[..., None], poses(best.payload), np.nan)
     # The sigmas at each cell's worst pose, by the measures' kernel on J = M^T (k_worst is their minimum
     # exactly).  The batch is padded to a multiple of PAD_POSES, so that maps of similar sizes share
     # its compiled program.
@@ -346,4 +434,5 @@ def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, p
         dtype=str(dtype),
         metadata=meta,
         name=name,
+        cone=None if cone is None else (float(cone[0]), tuple(cone[1]), tuple(cone[2])),
     )

@@ -18,7 +18,9 @@ column i of J = M^T.  So the measures of serial arms apply to J (m = 6):
 A pose is a position (x, y, z) and roll-pitch-yaw angles (radians) about the
 fixed base axes, R = Rz(yaw) Ry(pitch) Rx(roll): a (..., 6) array
 [x, y, z, roll, pitch, yaw]; a (..., 4, 4) homogeneous transform is accepted
-wherever a pose is.
+wherever a pose is.  Sets of orientations may also be given by the
+tilt-and-torsion angles (:func:`rotation_tilt`): a tilt about a horizontal
+axis through the platform centre, and a torsion about the platform's normal.
 """
 
 from __future__ import annotations
@@ -52,6 +54,41 @@ def rotation_rpy(roll, pitch, yaw, xp=np):
     )
 
 
+def rotation_tilt(tilt, azimuth, torsion, xp=np):
+    """R = Rz(azimuth) Ry(tilt) Rz(torsion - azimuth) as 3 rows of 3 entries (the tilt-and-torsion angles).
+
+    Rz(azimuth) Ry(tilt) Rz(-azimuth) turns the platform by ``tilt`` about the horizontal axis
+    (-sin azimuth, cos azimuth, 0) through its centre, so that its normal R e_z leans by ``tilt`` towards
+    the azimuth; the torsion Rz(torsion) turns it about its own normal first.  The tilt is the angle
+    between the platform's normal and the base's: cos(tilt) = R[2][2].  Radians, broadcast over the
+    angles' shapes; ``xp`` is numpy or jax.numpy.
+    """
+    ct, st = xp.cos(tilt), xp.sin(tilt)
+    ca, sa = xp.cos(azimuth), xp.sin(azimuth)
+    cs, ss = xp.cos(torsion - azimuth), xp.sin(torsion - azimuth)
+    return (
+        (ca * ct * cs - sa * ss, -ca * ct * ss - sa * cs, ca * st),
+        (sa * ct * cs + ca * ss, -sa * ct * ss + ca * cs, sa * st),
+        (-st * cs, st * ss, ct),
+    )
+
+
+def rotation_product(a, b):
+    """The product of two rotations given as 3 rows of 3 entries (arrays or numbers), as 3 rows of 3."""
+    return tuple(tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)) for i in range(3))
+
+
+def tilt_matrix(tilt, azimuth, torsion, centre=None) -> np.ndarray:
+    """(..., 3, 3): the rotations :func:`rotation_tilt` (tilt, azimuth, torsion) times ``centre`` (3, 3).
+
+    ``centre`` (default the identity) is the orientation the cone is about: R = R_tilt R_centre, the tilt
+    about the base's horizontal axes through the platform centre.
+    """
+    rows = rotation_tilt(*(np.asarray(x, dtype=np.float64) for x in (tilt, azimuth, torsion)))
+    r = np.stack([np.stack(np.broadcast_arrays(*row), axis=-1) for row in rows], axis=-2)
+    return r if centre is None else r @ np.asarray(centre, dtype=np.float64)
+
+
 def pose_matrix(pose) -> np.ndarray:
     """The 4 x 4 transforms (..., 4, 4) of poses (..., 6) [x, y, z, roll, pitch, yaw] (or transforms, returned)."""
     p, r = as_pose(pose)
@@ -65,10 +102,16 @@ def pose_matrix(pose) -> np.ndarray:
 def pose_vector(pose) -> np.ndarray:
     """Poses (..., 6) [x, y, z, roll, pitch, yaw] of poses or 4 x 4 transforms (pitch in [-pi/2, pi/2])."""
     p, r = as_pose(pose)
+    return np.concatenate([p, rpy_of(r)], axis=-1)
+
+
+def rpy_of(r) -> np.ndarray:
+    """(..., 3): the roll, pitch, yaw (radians, pitch in [-pi/2, pi/2]) of rotations (..., 3, 3)."""
+    r = np.asarray(r, dtype=np.float64)
     roll = np.arctan2(r[..., 2, 1], r[..., 2, 2])
     pitch = -np.arcsin(np.clip(r[..., 2, 0], -1.0, 1.0))
     yaw = np.arctan2(r[..., 1, 0], r[..., 0, 0])
-    return np.concatenate([p, np.stack([roll, pitch, yaw], axis=-1)], axis=-1)
+    return np.stack([roll, pitch, yaw], axis=-1)
 
 
 def as_pose(pose, name: str = "pose") -> tuple[np.ndarray, np.ndarray]:
@@ -225,17 +268,17 @@ class StewartPlatform:
         return measures.failure_sets(self.n_struts, self.check_failures(failures))
 
     def check_failures(self, failures) -> int:
-        """``failures`` as an int if 1 <= k <= n - 6 (with more, rank 6 is lost for sure)."""
+        """``failures`` as an int if 0 <= k <= n - 6 (with more, rank 6 is lost for sure; k = 0: no failure)."""
         n = self.n_struts
         if isinstance(failures, bool) or not isinstance(failures, (int, np.integer)):
             raise TypeError(f"failures must be an integer, got {failures!r}")
-        if not 1 <= failures <= n - 6:
+        if not 0 <= failures <= n - 6:
             raise ValueError(
-                f"failures must be between 1 and n - 6 = {n - 6} for this {n}-strut platform (after more than "
+                f"failures must be between 0 and n - 6 = {n - 6} for this {n}-strut platform (after more than "
                 f"n - 6 strut failures fewer than 6 struts are left), got {failures}"
                 if n > 6
-                else f"a 6-strut platform tolerates no strut failure (failures must be 0 < k <= n - 6 = 0), "
-                f"got failures={failures}"
+                else f"a 6-strut platform tolerates no strut failure (failures must be 0 = n - 6: the intact "
+                f"platform), got failures={failures}"
             )
         return int(failures)
 
@@ -283,15 +326,26 @@ class StewartPlatform:
 
         Columns in :meth:`failure_sets` order; units those of M (unitless
         rows [u, (R b) x u / L]).  ``dtype`` as for :func:`ftws.reduced_sigmas`.
+        With ``failures`` = 0 the one column is the intact M's sigma_6 (numpy SVD).
         """
+        if self.check_failures(failures) == 0:
+            m = self.inverse_jacobian(pose).astype(np.float64 if dtype is None else np.dtype(dtype))
+            return np.linalg.svd(m, compute_uv=False)[..., -1:]
         return measures.reduced_sigmas_of(self.jacobian(pose), self.check_failures(failures), dtype=dtype)
 
     def fault_tolerance(self, pose, failures: int = 1, *, dtype=None) -> np.ndarray:
-        """K_k (...): the worst case over the k-sets of struts lost of the reduced M's sigma_6."""
+        """K_k (...): the worst case over the k-sets of struts lost of the reduced M's sigma_6 (k = 0: M's)."""
+        if self.check_failures(failures) == 0:
+            return self.reduced_sigmas(pose, 0, dtype=dtype)[..., 0]
         return measures.fault_tolerance_of(self.jacobian(pose), self.check_failures(failures), dtype=dtype)
 
     def relative_manipulability(self, pose, failures: int = 1, *, dtype=None) -> np.ndarray:
-        """^F rho = sqrt(det(^F M^T ^F M) / det(M^T M)) (..., C(n, k)); unitless, independent of ``length_scale``."""
+        """^F rho = sqrt(det(^F M^T ^F M) / det(M^T M)) (..., C(n, k)); unitless, independent of ``length_scale``.
+
+        With ``failures`` = 0 nothing is lost: 1 where M has rank 6, 0 where it is singular.
+        """
+        if self.check_failures(failures) == 0:
+            return (self.robust_rank(pose, 0) == 6).astype(np.float64)[..., None]
         return measures.relative_manipulability_of(self.jacobian(pose), self.check_failures(failures), dtype=dtype)
 
     def robust_rank(self, pose, failures: int = 1, *, rtol: float = 1e-9) -> np.ndarray:
@@ -345,14 +399,15 @@ def _cross(u, v):
     return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
 
 
-def strut_rows(parameters, position, rpy, xp):
+def strut_rows(parameters, position, rpy, xp, rotation=None):
     """The rows of M and the strut lengths at poses given per coordinate (jittable, elementwise).
 
     ``parameters``: :meth:`StewartPlatform.kernel_parameters`; ``position`` and ``rpy``: 3 arrays each
-    (any broadcastable shapes).  Returns (rows: n tuples of 6 arrays, lengths: n arrays).
+    (any broadcastable shapes); ``rotation`` (3 rows of 3 arrays), when given, is the orientation
+    instead of ``rpy``.  Returns (rows: n tuples of 6 arrays, lengths: n arrays).
     """
     base, platform, inv_scale = parameters[0], parameters[1], parameters[4]
-    r = rotation_rpy(*rpy, xp=xp)
+    r = rotation_rpy(*rpy, xp=xp) if rotation is None else rotation
     rows, lengths = [], []
     for i in range(base.shape[0]):
         rb = tuple(r[j][0] * platform[i, 0] + r[j][1] * platform[i, 1] + r[j][2] * platform[i, 2] for j in range(3))
@@ -441,7 +496,7 @@ def relative_manipulability_rows(rows, failures: int, xp):
     out = []
     for failed in measures.failure_sets(n, failures):
         block = [[(1 if i == j else 0) - leverage(min(i, j), max(i, j)) for j in failed] for i in failed]
-        det = _det_small(block, xp)
+        det = _det_small(block, xp) if failed else xp.ones_like(norms[0])  # nothing lost: rho = 1
         out.append(xp.where(singular, 0, xp.sqrt(xp.maximum(det, 0))))
     return out
 

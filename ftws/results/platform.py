@@ -20,7 +20,7 @@ from ftws.io.hdf5 import read_attrs, write_attrs, write_dataset
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.measures import failure_label
-from ftws.platforms.model import AXES, RANK_RHO, StewartPlatform
+from ftws.platforms.model import AXES, RANK_RHO, StewartPlatform, as_pose, tilt_matrix
 
 WORKSPACES = ("position", "orientation", "total-orientation")
 UNITS = ("length unit of the platform",) * 3 + ("rad",) * 3
@@ -72,7 +72,11 @@ class PlatformMap:
     the constant-orientation workspace), ``"orientation"`` (cells over
     (roll, pitch, yaw) at one position) or ``"total-orientation"`` (cells
     over (x, y, z), each with the set of orientations ``grid`` samples: the
-    positions reachable at every orientation of the set).  ``grid`` is the
+    positions reachable at every orientation of the set; :meth:`orientations`
+    lists them).  ``cone`` = (alpha, (sigma_lo, sigma_hi), (roll, pitch,
+    yaw) of R_0) when that set is a tilt cone, whose grid's last three
+    coordinates are then (tilt, azimuth, torsion) (:func:`ftws.platform_map`);
+    None for a roll-pitch-yaw box.  ``grid`` is the
     :class:`ftws.JointGrid` over the six pose coordinates [x, y, z, roll,
     pitch, yaw] (a "joint" per coordinate) whose points were evaluated:
     the cell centres of the ``binned`` axes (3 of the 6) times the samples of
@@ -111,6 +115,21 @@ class PlatformMap:
     dtype: str
     metadata: dict = dataclasses.field(default_factory=dict)
     name: str | None = None
+    cone: tuple | None = None
+
+    def orientations(self) -> np.ndarray:
+        """(S, 3, 3): the orientations each cell's set holds (one for a position map), in grid order.
+
+        Of a tilt cone (``cone`` = (alpha, (torsion lo, hi), centre roll-pitch-yaw)) the rotations
+        :func:`ftws.platforms.model.tilt_matrix` of the sampled (tilt, azimuth, torsion); else those of
+        the sampled roll, pitch, yaw.  An orientation map's cells are its orientations: all of them.
+        """
+        axes = [self.grid.axis(a) for a in (3, 4, 5)]
+        a, b, c = (x.ravel() for x in np.meshgrid(*axes, indexing="ij"))
+        if self.cone is None:
+            return as_pose(np.stack([np.zeros_like(a)] * 3 + [a, b, c], axis=-1))[1]
+        centre = as_pose(np.concatenate([np.zeros(3), self.cone[2]]))[1]
+        return tilt_matrix(a, b, c, centre)
 
     @property
     def bins(self) -> tuple[int, ...]:
@@ -143,6 +162,9 @@ class PlatformMap:
 
     @property
     def bound(self) -> float:
+        """The best worst-case relative manipulability any n-strut platform keeps after k failures (1 for k = 0)."""
+        if self.failures == 0:
+            return 1.0
         return optimal_relative_manipulability(self.platform.n_struts, 6, self.failures)
 
     def region(self, tau: float, measure: str = "rho") -> PlatformRegion:
@@ -170,8 +192,18 @@ def platform_summary(result: PlatformMap) -> list[tuple[str, str]]:
     bins = "x".join(str(b) for b in result.bins)
     lines = [
         ("workspace", f"{result.workspace}: {bins} cells over ({', '.join(result.axes)}), {result.grid.size:,} poses"),
-        ("failures", f"k = {result.failures} of {result.platform.n_struts} struts, {len(result.failure_sets)} sets"),
+        (
+            "failures",
+            f"k = {result.failures} of {result.platform.n_struts} struts, {len(result.failure_sets)} sets"
+            if result.failures
+            else f"none (k = 0: the intact {result.platform.n_struts}-strut platform)",
+        ),
     ]
+    if result.cone is not None:
+        alpha, (lo, hi), _ = result.cone
+        lines.append(("orientations", f"tilt cone: tilt <= {np.degrees(alpha):.4g} deg about any horizontal axis, "
+                      f"torsion {np.degrees(lo):.4g} .. {np.degrees(hi):.4g} deg, {len(result.orientations())} "
+                      "samples"))  # fmt: skip
     if not result.reachable.any():
         return lines + [("reachable", "no cell: every pose is outside the strokes")]
     volumes = result.cell_volumes
@@ -180,6 +212,17 @@ def platform_summary(result: PlatformMap) -> list[tuple[str, str]]:
     )
     index = np.unravel_index(int(np.nanargmax(result.k_worst)), result.bins)
     pose = result.worst_pose[index]
+    if result.failures == 0:
+        # No failure: K_0 is the intact M's sigma_6, and rho is 1 wherever M has rank 6.
+        lines.append(("max sigma_6", f"{result.k_worst[index]:.6g} (the intact M's, no strut failure) at pose "
+                      f"{np.round(pose, 4).tolist()}"))  # fmt: skip
+        rank = result.keeps_rank()
+        lines.append(("rank 6", f"{100 * rank.fraction:.3g}% of the reachable volume"))
+        for tau in (0.1, 0.5 * float(np.nanmax(result.k_worst))):
+            w = result.region(tau, "k")
+            lines.append((f"W(sigma_6 {tau:.3g})", f"{int(w.mask.sum())} cells, volume {w.volume:.4g} {unit} "
+                          f"({100 * w.fraction:.3g}% of the reachable)"))  # fmt: skip
+        return lines
     failed = failure_label(result.failure_sets[result.critical_failure[index]]).replace("F = ", "struts ")
     lines.append(("max K_k", f"{result.k_worst[index]:.6g} at pose {np.round(pose, 4).tolist()}, critical {failed}"))
     lines.append(("max rho", f"{np.nanmax(result.rho_worst):.6g} (the bound for n = {result.platform.n_struts}, "
@@ -214,6 +257,15 @@ def _to_h5(result: PlatformMap, root: h5py.Group) -> None:
             "dtype": result.dtype,
             "name": result.name,
             "pose_coordinates": "x, y, z (base frame), roll, pitch, yaw (rad, R = Rz(yaw) Ry(pitch) Rx(roll))",
+            **(
+                {}
+                if result.cone is None
+                else {
+                    "cone": {"tilt": result.cone[0], "torsion": list(result.cone[1]), "centre": list(result.cone[2])},
+                    "grid_coordinates": "x, y, z, then the cone's tilt, azimuth, torsion (rad, R = Rz(azimuth) "
+                    "Ry(tilt) Rz(torsion - azimuth) R_centre)",
+                }
+            ),
         },
     )
     scales: dict = {}
@@ -274,8 +326,15 @@ def _from_h5(root: h5py.Group, metadata: dict) -> PlatformMap:
         dtype=str(inputs["dtype"]),
         metadata=metadata,
         name=inputs["name"],
+        cone=_cone_of(inputs.get("cone")),
         **fields,
     )
+
+
+def _cone_of(stored) -> tuple | None:
+    if stored is None:
+        return None
+    return (float(stored["tilt"]), tuple(map(float, stored["torsion"])), tuple(map(float, stored["centre"])))
 
 
 RESULT_KIND = hdf5.ResultKind("platform_map", PlatformMap, _to_h5, _from_h5, summary=platform_summary)

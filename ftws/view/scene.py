@@ -362,6 +362,11 @@ class PlatformScene(ViewScene):
     rho_worst: np.ndarray | None = None
 
     @property
+    def failure_choices(self) -> list[str]:
+        """As :attr:`ViewScene.failure_choices`; with k = 0 the one failure set is no strut failure."""
+        return super().failure_choices if self.failures else [WORST_CASE, "no strut failure"]
+
+    @property
     def platform(self) -> StewartPlatform:
         """The scene's robot, a :class:`ftws.StewartPlatform`."""
         assert isinstance(self.robot, StewartPlatform)
@@ -419,10 +424,11 @@ class PlatformScene(ViewScene):
         cell = self.owner[point]
         k = self.values(K_MEASURE)[cell]
         which = "no strut failure" if not critical else failure_label(critical).replace("F = ", "critical struts ")
+        measure = f"K_{self.failures}" if self.failures else "sigma_6"
         angles = ", ".join(f"{math.degrees(x):.3g}" for x in pose[3:])
         text = (
             f"platform at ({', '.join(f'{x:.3g}' for x in pose[:3])}), roll, pitch, yaw ({angles}) deg: "
-            f"K_{self.failures} = {k:.4g}, {which} (red); lengths "
+            f"{measure} = {k:.4g}, {which}{' (red)' if critical else ''}; lengths "
             f"{', '.join(f'{x:.3g}' for x in gsp.strut_lengths(pose))}"
         )
         return Mechanism(segments, radii, colors, np.concatenate([a, b]), text)
