@@ -124,6 +124,20 @@ def _voxel_title(result: MaxKVoxels, what: str) -> str:
     return f"{who}: {what}, k = {result.failures}\ngrid {grid} = {result.grid.size:,} configurations, voxels {voxels}"
 
 
+def slice_layers(reachable: np.ndarray, slices: int) -> tuple[np.ndarray, int, int]:
+    """The layers a figure of slices shows and its panel grid: (layers, rows, columns).
+
+    ``slices`` layers (indices along the last of the 3 axes of ``reachable``) evenly spread over those
+    holding a reached cell (over all of them when none does; all when fewer), in a near-square grid.
+    """
+    reached = np.nonzero(reachable.any(axis=(0, 1)))[0]
+    if reached.size == 0:
+        reached = np.arange(reachable.shape[2])
+    layers = reached[np.unique(np.round(np.linspace(0, reached.size - 1, min(slices, reached.size))).astype(int))]
+    cols = int(np.ceil(np.sqrt(layers.size)))
+    return layers, int(np.ceil(layers.size / cols)), cols
+
+
 def plot_voxel_slices(
     result: MaxKVoxels, path=None, ax=None, *, slices: int = 9, threshold: float | None = None
 ) -> Figure:
@@ -140,12 +154,7 @@ def plot_voxel_slices(
         threshold = finite_number("threshold", threshold, above=0)
     if ax is not None:
         raise InvalidType("ax", ax, "{name} must be None: the slices make their own grid of panels, got {value}")
-    reached = np.nonzero(result.reachable.any(axis=(0, 1)))[0]
-    if reached.size == 0:
-        reached = np.arange(result.bins[2])
-    layers = reached[np.unique(np.round(np.linspace(0, reached.size - 1, min(slices, reached.size))).astype(int))]
-    cols = int(np.ceil(np.sqrt(layers.size)))
-    rows = int(np.ceil(layers.size / cols))
+    layers, rows, cols = slice_layers(result.reachable, slices)
     top = float(np.nanmax(result.max_k)) if result.reachable.any() else 1.0
     x, y, z = result.centres
     extent = (result.x_edges[0], result.x_edges[-1], result.y_edges[0], result.y_edges[-1])
@@ -193,11 +202,7 @@ def plot_voxel_scatter(result: MaxKVoxels, path=None, ax=None, *, threshold: flo
     x, y, z = (c[index] for c, index in zip(np.meshgrid(*result.centres, indexing="ij"), [shown] * 3))
     values = result.max_k[shown]
     with matplotlib.rc_context(STYLE):
-        if ax is None:
-            fig = Figure(figsize=(5.2, 4.6), layout="constrained")
-            ax = fig.add_subplot(projection="3d")
-        else:
-            fig = ax.figure
+        fig, ax = new_figure(ax, (5.2, 4.6), projection="3d")
         top = float(np.nanmax(result.max_k)) if result.reachable.any() else 1.0
         points = ax.scatter(x, y, z, c=values, cmap="viridis", vmin=0.0, vmax=top, s=6, depthshade=False)
         bar = fig.colorbar(points, ax=ax, shrink=0.7)

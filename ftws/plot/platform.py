@@ -6,13 +6,21 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from ftws.plot.style import STYLE, save_figure
+from ftws.plot.max_k_map import slice_layers
+from ftws.plot.style import STYLE, new_figure, save_figure
 from ftws.results.platform import PlatformMap
+from ftws.validation import positive_int
 
 MEASURES = {
     "rho": ("rho_worst", r"worst-case $\rho$ after {k} strut failure{s}"),
     "k": ("k_worst", r"worst-case $K_{k}$ ({unit})"),
     "rho_best": ("rho_best", r"best $\rho$ over the orientation set, {k} failure{s}"),
+}
+
+NO_FAILURE = {
+    "rho": r"$\rho$ with no failure (1 where M has rank 6)",
+    "k": r"$\sigma_6$ of M, no strut failure ({unit})",
+    "rho_best": r"best $\rho$ over the orientation set, no failure",
 }
 
 
@@ -21,6 +29,9 @@ def _values(result: PlatformMap, measure: str) -> tuple[np.ndarray, str]:
         raise ValueError(f"measure must be one of {', '.join(map(repr, MEASURES))}, got {measure!r}")
     field, label = MEASURES[measure]
     unit = "rad^3" if result.workspace == "orientation" else "unit of M"
+    if result.failures == 0:
+        # No failure: K_0 is the intact M's sigma_6 and rho is 1 wherever M has rank 6.
+        label = NO_FAILURE[measure]
     return getattr(result, field), label.format(k=result.failures, s="s" if result.failures > 1 else "", unit=unit)
 
 
@@ -61,15 +72,9 @@ def plot_platform_slices(
     """
     if ax is not None:
         raise TypeError(f"ax must be None: the slices make their own grid of panels, got {ax!r}")
-    if isinstance(slices, bool) or not isinstance(slices, (int, np.integer)) or slices < 1:
-        raise ValueError(f"slices must be a positive integer, got {slices!r}")
+    slices = positive_int("slices", slices)
     values, label = _values(result, measure)
-    reached = np.nonzero(result.reachable.any(axis=(0, 1)))[0]
-    if reached.size == 0:
-        reached = np.arange(result.bins[2])
-    layers = reached[np.unique(np.round(np.linspace(0, reached.size - 1, min(slices, reached.size))).astype(int))]
-    cols = int(np.ceil(np.sqrt(layers.size)))
-    rows = int(np.ceil(layers.size / cols))
+    layers, rows, cols = slice_layers(result.reachable, slices)
     e0, e1, e2 = (_scale(result, e) for e in result.edges)
     c0, c1 = (_scale(result, c) for c in result.centres[:2])
     top = float(np.nanmax(values)) if np.isfinite(values).any() else 1.0
@@ -113,11 +118,7 @@ def plot_platform_3d(
     shown = result.reachable & (np.nan_to_num(values, nan=-np.inf) >= (-np.inf if threshold is None else threshold))
     grids = np.meshgrid(*(_scale(result, c) for c in result.centres), indexing="ij")
     with matplotlib.rc_context(STYLE):
-        if ax is None:
-            fig = Figure(figsize=(5.2, 4.6), layout="constrained")
-            ax = fig.add_subplot(projection="3d")
-        else:
-            fig = ax.figure
+        fig, ax = new_figure(ax, (5.2, 4.6), projection="3d")
         top = float(np.nanmax(values)) if np.isfinite(values).any() else 1.0
         points = ax.scatter(*(g[shown] for g in grids), c=values[shown], cmap="viridis", vmin=0.0,
                             vmax=max(top, 1e-12), s=8, depthshade=False)  # fmt: skip
@@ -143,11 +144,7 @@ def plot_platform_comparison(results, path=None, ax=None, *, measure: str = "rho
     if not results or not all(isinstance(r, PlatformMap) for r in results):
         raise TypeError(f"results must be a non-empty list of PlatformMap, got {results!r}")
     with matplotlib.rc_context(STYLE):
-        if ax is None:
-            fig = Figure(figsize=(5.0, 3.4), layout="constrained")
-            ax = fig.add_subplot()
-        else:
-            fig = ax.figure
+        fig, ax = new_figure(ax, (5.0, 3.4))
         for result in results:
             values, label = _values(result, measure)
             top = float(np.nanmax(values)) if np.isfinite(values).any() else 1.0

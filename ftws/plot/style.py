@@ -45,12 +45,12 @@ STYLE: dict[Any, Any] = {  # matplotlib rcParams
 FIGSIZE = (7.0, 3.6)  # inches
 
 
-def new_figure(ax=None, figsize=FIGSIZE):
-    """(figure, axes): ``ax``'s own figure, or a new one with one axes."""
+def new_figure(ax=None, figsize=FIGSIZE, projection: str | None = None):
+    """(figure, axes): ``ax``'s own figure, or a new one with one axes (``projection="3d"``: mplot3d axes)."""
     if ax is not None:
         return ax.figure, ax
     fig = Figure(figsize=figsize, layout="constrained")
-    return fig, fig.add_subplot()
+    return fig, fig.add_subplot(projection=projection)
 
 
 def save_figure(fig: Figure, path, dpi: float | None = None) -> Path:
