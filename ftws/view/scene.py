@@ -70,7 +70,8 @@ class ViewScene:
     (None: length^3, length^2 or length as ``extent`` says); ``robot_word``
     what the page calls the mechanism ("arm"), ``notes`` a line saying what
     is drawn, ``axes`` extra labelled axes (label, start (3,), end (3,)) for
-    a cloud that is not over positions.
+    a cloud that is not over positions; ``look_at`` the point the camera
+    first looks at, from ``camera_scale`` times its usual distance.
     """
 
     title: str
@@ -93,6 +94,8 @@ class ViewScene:
     robot_word: str = "arm"
     notes: str = ""
     axes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
+    look_at: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    camera_scale: float = 1.0
     _rho: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     @property
@@ -454,7 +457,8 @@ def _platform_scene(m: PlatformMap) -> PlatformScene:
         spans = [math.degrees(e[-1] - e[0]) for e in m.edges]
         scale = reach / max(spans)
         lows = np.array([math.degrees(e[0]) for e in m.edges])
-        origin = np.array([2.2 * reach, 0.0, 0.0]) - scale * (lows + 0.5 * np.array(spans))
+        # On -x, which the opening camera shows on the left, clear of the control panel.
+        origin = np.array([-2.2 * reach, 0.0, 0.0]) - scale * (lows + 0.5 * np.array(spans))
         points = origin + scale * np.degrees(cells)
         corner = origin + scale * lows
         axes = tuple(
@@ -496,6 +500,8 @@ def _platform_scene(m: PlatformMap) -> PlatformScene:
         angle_scale=scale,
         angle_origin=origin,
         rho_worst=m.rho_worst.ravel()[inside].astype(float),
+        look_at=(-0.7 * reach, 0.0, 0.0) if m.workspace == "orientation" else (0.0, 0.0, 0.0),
+        camera_scale=1.5 if m.workspace == "orientation" else 1.0,
     )
 
 

@@ -97,8 +97,10 @@ class Viewer:
         self.server.gui.set_panel_label("ftws")
         self.server.scene.set_up_direction("+z")
         reach = scene.reach
-        self.server.initial_camera.position = (1.4 * reach, -1.8 * reach, 1.2 * reach)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        target = np.asarray(scene.look_at, float)
+        distance = scene.camera_scale * reach
+        self.server.initial_camera.position = tuple(target + distance * np.array([1.4, -1.8, 1.2]))
+        self.server.initial_camera.look_at = tuple(target)
         gui = self.server.gui
         gui.add_markdown(f"**{scene.title}**")
         if scene.notes:
