@@ -127,11 +127,6 @@ def test_bad_centres_are_named(center, match):
         ftws.max_k_curve(SPATIAL, 1, resolution=4, bins=4, center=center, progress=False)
 
 
-def test_refinement_refuses_a_centre():
-    with pytest.raises(ValueError, match="refine"):
-        ftws.max_k_curve(SPATIAL, 1, resolution=4, bins=4, center=[0.1, 0, 0], refine=True, progress=False)
-
-
 def test_centre_curve_is_the_curve_of_the_arm_rebased_at_the_centre():
     """The same arm written with its base origin at c (a modified DH table) has |p| = |p - c| and the same K."""
     center = np.array([0.5, 0.2, -0.1])

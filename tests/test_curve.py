@@ -1,5 +1,6 @@
 """max-K curves on dense grids against a brute-force numpy computation and published design values."""
 
+import dataclasses
 import itertools
 import math
 
@@ -8,7 +9,9 @@ import pytest
 from helpers import assert_close, numpy_planar_jacobian, numpy_reduced_sigmas
 
 import ftws
+from ftws.cli import main as cli
 from ftws.kernel import measures as _measures
+from ftws.kinematics.chain import chain_from_dh
 
 L_S, L_L = math.sqrt(2 / 3), math.sqrt(2)
 K_OPT_3R = 1 / math.sqrt(3)
@@ -161,3 +164,95 @@ def test_bad_requests_name_the_value(kwargs, match):
     args = dict(failures=1, resolution=8, bins=4) | kwargs
     with pytest.raises(ValueError, match=match):
         ftws.max_k_curve(ftws.Planar([1.0, 1.0, 1.0]), **args)
+
+
+# ------------------------------------------------- refinement about a point
+ARM_ABOUT_A_POINT = ftws.Planar([1.0, 0.7, 0.5])
+POINT = np.array([0.6, -0.3])  # off joint 1's axis: every joint is gridded
+
+
+def numpy_planar_tip(lengths, q):
+    phi = np.cumsum(q, axis=-1)
+    return np.stack([(lengths * np.cos(phi)).sum(-1), (lengths * np.sin(phi)).sum(-1)], axis=-1)
+
+
+@pytest.fixture(scope="module")
+def about_a_point():
+    kwargs = dict(bins=12, center=POINT, dtype=np.float64, progress=False)
+    grid = ftws.max_k_curve(ARM_ABOUT_A_POINT, 1, resolution=14, **kwargs)
+    refined = ftws.max_k_curve(ARM_ABOUT_A_POINT, 1, resolution=14, refine=True, **kwargs)
+    finer = ftws.max_k_curve(ARM_ABOUT_A_POINT, 1, resolution=28, refine=True, **kwargs)
+    return grid, refined, finer
+
+
+def test_refined_curve_about_a_point_is_k_at_its_configurations_within_their_bins(about_a_point):
+    grid, refined, _ = about_a_point
+    assert refined.metadata["refined"] and "|p - center|" in refined.metadata["refine_method"]
+    assert np.all(np.isfinite(refined.max_k))
+    assert np.all(refined.max_k >= np.where(np.isfinite(grid.max_k), grid.max_k, -np.inf))  # never below the grid
+    assert np.any(refined.max_k > grid.max_k + 1e-3)
+    q = refined.argmax_q
+    k = numpy_reduced_sigmas(numpy_planar_jacobian(ARM_ABOUT_A_POINT.lengths, q), 1).min(axis=-1)
+    assert_close(refined.max_k, k, rtol=1e-10)
+    away = np.linalg.norm(numpy_planar_tip(np.asarray(ARM_ABOUT_A_POINT.lengths), q) - POINT, axis=-1)
+    assert_close(refined.argmax_distance, away, rtol=0, atol=1e-12)
+    tol = 1e-12 * refined.bin_edges[-1]
+    assert np.all((away >= refined.bin_edges[:-1] - tol) & (away <= refined.bin_edges[1:] + tol))
+    # M_k itself at a pinned distance from the point: |p - c| = d exactly, never above its bin's maximum.
+    d = 0.5 * (refined.bin_edges[5] + refined.bin_edges[6])
+    k, q = ftws.max_k_at(refined, [d])
+    assert_close(np.linalg.norm(numpy_planar_tip(np.asarray(ARM_ABOUT_A_POINT.lengths), q) - POINT, axis=-1), [d])
+    assert_close(k, numpy_reduced_sigmas(numpy_planar_jacobian(ARM_ABOUT_A_POINT.lengths, q), 1).min(axis=-1))
+    assert k[0] <= refined.max_k[5] + 1e-12
+
+
+def test_refined_curve_about_a_point_bounds_a_dense_numpy_grid_and_is_grid_independent(about_a_point):
+    _, refined, finer = about_a_point
+    # Every joint on 100 points (10^6 configurations): numpy SVD, binned by |p - c|, a lower bound per bin.
+    axis = -np.pi + 2 * np.pi * np.arange(100) / 100
+    q = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    k = numpy_reduced_sigmas(numpy_planar_jacobian(ARM_ABOUT_A_POINT.lengths, q), 1).min(axis=-1)
+    away = np.linalg.norm(numpy_planar_tip(np.asarray(ARM_ABOUT_A_POINT.lengths), q) - POINT, axis=-1)
+    which = np.clip(np.searchsorted(refined.bin_edges, away, side="right") - 1, 0, refined.bins - 1)
+    dense = np.full(refined.bins, -np.inf)
+    np.maximum.at(dense, which, k)
+    assert np.all(refined.max_k >= dense - 1e-12)  # the refined bin holds the maximum over the bin
+    assert np.all(refined.max_k - dense < 0.02)  # and the dense grid comes close to it (its step is 0.063 rad)
+    # The grid-independence check of refinement about the base (tests/test_refine.py), about the point.
+    np.testing.assert_allclose(refined.max_k, finer.max_k, atol=1e-6, rtol=0)
+
+
+@pytest.mark.slow
+def test_refined_curve_about_a_point_is_that_of_the_arm_with_its_base_moved_to_minus_the_point():
+    """The same DH arm as a chain whose base frame is translated by -c: |p| of it is |p - c| of the DH arm."""
+    arm = ftws.DH(d=[0.3, 0.0, 0.2, 0.0], a=[0.0, 0.8, 0.6, 0.4], alpha=[math.pi / 2, 0.4, -math.pi / 2, 0.0])
+    center = np.array([0.5, 0.2, -0.1])
+    base = np.eye(4)
+    base[:3, 3] = -center
+    moved = dataclasses.replace(chain_from_dh(arm), base=base)
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (16, 4))
+    assert_close(np.linalg.norm(np.asarray(ftws.position(arm, q)) - center, axis=-1), ftws.distance(moved, q))
+    kwargs = dict(resolution=6, bins=8, dtype=np.float64, progress=False, refine=True)
+    about = ftws.max_k_curve(arm, 1, center=center, **kwargs)
+    based = ftws.max_k_curve(moved, 1, **kwargs)
+    assert about.grid.joints == based.grid.joints == (0, 1, 2, 3)
+    assert_close(about.bin_edges, based.bin_edges, rtol=1e-12)
+    assert_close(about.max_k, based.max_k, rtol=0, atol=1e-9)
+    grid = ftws.max_k_curve(arm, 1, center=center, **(kwargs | dict(refine=False)))
+    assert np.all(about.max_k >= np.where(np.isfinite(grid.max_k), grid.max_k, -np.inf))
+
+
+def test_cli_curve_about_a_point_is_the_refined_curve_about_it(about_a_point, tmp_path, capsys):
+    _, refined, _ = about_a_point
+    path = tmp_path / "about.h5"
+    arm = "planar:1.0,0.7,0.5"
+    argv = ["curve", arm, "--center", "0.6", "-0.3", "-r", "14", "-b", "12", "--dtype", "float64", "-q", "--no-plot"]
+    assert cli.main(argv + ["-o", str(path)]) == 0
+    stored = ftws.load(path)
+    np.testing.assert_array_equal(stored.center, POINT)
+    assert stored.metadata["refined"]
+    assert_close(stored.max_k, refined.max_k, rtol=1e-12)
+    capsys.readouterr()
+    assert cli.main(["curve", arm, "--center", "1", "2", "3", "-q", "-o", str(tmp_path / "bad.h5")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ftws: error: curve: --center") and err.count("\n") == 1 and "a point of 2" in err

@@ -28,7 +28,7 @@ from ftws.cli.common import (
     warn,
     with_task,
 )
-from ftws.maps.curve import DEFAULT_CHUNK, default_resolution, max_k_curve
+from ftws.maps.curve import DEFAULT_CHUNK, center_point, default_resolution, max_k_curve
 from ftws.maps.options import curve_bytes
 from ftws.maps.request import RequestError, grid_for, map_request
 from ftws.plot.regions import plot_curve_regions
@@ -36,7 +36,13 @@ from ftws.results.regions import ft_regions
 from ftws.results.summaries import curve_summary
 
 # The Python parameters of max_k_curve that an option sets.
-OPTIONS = {**ROBOT_OPTIONS, "resolution": "--resolution", "bins": "--bins", "dtype": "--dtype"}
+OPTIONS = {
+    **ROBOT_OPTIONS,
+    "resolution": "--resolution",
+    "bins": "--bins",
+    "dtype": "--dtype",
+    "center": ("--center", " "),
+}
 
 
 # ---------------------------------------------------------------- curve
@@ -65,6 +71,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--bins", "-b", type=positive_int, default=400, metavar="B", help="distance bins on [0, reach] (default 400)"
     )
+    p.add_argument(
+        "--center",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="C",
+        help="measure the distance from the point X Y (planar arm) or X Y Z (spatial arm), in the robot's length "
+        "unit, instead of from the base: M_k(d) = max { K_k(q) : |p(q) - c| = d }; every joint is gridded when "
+        "the point is off joint 1's axis, and --refine works about it too (default: the base)",
+    )
     add_dtype_option(p)
     p.add_argument(
         "--refine",
@@ -83,6 +99,7 @@ def run(args) -> int:
     dtype = dtype_of(args)
     with usage_errors("curve", OPTIONS):
         request = map_request(entry, args.failures, dtype=dtype)
+        center = center_point(request.robot, args.center)
         n = request.robot.n_joints
         if args.ranges is not None and len(args.ranges) != n:
             raise UsageError(f"curve: --ranges needs one entry per joint ({n}), got {len(args.ranges)}")
@@ -98,8 +115,9 @@ def run(args) -> int:
                 raise  # the front door's own errors, which usage_errors words
             raise UsageError(f"curve: --ranges: {exc}") from None
     failures = request.failures
+    about = "" if center is None else "-center"  # another request than the curve about the base: another file
     output, figures = output_files(
-        "curve", args, DEFAULT_RESULTS / f"{file_stem(entry.name)}-k{failures}.h5", inputs=[entry.source]
+        "curve", args, DEFAULT_RESULTS / f"{file_stem(entry.name)}{about}-k{failures}.h5", inputs=[entry.source]
     )
     check_result_size("curve", "--bins", f"{args.bins:,}", curve_bytes(request.robot.n_joints, failures, args.bins))
     if args.bins > grid.size:
@@ -115,6 +133,7 @@ def run(args) -> int:
         ranges=args.ranges,
         dtype=dtype,
         refine=args.refine,
+        center=center,
         **cached_in(output, args),
     )
     for figure in figures:
@@ -158,8 +177,9 @@ COMMAND = Command(
     "compute the max-K-versus-distance curve of a robot (HDF5 + PNG, cached)",
     add_arguments,
     run,
-    "The max-K curve M_k(d) = max { K_k(q) : |p(q)| = d } on a regular joint grid, with the maximizing "
-    "configuration and the per-failure sigma_min per distance bin. The result is cached: the same inputs load "
+    "The max-K curve M_k(d) = max { K_k(q) : |p(q)| = d } on a regular joint grid (|p(q) - c| = d about a "
+    "point c with --center), with the maximizing configuration and the per-failure sigma_min per distance bin. "
+    "The result is cached: the same inputs load "
     "the file instead of recomputing.",
     takes_robot=True,
 )

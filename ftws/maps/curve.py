@@ -103,8 +103,10 @@ def max_k_curve(
     in the length unit) to measure the distance d = |p - center| from
     instead of the base; the bins then cover [0, reach + |center|].  When
     the centre is off the first joint's axis, d depends on theta_1, so every
-    joint is gridded (``resolution``: an int or one per joint).  Not with
-    ``refine=True`` (the refinement constrains |p|).
+    joint is gridded (``resolution``: an int or one per joint).  With
+    ``refine=True`` the refinement constrains |p - center| to each bin in the
+    same way, so the refined curve about a point is that of the arm with its
+    base moved to -center.
 
     ``cache``: an HDF5 path.  When it holds the result of this same request
     it is loaded instead of computed (``overwrite=True`` recomputes); else
@@ -126,8 +128,6 @@ def max_k_curve(
     chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
     drop_idle = bool(drop_idle)
     center = center_point(robot, center)
-    if center is not None and refine:
-        raise InvalidValue("refine", refine, "{name}={value} does not take center= yet: it constrains |p|, not |p - c|")
     every_joint = center is not None and not on_first_axis(robot, center)
     if resolution is None:
         resolution = default_resolution(

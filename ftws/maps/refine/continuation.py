@@ -37,6 +37,7 @@ import numpy as np
 
 from ftws.kernel import measures, stages
 from ftws.kernel.progress import note, progress_bar
+from ftws.kinematics import forward as kinematics
 from ftws.maps.curve_grid import evaluate_at
 from ftws.maps.refine.discovery import (
     DISCOVERY_POINTS,
@@ -106,6 +107,7 @@ def refine_curve(
 
 def _refine_curve(curve, iterations, rounds, keep, hop, progress):
     robot, bins, joints = curve.robot, curve.bins, curve.grid.joints
+    center = getattr(curve, "center", None)  # the bins measure |p - center| (None: |p|)
     lo, hi = curve.bin_edges[:-1], curve.bin_edges[1:]
     grid_q = np.array(curve.argmax_q, np.float64)
     filled = _nearest_filled(np.isfinite(curve.max_k))
@@ -120,6 +122,12 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
             starts = np.concatenate([grid_q[near], discovery_starts(curve)], axis=1)  # (B, S, n)
             target, which = np.nonzero(np.isfinite(starts[..., 0]))
             starts = starts[target, which]
+            if center is not None:
+                # The discovery grid bins by |p|: each of its starts goes to the bin of its |p - center|.
+                found = which >= near.shape[1]
+                tip = np.asarray(kinematics.position(robot, starts[found], dtype=np.float64))
+                away = np.linalg.norm(tip - center, axis=-1)
+                target[found] = np.clip(np.searchsorted(curve.bin_edges, away, side="right") - 1, 0, bins - 1)
         else:
             # New branches of bin b restart bins b - 1 and b + 1.  (Skipping
             # neighbours that hold a nearby branch would go wrong near |p| = 0,
@@ -140,7 +148,7 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
         if target.size == 0:
             break
         q, k, _ = maximize_k(
-            robot, curve.failures, starts, lo[target], hi[target], grid=curve.grid, iterations=iterations
+            robot, curve.failures, starts, lo[target], hi[target], grid=curve.grid, iterations=iterations, center=center
         )
         solved += target.size
         branches.merge(target, q, k)
@@ -153,7 +161,7 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
     dtype = np.dtype(curve.dtype)
     found = np.isfinite(best_k)
     sigmas, k_eval, dist = evaluate_at(
-        robot, np.where(found[:, None], best_q, np.nan).astype(dtype), curve.failures, dtype
+        robot, np.where(found[:, None], best_q, np.nan).astype(dtype), curve.failures, dtype, center
     )
     grid_k = np.where(np.isfinite(curve.max_k), curve.max_k, -np.inf)
     raised = found & (k_eval > grid_k)
@@ -168,7 +176,8 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
     out.metadata.update(
         refined=True,
         refine_method="multi-start SQP (interior-point QP, second-order correction) on max t s.t. sigma_F >= t, "
-        "|p| in the bin",
+        + ("|p|" if center is None else "|p - center|")
+        + " in the bin",
         refine_iterations=int(iterations),
         refine_rounds=int(done),
         refine_keep=int(keep),
@@ -183,12 +192,12 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
 
 
 @functools.partial(jax.jit, static_argnames=("failures", "iterations"))
-def _follow(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
+def _follow(robot, x0, lo2, hi2, scale, *, grid, failures, iterations, center=0.0):
     measures.traced("follow")
 
     def step(x, bounds):
         x, k, s, inside = maximize_single(
-            robot, x, bounds[0], bounds[1], scale, grid=grid, failures=failures, iterations=iterations
+            robot, x, bounds[0], bounds[1], scale, grid=grid, failures=failures, iterations=iterations, center=center
         )
         return x, (x, k, s, inside)
 
@@ -197,14 +206,25 @@ def _follow(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
 
 
 def follow_branch(
-    robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS, pad_to: int | None = None
+    robot,
+    failures: int,
+    q0,
+    lower,
+    upper,
+    *,
+    grid,
+    iterations: int = ITERATIONS,
+    pad_to: int | None = None,
+    center=None,
 ):
     """Follow one local maximum of K through the distance intervals [lower_i, upper_i] in turn.
 
     Step i starts from step i - 1's optimum (step 0 from q0 (n,)), so the
     configuration moves continuously while it can: the branch of locally
-    optimal configurations.  Returns q (L, n), K (L,) (-inf where the
-    branch left its interval) and |p| (L,), in float64.  ``pad_to``: run
+    optimal configurations.  The distance is |p - center| (``center``: a
+    point like p, length units; default None, the base origin).  Returns q
+    (L, n), K (L,) (-inf where the branch left its interval) and that
+    distance (L,), in float64.  ``pad_to``: run
     that many steps (repeating the last interval), so that paths of other
     lengths share one compilation.
     """
@@ -220,7 +240,7 @@ def follow_branch(
     if pad_to is not None and pad_to > steps:
         lower, upper = (np.concatenate([a, np.repeat(a[-1:], pad_to - steps)]) for a in (lower, upper))
     with measures.precision(np.float64):
-        x, k, s, inside = _follow(
+        x, k, s, inside = (_follow if center is None else functools.partial(_follow, center=np.asarray(center)))(
             measures.structure_only(robot),
             jnp.asarray(q0[joints]),
             jnp.asarray(lower**2),
@@ -239,7 +259,8 @@ def follow_branch(
 def max_k_at(curve, distances):
     """M_k(d) itself at given distances: the best local maximum of K with |p| = d exactly.
 
-    ``distances`` (D,) in [0, reach], in the robot's length unit.  Starts
+    ``distances`` (D,) in [0, reach], in the robot's length unit, from the
+    curve's ``center`` when it has one (|p - center| = d).  Starts
     from the curve's configurations of the bin holding each d and its two
     neighbours (refine the curve first for the exact envelope).  Returns
     ``(k, q)``: K (D,) and the configurations (D, n, radians), in float64.
@@ -256,7 +277,13 @@ def max_k_at(curve, distances):
     home = np.clip(np.searchsorted(curve.bin_edges, d, side="right") - 1, 0, curve.bins - 1)
     near = filled[np.clip(home[:, None] + np.array([-1, 0, 1]), 0, curve.bins - 1)]  # (D, 3)
     q, k, _ = maximize_k(
-        curve.robot, curve.failures, curve.argmax_q[near.ravel()], np.repeat(d, 3), np.repeat(d, 3), grid=curve.grid
+        curve.robot,
+        curve.failures,
+        curve.argmax_q[near.ravel()],
+        np.repeat(d, 3),
+        np.repeat(d, 3),
+        grid=curve.grid,
+        center=getattr(curve, "center", None),
     )
     k, q = k.reshape(d.size, 3), q.reshape(d.size, 3, -1)
     pick = np.argmax(k, axis=1)

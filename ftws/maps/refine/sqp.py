@@ -47,7 +47,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel import measures
-from ftws.maps.refine.model import JointSpace, sigmas, sigmas_and_gradients, squared_distance
+from ftws.kinematics import forward as kinematics
+from ftws.maps.refine.model import JointSpace, full_q, sigmas, sigmas_and_gradients
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
 ITERATIONS = 60  # SQP steps per start
@@ -118,14 +119,16 @@ class Constraint(Protocol):
 
 
 class DistanceInterval:
-    """lo2 <= |p(q)|^2 <= hi2, the curves' distance bin; pinned to |p|^2 = lo2 when empty to rounding.
+    """lo2 <= |p(q) - c|^2 <= hi2, the curves' distance bin; pinned to |p - c|^2 = lo2 when empty to rounding.
 
     ``scale`` is a length of the arm's size: the tolerance of the interval,
-    64 ulp of scale^2, is relative to it.
+    64 ulp of scale^2, is relative to it.  ``center`` c: the point distances
+    are measured from, (2,) or (3,) like p, or 0.0 (the base origin, the
+    default); data, not static, so one compilation serves every centre.
     """
 
-    def __init__(self, robot, grid, lo2, hi2, scale):
-        self.squared_distance = functools.partial(squared_distance, robot, grid)
+    def __init__(self, robot, grid, lo2, hi2, scale, center=0.0):
+        self.squared_distance = functools.partial(squared_distance_from, robot, grid, center)
         self.lo, self.hi, self.scale = lo2[None], hi2[None], scale
         self.tol = 64 * jnp.finfo(jnp.result_type(lo2)).eps * scale * scale
         self.pinned = hi2 - lo2 <= self.tol
@@ -152,6 +155,12 @@ class DistanceInterval:
 
     def contains(self, c):
         return (c[0] >= self.lo[0] - self.tol) & (c[0] <= self.hi[0] + self.tol)
+
+
+def squared_distance_from(robot, grid, center, x):
+    """|p(q) - center|^2 at gridded angles x (n_q,); center 0.0 is :func:`~ftws.maps.refine.model.squared_distance`."""
+    p = kinematics.position_single(robot, full_q(grid, x)) - center
+    return jnp.sum(p * p)
 
 
 def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
@@ -279,12 +288,12 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
     return x, k, c, inside
 
 
-def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int):
-    """Maximize K from gridded angles x0 with lo2 <= |p|^2 <= hi2: (x, K, |p|^2, feasible).
+def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int, center=0.0):
+    """Maximize K from gridded angles x0 with lo2 <= |p - center|^2 <= hi2: (x, K, |p - center|^2, feasible).
 
     :func:`maximize_subject_to` with a :class:`DistanceInterval`.
     """
-    interval = DistanceInterval(robot, grid, lo2, hi2, scale)
+    interval = DistanceInterval(robot, grid, lo2, hi2, scale, center)
     x, k, c, inside = maximize_subject_to(
         robot, x0, interval, scale, grid=grid, failures=failures, iterations=iterations
     )
@@ -292,18 +301,22 @@ def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iteratio
 
 
 @functools.partial(jax.jit, static_argnames=("failures", "iterations"))
-def _maximize(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
+def _maximize(robot, x0, lo2, hi2, scale, *, grid, failures, iterations, center=0.0):
     measures.traced("refine")
     return jax.vmap(
-        lambda x, lo, hi: maximize_single(robot, x, lo, hi, scale, grid=grid, failures=failures, iterations=iterations)
+        lambda x, lo, hi: maximize_single(
+            robot, x, lo, hi, scale, grid=grid, failures=failures, iterations=iterations, center=center
+        )
     )(x0, lo2, hi2)
 
 
-def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS):
-    """Local maxima of K from configurations q0 (P, n) with lower <= |p| <= upper (P,), in float64.
+def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS, center=None):
+    """Local maxima of K from configurations q0 (P, n) with lower <= |p - center| <= upper (P,), in float64.
 
-    Returns q (P, n), K (P,) (-inf where no feasible point was found) and
-    |p| (P,).  The non-gridded joints keep the grid's fixed values.
+    ``center``: the point distances are measured from ((2,) planar, (3,)
+    spatial, length units; default None, the base origin).  Returns q (P, n),
+    K (P,) (-inf where no feasible point was found) and |p - center| (P,).
+    The non-gridded joints keep the grid's fixed values.
     """
     q0 = np.asarray(q0, np.float64)
     lower = np.asarray(lower, np.float64)
@@ -312,7 +325,8 @@ def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int 
         raise ValueError(
             f"expected q0 (P, {robot.n_joints}) and bounds (P,), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
-    q, k, s = in_chunks(_maximize, robot, grid, q0, lower**2, upper**2, failures=failures, iterations=int(iterations))
+    maximize = _maximize if center is None else functools.partial(_maximize, center=np.asarray(center, np.float64))
+    q, k, s = in_chunks(maximize, robot, grid, q0, lower**2, upper**2, failures=failures, iterations=int(iterations))
     return q, k, np.sqrt(s)
 
 
