@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize
 from test_refine import BINS, numpy_k, planar_fk
 
 import ftws
@@ -95,8 +96,9 @@ def test_branch_kept_is_continuous_and_keeps_the_threshold(path_3r4):
     assert np.all(k[kept] >= path.threshold * (1 - 1e-6))
     assert path.follow_kept_area_fraction == pytest.approx((b**2 - a**2) / path.reach**2)
     assert path.follow_kept_area_fraction <= path.area_fraction + 1e-12
-    if path.jumps.size == 0:  # nothing to reconfigure: the branch keeps the whole piece
+    if path.jumps.size == 0:  # nothing to reconfigure: the branch keeps the whole piece, from the inner edge too
         assert path.follow_kept_fraction == pytest.approx(1)
+        assert path.inner_kept_annulus == pytest.approx(path.annulus)
 
 
 def superlevel_components(k_grid, mask):
@@ -232,3 +234,74 @@ def test_near_maximizers_are_at_max_k_by_numpy(curve_3r2):
         assert np.all(kk >= curve_3r2.max_k[b] * (1 - 1e-6))
         d = np.hypot(p[:, 0], p[:, 1])
         assert np.all((d >= curve_3r2.bin_edges[b] - 1e-9) & (d <= curve_3r2.bin_edges[b + 1] + 1e-9))
+
+
+def numpy_branch_end(lengths, q0, radii, threshold, failures):
+    """Follow the local maximum of K from q0 through |p| = radii in turn with scipy's SLSQP on numpy SVDs.
+
+    Each radius starts from the previous optimum (continuation, never a reconfiguration).  Returns the last
+    radius before K first falls below ``threshold``, and K along the way.
+    """
+    lengths = np.asarray(lengths)
+
+    def sig(z):
+        q = np.concatenate([[0.0], z[:-1]])[None]
+        phi = np.cumsum(q, axis=-1)
+        tip = np.stack([np.cos(phi), np.sin(phi)], axis=-2) * lengths
+        p = tip.sum(axis=-1)
+        before = np.cumsum(tip, axis=-1) - tip  # joint i's position
+        jac = np.stack([-(p[..., 1:2] - before[..., 1, :]), p[..., 0:1] - before[..., 0, :]], axis=-2)
+        return np.array(
+            [
+                np.linalg.svd(np.delete(jac, list(f), axis=-1), compute_uv=False)[0, -1]
+                for f in itertools.combinations(range(lengths.size), failures)
+            ]
+        ), p[0]
+
+    x = np.asarray(q0, float)[1:]
+    ks = []
+    last = radii[0]
+    for d in radii:
+        constraints = [
+            {"type": "ineq", "fun": lambda z: sig(z)[0] - z[-1]},
+            {"type": "eq", "fun": lambda z, d=d: np.sum(sig(z)[1] ** 2) - d**2},
+        ]
+        z0 = np.concatenate([x, [sig(np.concatenate([x, [0.0]]))[0].min()]])
+        res = minimize(
+            lambda z: -z[-1],
+            z0,
+            jac=lambda z: np.concatenate([np.zeros(z.size - 1), [-1.0]]),
+            constraints=constraints,
+            method="SLSQP",
+            options=dict(ftol=1e-13, maxiter=300),
+        )
+        x = res.x[:-1]
+        s, p = sig(np.concatenate([x, [0.0]]))
+        assert abs(np.hypot(*p) - d) < 1e-6
+        ks.append(s.min())
+        if ks[-1] < threshold:
+            break
+        last = d
+    return last, np.array(ks)
+
+
+def test_robot_5_without_reconfiguration_from_the_inner_edge_against_a_numpy_continuation():
+    """Ben-Gharbia et al. 2014, Robot 5 (L_a, L_d, L_a, L_b): starting at the inner edge of its large piece and
+    never reconfiguring, the arm keeps K_opt only up to where its branch ends, short of the best single branch."""
+    curve = ftws.max_k_curve("bg2014-4r-5", resolution=24, bins=BINS, refine=True, progress=False)
+    path = ftws.radial_path(curve)
+    assert path.jumps.size > 0
+    r_in, end = path.inner_kept_annulus
+    assert r_in == pytest.approx(path.annulus[0])
+    assert path.inner_kept_area_fraction == pytest.approx((end**2 - r_in**2) / path.reach**2)
+    assert path.inner_kept_area_fraction <= path.follow_kept_area_fraction + 1e-12
+    assert path.inner_kept_fraction == pytest.approx(path.inner_kept_area_fraction / path.area_fraction)
+    # What the branch reaches, bin by bin, is K at configurations in those bins (by numpy SVD).
+    kept = curve.bin_edges[path.bins + 1] <= end + 1e-12
+    assert np.all(path.inner_follow_k[kept] >= path.threshold * (1 - 1e-9))
+    assert not kept.all() and path.inner_follow_k[kept.sum()] < path.threshold * (1 - 1e-9)
+    # The same start followed by an independent optimizer on a radial grid five times finer than the bins.
+    width = curve.bin_edges[1] - curve.bin_edges[0]
+    radii = np.arange(path.distance[0], path.annulus[1], width / 5)
+    numpy_end, _ = numpy_branch_end(curve.robot.lengths, path.q[0], radii, path.threshold * (1 - 1e-6), 2)
+    assert abs(numpy_end - end) <= 1.5 * width

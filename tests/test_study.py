@@ -46,6 +46,7 @@ def test_table_rows_match_independent_values(study):
         # The least motion's candidates include the walk's configurations; a branch keeps at most its piece.
         assert float(row["min_motion_deg"]) <= float(row["motion_deg"]) + 1e-9
         assert 0 <= float(row["kept_area"]) <= float(row["piece_area"]) + 1e-12 <= float(row["area_kopt"]) + 2e-12
+        assert 0 <= float(row["inner_kept_area"]) <= float(row["kept_area"]) + 1e-12  # the best branch bounds it
         # A larger tolerance lowers the threshold: W can only grow.
         assert float(row["area_kopt"]) <= float(row["area_rtol_1e-6"]) <= float(row["area_rtol_1e-4"])
     # Ben-Gharbia et al. 2014: three short links peak at K_opt at the design point; (L_l, L_l, L_s) exceeds it.

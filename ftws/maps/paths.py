@@ -15,11 +15,15 @@ than max K at bin i and the maximizing configuration there is elsewhere
 which the path follows the new branch.  Walking outward and walking inward
 can meet their jumps at different distances; both are reported.
 
-*Without reconfiguration*: one branch of local maxima, followed
-continuously in both directions from where the max-K walks start a branch,
-keeps K >= tau over a sub-annulus of the piece; the largest such
-sub-annulus, over the best starting branch, is what following one branch
-keeps.
+*Without reconfiguration*, two figures.  From the inner edge: the arm
+starts at the piece's inner edge (the side of the design point) at max K,
+follows that branch of local maxima continuously outward and never
+reconfigures, so it keeps the piece from the inner edge to where K on the
+branch first falls below tau.  The best single branch: one branch of local
+maxima, followed continuously in both directions from where the max-K walks
+start a branch, keeps K >= tau over a sub-annulus of the piece; the largest
+such sub-annulus, over the best starting branch, is what following one
+branch can keep at best.
 
 Where max K is attained on a whole family of configurations (a plateau),
 the walk's configurations are one optimizer's choice among many;
@@ -263,6 +267,10 @@ def _empty_path(threshold, d0, n, reach) -> RadialPath:
         follow_kept_area_fraction=0.0,
         follow_kept_fraction=0.0,
         follow_joint_motion_deg=0.0,
+        inner_follow_k=none,
+        inner_kept_annulus=None,
+        inner_kept_area_fraction=0.0,
+        inner_kept_fraction=0.0,
     )
 
 
@@ -306,8 +314,11 @@ def radial_path(
     bin's maximizer and its mirror image, the one to start from;
     ``design_distance`` (>= 0, length units) is recorded with the path.
     Returns per path bin P the configurations ``q`` (P, n) radians,
-    ``distance`` (P,), ``max_k`` and ``continued_k`` (P,); an empty path
-    when W is empty.
+    ``distance`` (P,), ``max_k`` and ``continued_k`` (P,); without
+    reconfiguration, ``inner_kept_*`` what the arm keeps starting at the
+    inner edge and never reconfiguring, ``follow_kept_*`` what the best
+    single branch keeps (:class:`ftws.results.paths.RadialPath`); an empty
+    path when W is empty.
     """
     jump_rtol = finite_number("jump_rtol", jump_rtol, at_least=0)
     jump_angle = finite_number("jump_angle", jump_angle, above=0)
@@ -331,20 +342,24 @@ def radial_path(
     steps = joint_steps(outward.q)
     jumps = outward.jumps
 
-    # Without reconfiguration: the branches the walks start, each followed both ways.
+    # Without reconfiguration: the branches the walks start, each followed both ways.  The first is the
+    # outward walk's start at the inner edge: followed outward, it is the arm that never reconfigures.
     last = bins.size - 1
     candidates = [(int(j), outward.q[j : j + 1]) for j in outward.starts]
     candidates += [(last - int(j), inward.q[j : j + 1]) for j in inward.starts]
     edges, reach = curve.bin_edges, regions.reach
-    best = None
+    best = inner = None
     for j, q_j in candidates:
         fq, fk, fd = _one_branch(curve, bins, j, q_j, max_k[j])
         a, b = _kept_run(fk, j, regions.threshold, regions.rtol)
         area = float((edges[bins[b] + 1] ** 2 - edges[bins[a]] ** 2) / reach**2)
+        if inner is None:
+            inner = (area, b, fk)
         if best is None or area > best[0]:
             best = (area, a, b, fq, fk, fd)
-    assert best is not None, "a piece has at least one starting branch"
+    assert best is not None and inner is not None, "a piece has at least one starting branch"
     area_kept, a, b, fq, fk, fd = best
+    inner_area, inner_end, inner_k = inner
     piece_area = float(regions.piece_area_fractions[piece])
     r_in, r_out = (float(r) for r in regions.annuli[piece])
     return RadialPath(
@@ -372,6 +387,10 @@ def radial_path(
         follow_kept_area_fraction=area_kept,
         follow_kept_fraction=area_kept / piece_area if piece_area > 0 else 0.0,
         follow_joint_motion_deg=float(np.degrees(np.sum(joint_motion(fq[a : b + 1])))),
+        inner_follow_k=inner_k,
+        inner_kept_annulus=(float(edges[bins[0]]), float(edges[bins[inner_end] + 1])),
+        inner_kept_area_fraction=inner_area,
+        inner_kept_fraction=inner_area / piece_area if piece_area > 0 else 0.0,
     )
 
 

@@ -35,6 +35,15 @@ class RadialPath:
     it keeps K >= threshold, ``follow_kept_area_fraction`` its area over the
     reach disk's (like the FT area), ``follow_kept_fraction`` over the
     piece's, ``follow_joint_motion_deg`` the joint motion across it.
+
+    ``inner_*``: the arm that starts at the piece's inner edge (the side of
+    the design point) at max K, on the branch the outward walk starts, and
+    follows it continuously outward without ever reconfiguring:
+    ``inner_follow_k`` (P,) its K per path bin (-inf where the branch left
+    its bin), ``inner_kept_annulus`` from the inner edge to the outer edge of
+    the last bin before K first falls below threshold,
+    ``inner_kept_area_fraction`` its area over the reach disk's,
+    ``inner_kept_fraction`` over the piece's.
     """
 
     threshold: float
@@ -61,6 +70,10 @@ class RadialPath:
     follow_kept_area_fraction: float
     follow_kept_fraction: float
     follow_joint_motion_deg: float
+    inner_follow_k: np.ndarray
+    inner_kept_annulus: tuple[float, float] | None
+    inner_kept_area_fraction: float
+    inner_kept_fraction: float
 
     @property
     def algorithmic_singularities(self) -> int:
@@ -84,6 +97,9 @@ class RadialPath:
             "follow_kept_area_fraction": self.follow_kept_area_fraction,
             "follow_kept_fraction": self.follow_kept_fraction,
             "follow_joint_motion_deg": self.follow_joint_motion_deg,
+            "inner_kept_annulus": None if self.inner_kept_annulus is None else list(self.inner_kept_annulus),
+            "inner_kept_area_fraction": self.inner_kept_area_fraction,
+            "inner_kept_fraction": self.inner_kept_fraction,
         }
 
 

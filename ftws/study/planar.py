@@ -93,7 +93,9 @@ COLUMNS = (
     ("min_motion_deg", "least joint motion (deg)"),
     ("min_motion_split", "per joint"),
     ("min_jumps", "its jumps"),
-    ("kept_area", "kept without reconfiguration"),
+    ("inner_kept_area", "no reconfiguration, from the inner edge"),
+    ("inner_kept_fraction", "of the piece"),
+    ("kept_area", "no reconfiguration, best single branch"),
     ("kept_fraction", "of the piece"),
 )
 
@@ -170,6 +172,8 @@ def _row(name, entry, curve, regions, extra, path, motion) -> dict:
         "min_motion_deg": motion.joint_motion_deg,
         "min_motion_split": " + ".join(f"{a:.0f}" for a in motion.joint_motion_per_joint_deg),
         "min_jumps": int(motion.jumps.size),
+        "inner_kept_area": path.inner_kept_area_fraction,
+        "inner_kept_fraction": path.inner_kept_fraction,
         "kept_area": path.follow_kept_area_fraction,
         "kept_fraction": path.follow_kept_fraction,
     }
@@ -178,7 +182,13 @@ def _row(name, entry, curve, regions, extra, path, motion) -> dict:
 def _format(key, value) -> str:
     if isinstance(value, str):
         return value
-    if key.startswith("area") or key in ("piece_area", "kept_area", "kept_fraction"):
+    if key.startswith("area") or key in (
+        "piece_area",
+        "kept_area",
+        "kept_fraction",
+        "inner_kept_area",
+        "inner_kept_fraction",
+    ):
         return f"{100 * value:.1f}%"
     if key.endswith("_deg"):
         return f"{value:.1f}"
@@ -218,8 +228,8 @@ def write_table(rows, out: Path, settings: dict) -> tuple[Path, Path]:
         "maximum that touches K_opt. *other pieces*: the remaining annuli, with their areas.",
         "- *jumps outward* (*at*: the radii) and *jumps inward at*: algorithmic singularities, where the walk that "
         "stays at max K while crossing the largest piece from its inner to its outer edge (or back) jumps to "
-        "another branch of maximizers; a jump is forced only where no single branch keeps the piece (*kept "
-        "without reconfiguration* below 100% of it). *walk joint motion*: sum over joints of the integral of "
+        "another branch of maximizers; a jump is forced only where no single branch keeps the piece (*best single "
+        "branch* below 100% of it). *walk joint motion*: sum over joints of the integral of "
         "|d theta| (joint 1 "
         "included, the end effector on a ray) along that outward walk, reconfigurations included.",
         f"- *least joint motion*: the shortest path over the maximizing set (configurations at max K to "
@@ -228,9 +238,12 @@ def write_table(rows, out: Path, settings: dict) -> tuple[Path, Path]:
         f"split over joints 1..n; *its jumps*: steps moving a joint by more than {settings['motion_jump_deg']:.0f} "
         "deg. Where max K is a plateau the walk's motion is one optimizer's choice; this is what the crossing "
         "needs (within the sampling).",
-        "- *kept without reconfiguration*: the largest sub-annulus over which one branch of local maxima, "
-        "followed continuously, keeps K >= K_opt (best starting branch), as a share of the reach disk (like the "
-        "FT area) and of the piece.",
+        "- *no reconfiguration, from the inner edge* (the paper's definition): the arm starts at the piece's inner "
+        "edge (the side of the design point) at max K and follows that branch of local maxima continuously "
+        "outward, never reconfiguring; it keeps the piece from the inner edge to where K on the branch first "
+        "falls below K_opt. *no reconfiguration, best single branch*: the largest sub-annulus over which any one "
+        "branch of local maxima, followed continuously both ways, keeps K >= K_opt (best starting branch). Both "
+        "as a share of the reach disk (like the FT area) and of the piece.",
         "",
         "| " + " | ".join(title for _, title in COLUMNS) + " |",
         "|" + "|".join("---" for _ in COLUMNS) + "|",
