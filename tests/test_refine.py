@@ -238,3 +238,46 @@ def test_refining_no_starts_gives_empty_results_for_curves_and_cells():
         arm, 1, np.zeros((0, 5)), np.zeros((0, 2)), np.zeros((0, 2)), grid=grid_for(arm, 4), coordinates="rho2_z"
     )
     assert q.shape == (0, 5) and k.shape == (0,) and tip.shape == (0, 2)
+
+
+def test_the_queue_gives_each_start_the_result_of_its_own_sqp_loop():
+    """The queued SQP (lanes that take the next start when theirs stops) against the plain loop, one
+    while loop per start: the same x, K and |p|^2 for every start, whatever lane or queue position ran it,
+    and the queue's padding never runs (only ``count`` starts are real)."""
+    import jax.numpy as jnp
+
+    from ftws.kernel import measures
+    from ftws.maps.refine.model import JointSpace
+
+    robot = ftws.Planar([1.0, 0.8, 0.5])
+    grid = grid_for(robot, 8)
+    rng = np.random.default_rng(11)
+    count, size, lanes = 9, 12, 4  # more starts than lanes, so lanes are refilled
+    x0 = rng.uniform(-np.pi, np.pi, (size, 2))
+    lo = rng.uniform(0.2, 1.8, size)
+    hi = lo + rng.choice([0.0, 0.05], size)  # pinned and interval bins alike
+    space = JointSpace.of(grid)
+    with measures.precision(np.float64):
+        scale = jnp.asarray(float(robot.reach()))
+
+        def parts(a, b):
+            interval = sqp.DistanceInterval(robot, space, a, b, scale)
+            return sqp.sqp_parts(robot, interval, scale, grid=space, failures=1, iterations=sqp.ITERATIONS)
+
+        args = (jnp.asarray(x0), jnp.asarray(lo**2), jnp.asarray(hi**2))
+        queue = jax.jit(lambda *a: sqp.queued(parts, *a, jnp.int32(count), lanes))(*args)
+        single = jax.jit(
+            jax.vmap(lambda x, a, b: sqp.maximize_single(robot, x, a, b, scale, grid=space, failures=1, iterations=60))
+        )(*args)
+    x, k, c, inside = (np.asarray(a) for a in queue)
+    np.testing.assert_allclose(x[:count], np.asarray(single[0])[:count], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(k[:count], np.asarray(single[1])[:count], rtol=1e-12)
+    np.testing.assert_allclose(c[:count, 0], np.asarray(single[2])[:count], rtol=1e-12)
+    assert np.array_equal(inside[:count], np.asarray(single[3])[:count]) and inside[:count].any()
+    assert not inside[count:].any() and np.all(x[count:] == 0)  # the padding: never loaded
+    # Independent check of what the loop reports: |p|^2 and K at x by numpy.
+    q = np.concatenate([np.zeros((count, 1)), x[:count]], axis=1)
+    p, jac = planar_fk(robot.lengths, q)
+    np.testing.assert_allclose(c[:count, 0], np.sum(p * p, axis=-1), rtol=1e-12)
+    found = inside[:count]
+    np.testing.assert_allclose(k[:count][found], numpy_k(jac[found], 1), rtol=1e-10)

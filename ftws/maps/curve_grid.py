@@ -89,11 +89,26 @@ _distance = jax.jit(kinematics.distance)
 _position = jax.jit(kinematics.position)
 
 
+EVALUATE_CHUNK = 4096  # configurations per compiled call of :func:`sigmas_at` and :func:`evaluate_at`
+
+
+def _in_fixed_chunks(fn, safe):
+    """``fn`` over rows of ``safe`` (B, n) in padded chunks of EVALUATE_CHUNK rows, concatenated: one compiled
+    program serves every batch size (a curve's bins, the refinement's discovery grid, the refined curve)."""
+    count = safe.shape[0]
+    padded = max(1, -(-count // EVALUATE_CHUNK)) * EVALUATE_CHUNK
+    full = np.zeros((padded,) + safe.shape[1:], safe.dtype)
+    full[:count] = safe
+    parts = [np.asarray(fn(full[i : i + EVALUATE_CHUNK])) for i in range(0, padded, EVALUATE_CHUNK)]
+    return np.concatenate(parts)[:count]
+
+
 def sigmas_at(robot, q, failures, dtype):
     """^F sigma_m (B, C) in ``dtype`` at configurations (B, n), as float64; NaN rows (empty bins) stay NaN."""
     finite = np.all(np.isfinite(q), axis=-1)
     safe = np.where(finite[:, None], q, 0.0)
-    sigmas = np.array(measures.reduced_sigmas(robot, safe, failures, dtype=dtype), dtype=np.float64)
+    sigmas = _in_fixed_chunks(lambda part: measures.reduced_sigmas(robot, part, failures, dtype=dtype), safe)
+    sigmas = np.array(sigmas, dtype=np.float64)
     sigmas[~finite] = np.nan
     return sigmas, finite, safe
 
@@ -104,10 +119,11 @@ def evaluate_at(robot, q, failures, dtype, center=None):
     robot = measures.structure_only(robot)  # another arm of the same structure: no new trace
     with measures.precision(dtype):
         if center is None:
-            dist = np.array(_distance(robot, jnp.asarray(safe, dtype)), dtype=np.float64)
+            dist = _in_fixed_chunks(lambda part: _distance(robot, jnp.asarray(part, dtype)), safe)
         else:
-            tip = np.array(_position(robot, jnp.asarray(safe, dtype)), dtype=np.float64)
-            dist = np.linalg.norm(tip - np.asarray(center, np.float64), axis=-1)
+            tip = _in_fixed_chunks(lambda part: _position(robot, jnp.asarray(part, dtype)), safe)
+            dist = np.linalg.norm(np.asarray(tip, np.float64) - np.asarray(center, np.float64), axis=-1)
+    dist = np.array(dist, dtype=np.float64)
     dist[~finite] = np.nan
     k = sigmas.min(axis=-1)  # NaN rows (empty bins) stay NaN
     return sigmas, k, dist

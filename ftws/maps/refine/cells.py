@@ -17,7 +17,7 @@ strictly rises with the tip in the closed box and the joints within their
 limits: K never decreases, and every accepted point is one the map may
 report for the cell.
 
-Runs in float64, vmapped over (cell, start) pairs in fixed-size chunks.
+Runs in float64 over (cell, start) pairs in fixed-size queues (:func:`~ftws.maps.refine.sqp.queued`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
 from ftws.maps.refine.model import full_q
 from ftws.maps.refine.qp import solve_spd
-from ftws.maps.refine.sqp import ITERATIONS, in_chunks, maximize_subject_to
+from ftws.maps.refine.sqp import ITERATIONS, LANES, in_chunks, maximize_subject_to, queued, sqp_parts
 
 COORDINATES = ("rho2_z", "xyz")
 # Gauss-Newton and the QP aim this fraction of the box's width inside it, so that rounding
@@ -103,13 +103,14 @@ def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coo
 
 
 @functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations"))
-def _maximize(robot, x0, lo, hi, scale, *, grid, failures, coordinates, iterations):
+def _maximize(robot, x0, lo, hi, scale, count, *, grid, failures, coordinates, iterations):
     measures.traced("refine_cells")
-    return jax.vmap(
-        lambda x, a, b: maximize_in_box_single(
-            robot, x, a, b, scale, grid=grid, failures=failures, coordinates=coordinates, iterations=iterations
-        )
-    )(x0, lo, hi)
+
+    def parts(a, b):
+        box = TipBox(robot, grid, a, b, scale, coordinates)
+        return sqp_parts(robot, box, scale, grid=grid, failures=failures, iterations=iterations)
+
+    return queued(parts, x0, lo, hi, count, LANES)
 
 
 def maximize_in_boxes(robot, failures: int, q0, lower, upper, *, grid, coordinates: str, iterations: int = ITERATIONS):

@@ -23,10 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from ftws.kernel import measures
 from ftws.kernel.grid import joint_grid, wrap_angle
 from ftws.kinematics.robots import Planar
-from ftws.maps.curve_grid import scan_grid
+from ftws.maps.curve_grid import evaluate_at
 
 KEEP = 3  # distinct local maxima kept per bin
 DISTINCT_TOL = 1e-3  # radians: local maxima closer than this are one
@@ -60,17 +59,24 @@ def discovery_starts(curve, sub_bins: int | None = None, points: int = DISCOVERY
     shift = tuple(lo + 0.5 * st if per else lo for lo, st, per in zip(aux.lower, aux.step, aux.periodic))
     upper = tuple(hi + 0.5 * st if per else hi for hi, st, per in zip(aux.upper, aux.step, aux.periodic))
     aux = dataclasses.replace(aux, lower=shift, upper=upper, fixed=grid.fixed)
-    with measures.precision(np.float64):
-        k, q = scan_grid(
-            curve.robot,
-            aux,
-            curve.failures,
-            curve.bins * sub_bins,
-            float(curve.bin_edges[-1]),
-            dtype=np.float64,
-            chunk_size=min(1 << 15, aux.size),
-            progress=False,
-        )
+    # The points as one batch through the kernel that evaluates the curve's own bins (in its dtype, in the
+    # fixed chunks of :func:`~ftws.maps.curve_grid.evaluate_at`), then binned here: a grid step of its own
+    # would be a second compile as costly as the curve's.  Starts need no more precision than that.
+    axes = np.meshgrid(*[aux.axis(i) for i in range(len(aux.joints))], indexing="ij")
+    configs = np.broadcast_to(np.asarray(grid.fixed, np.float64), (aux.size, grid.n_joints)).copy()
+    configs[:, list(aux.joints)] = np.stack([a.ravel() for a in axes], axis=-1)
+    dtype = np.dtype(curve.dtype)
+    _, k_configs, dist = evaluate_at(curve.robot, configs.astype(dtype), curve.failures, dtype)
+    k_configs = np.where(np.isfinite(k_configs), k_configs, -np.inf)
+    sub = curve.bins * sub_bins
+    reach = float(curve.bin_edges[-1])
+    which = np.clip(np.floor(dist * (sub / reach)), 0, sub - 1).astype(np.int64)
+    # Per sub-bin the best point, ties to the lowest point number (as the grid's engine breaks them).
+    order = np.lexsort((np.arange(aux.size), -k_configs, which))
+    first = order[np.r_[True, np.diff(which[order]) != 0]]
+    k = np.full(sub, -np.inf)
+    q = np.full((sub, grid.n_joints), np.nan)
+    k[which[first]], q[which[first]] = k_configs[first], configs[first]
     q = np.where(np.isfinite(k)[:, None], q, np.nan)
     return q.reshape(curve.bins, sub_bins, grid.n_joints)
 

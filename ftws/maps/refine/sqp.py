@@ -54,7 +54,8 @@ ITERATIONS = 60  # SQP steps per start
 QP_ITERATIONS = 20  # interior-point steps per QP
 STALL = 6  # rejected steps in a row that end a start
 HESSIAN_STEP = 1e-5  # radians, central differences of the gradients
-CHUNK = 128  # starts per compiled call
+LANES = 128  # starts the SQP runs at once, each lane taking the next start of the queue when its own stops
+QUEUE = 4096  # starts per compiled call (a fixed shape: one compilation serves every call for an arm)
 
 
 class SQPState(NamedTuple):
@@ -67,6 +68,8 @@ class SQPState(NamedTuple):
     y_con: jax.Array  # (m,) the multipliers of the constraint on the tip
     iteration: jax.Array  # () int32, steps taken
     stall: jax.Array  # () int32, rejected steps in a row
+    c: jax.Array  # (m,) the constraint's values at x (carried: the end point needs no evaluation of its own)
+    inside: jax.Array  # () bool, x is feasible
 
 
 def _bounds(grid, dtype):
@@ -154,21 +157,14 @@ class DistanceInterval:
         return (c[0] >= self.lo[0] - self.tol) & (c[0] <= self.hi[0] + self.tol)
 
 
-def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
-    """Maximize K from gridded angles x0 subject to ``constraint``: (x, K, c, feasible).
-
-    ``scale`` is a length of the arm's size (its reach): step sizes and
-    tolerances are relative to it.  Each step is an SQP step: the QP's
-    curvature is the Hessian of the Lagrangian with the previous step's
-    multipliers plus a prox term I / Delta, and Delta adapts (x3 after a
-    step that raises K, /4 after one that does not or when that sum is not
-    positive definite), as in Levenberg-Marquardt.  K never decreases; c
-    (m,) are the constraint's values at the returned x.
-    """
-    dtype = x0.dtype
-    n_q = x0.shape[0]
+def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
+    """The SQP of :func:`maximize_subject_to` in pieces: ``start(x0) -> state``, ``step(state) -> state``
+    and ``going(state) -> bool``, so that a loop may run it per start (a while loop) or over a queue of
+    starts (:func:`queued`)."""
+    lower, upper, bounded = _bounds(grid, scale.dtype)
+    dtype = lower.dtype
+    n_q = lower.shape[0]
     m = constraint.lo.shape[0]
-    lower, upper, bounded = _bounds(grid, dtype)
 
     def into(x, steps):
         """The constraint's Gauss-Newton pull, then the joint limits."""
@@ -220,25 +216,35 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
             ]
         )
         limits_rhs = jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0)
-        rhs = jnp.concatenate([sig, jnp.where(pinned, 1.0, jnp.concatenate([hi - c, c - lo])), limits_rhs])
-        z, y, nu = qp_interior_point(hess, f, rows, rhs, c_rows[0], lo[0] - c[0], pinned, QP_ITERATIONS)
-        dx = z[:n_q]
-        # Second-order correction: along a curved ridge where pieces tie the
-        # linear model loses the tie at second order and K drops; re-solving
-        # with the values at x + dx (minus their linear part) bends the step.
-        sig_at, c_at = sigmas(robot, grid, x + dx, failures), constraint.values(x + dx)
-        lin = dc @ dx
-        rhs_soc = jnp.concatenate(
-            [
-                sig_at - grad @ dx,
-                jnp.where(pinned, 1.0, jnp.concatenate([hi - c_at + lin, c_at - lin - lo])),
-                limits_rhs,
-            ]
-        )
-        eq_soc = lo[0] - c_at[0] + lin[0]
-        z_soc, _, _ = qp_interior_point(hess, f, rows, rhs_soc, c_rows[0], eq_soc, pinned, QP_ITERATIONS)
-        trials = jax.vmap(lambda xi: into(xi, 2))(x + jnp.stack([dx, z_soc[:n_q]]))
-        (k_plain, k_soc), _, _ = jax.vmap(k_of)(trials)
+
+        # The plain step, then the second-order correction: along a curved ridge where pieces tie the
+        # linear model loses the tie at second order and K drops; re-solving with the values at x + dx
+        # (minus their linear part) bends the step.  One loop of two solves, so that the program holds
+        # the QP and the sigma kernel of the correction once: the first pass reads the values at x
+        # itself (dx = 0), which makes its right-hand side the plain one.
+        def solve(i, carry):
+            dx, _, y_plain, nu_plain = carry
+            plain = i == 0
+            sig_at = jnp.where(plain, sig, sigmas(robot, grid, x + dx, failures))
+            c_at = jnp.where(plain, c, constraint.values(x + dx))
+            lin = jnp.where(plain, 0.0, dc @ dx)
+            rhs = jnp.concatenate(
+                [
+                    jnp.where(plain, sig, sig_at - grad @ dx),
+                    jnp.where(pinned, 1.0, jnp.concatenate([hi - c_at + lin, c_at - lin - lo])),
+                    limits_rhs,
+                ]
+            )
+            eq = lo[0] - c_at[0] + lin[0]
+            z, y, nu = qp_interior_point(hess, f, rows, rhs, c_rows[0], eq, pinned, QP_ITERATIONS)
+            # The plain step's dx and multipliers are kept; the correction's z is the second solve's.
+            return jnp.where(plain, z[:n_q], dx), z[:n_q], jnp.where(plain, y, y_plain), jnp.where(plain, nu, nu_plain)
+
+        zeros = jnp.zeros(n_q, dtype)
+        carry = (zeros, zeros, jnp.zeros(rows.shape[0], dtype), jnp.zeros((), dtype))
+        dx, z_soc, y, nu = jax.lax.fori_loop(0, 2, solve, carry)
+        trials = jax.vmap(lambda xi: into(xi, 2))(x + jnp.stack([dx, z_soc]))
+        (k_plain, k_soc), (c_plain, c_soc), (in_plain, in_soc) = jax.vmap(k_of)(trials)
         use_soc = jnp.all(jnp.isfinite(z_soc)) & (k_soc > k_plain)
         trial = jnp.where(use_soc, trials[1], trials[0])
         k_trial = jnp.where(use_soc, k_soc, k_plain)
@@ -256,27 +262,107 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
             y_con=y_con,
             iteration=state.iteration + 1,
             stall=jnp.where(better, 0, state.stall + 1),
+            c=jnp.where(better, jnp.where(use_soc, c_soc, c_plain), state.c),
+            inside=jnp.where(better, jnp.where(use_soc, in_soc, in_plain), state.inside),
         )
 
     def going(state: SQPState):
         # STALL rejections in a row shrink Delta by 4^STALL: converged.
         return (state.iteration < iterations) & (state.stall < STALL)
 
-    x = into(x0, 8)
-    k, _, _ = k_of(x)
-    state = SQPState(
-        x=x,
-        k=k,
-        delta=jnp.asarray(0.05, dtype) / scale,
-        y_sig=jnp.zeros(math.comb(robot.n_joints, failures), dtype),
-        y_con=jnp.zeros(m, dtype),
-        iteration=jnp.zeros((), jnp.int32),
-        stall=jnp.zeros((), jnp.int32),
+    def start(x0):
+        x = into(jnp.asarray(x0, dtype), 8)
+        k, c, inside = k_of(x)
+        return SQPState(
+            x=x,
+            k=k,
+            delta=jnp.asarray(0.05, dtype) / scale,
+            y_sig=jnp.zeros(math.comb(robot.n_joints, failures), dtype),
+            y_con=jnp.zeros(m, dtype),
+            iteration=jnp.zeros((), jnp.int32),
+            stall=jnp.zeros((), jnp.int32),
+            c=c,
+            inside=inside,
+        )
+
+    return start, step, going
+
+
+def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
+    """Maximize K from gridded angles x0 subject to ``constraint``: (x, K, c, feasible).
+
+    ``scale`` is a length of the arm's size (its reach): step sizes and
+    tolerances are relative to it.  Each step is an SQP step: the QP's
+    curvature is the Hessian of the Lagrangian with the previous step's
+    multipliers plus a prox term I / Delta, and Delta adapts (x3 after a
+    step that raises K, /4 after one that does not or when that sum is not
+    positive definite), as in Levenberg-Marquardt.  K never decreases; c
+    (m,) are the constraint's values at the returned x.
+    """
+    start, step, going = sqp_parts(robot, constraint, scale, grid=grid, failures=failures, iterations=iterations)
+    final = jax.lax.while_loop(going, step, start(x0))
+    return final.x, final.k, final.c, final.inside
+
+
+def queued(parts, x0, lo, hi, count, lanes: int):
+    """The SQP over a queue of starts x0 (Q, n_q) with bounds lo, hi (Q, ...), ``lanes`` at a time:
+    (x, K, c, feasible) per start, as :func:`maximize_subject_to` gives them one by one.
+
+    ``parts(lo, hi)`` gives (start, step, going) of :func:`sqp_parts` for one start's bounds.  Only the
+    first ``count`` starts run.  Each lane runs one start until it stops, then takes the next start of
+    the queue, so a start that converges early frees its lane at once and padding costs nothing: a
+    vmapped while loop over a fixed chunk would step every start as long as its slowest one.
+    """
+    size = x0.shape[0]
+
+    def start_at(i):
+        return parts(lo[i], hi[i])[0](x0[i])
+
+    def step_at(state, i):
+        return parts(lo[i], hi[i])[1](state)
+
+    going = jax.vmap(lambda state: parts(lo[0], hi[0])[2](state))
+    shapes = jax.eval_shape(jax.vmap(start_at), jnp.zeros(lanes, jnp.int32))
+    idle = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+    out = (
+        jnp.zeros_like(x0),
+        jnp.zeros(size, shapes.k.dtype),
+        jnp.zeros((size,) + shapes.c.shape[1:], shapes.c.dtype),
+        jnp.zeros(size, bool),
     )
-    final = jax.lax.while_loop(going, step, state)
-    x, k = final.x, final.k
-    _, c, inside = k_of(x)
-    return x, k, c, inside
+
+    def body(carry):
+        state, index, active, taken, out = carry
+        # Free lanes take the next starts of the queue, in lane order.
+        free = ~active
+        new = taken + jnp.cumsum(free, dtype=jnp.int32) - 1
+        load = free & (new < count)
+        fresh = jax.vmap(start_at)(jnp.minimum(new, size - 1))
+        state = jax.tree_util.tree_map(lambda a, b: jnp.where(_lanes(load, a), a, b), fresh, state)
+        index = jnp.where(load, new, index)
+        active = active | load
+        taken = taken + jnp.sum(load, dtype=jnp.int32)
+        run = active & going(state)
+        stepped = jax.vmap(step_at)(state, index)
+        state = jax.tree_util.tree_map(lambda a, b: jnp.where(_lanes(run, a), a, b), stepped, state)
+        # Lanes whose start stopped hand in its result and are free again.
+        done = active & ~going(state)
+        slot = jnp.where(done, index, size)  # out of range: dropped
+        out = tuple(o.at[slot].set(v, mode="drop") for o, v in zip(out, (state.x, state.k, state.c, state.inside)))
+        return state, index, active & ~done, taken, out
+
+    def more(carry):
+        _, _, active, taken, _ = carry
+        return jnp.any(active) | (taken < count)
+
+    lane = jnp.zeros(lanes, jnp.int32)
+    carry = (idle, lane, jnp.zeros(lanes, bool), jnp.zeros((), jnp.int32), out)
+    return jax.lax.while_loop(more, body, carry)[-1]
+
+
+def _lanes(mask, a):
+    """``mask`` (L,) broadcast over the trailing axes of a (L, ...)."""
+    return mask.reshape(mask.shape + (1,) * (a.ndim - 1))
 
 
 def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int):
@@ -292,11 +378,15 @@ def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iteratio
 
 
 @functools.partial(jax.jit, static_argnames=("failures", "iterations"))
-def _maximize(robot, x0, lo2, hi2, scale, *, grid, failures, iterations):
+def _maximize(robot, x0, lo2, hi2, scale, count, *, grid, failures, iterations):
     measures.traced("refine")
-    return jax.vmap(
-        lambda x, lo, hi: maximize_single(robot, x, lo, hi, scale, grid=grid, failures=failures, iterations=iterations)
-    )(x0, lo2, hi2)
+
+    def parts(lo, hi):
+        interval = DistanceInterval(robot, grid, lo, hi, scale)
+        return sqp_parts(robot, interval, scale, grid=grid, failures=failures, iterations=iterations)
+
+    x, k, c, inside = queued(parts, x0, lo2, hi2, count, LANES)
+    return x, k, c[:, 0], inside
 
 
 def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS):
@@ -317,11 +407,11 @@ def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int 
 
 
 def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
-    """A compiled, vmapped ``maximize`` over fixed-size chunks of starts: q (P, n), K (P,), c (P, ...), float64.
+    """A compiled ``maximize`` over fixed-size queues of starts: q (P, n), K (P,), c (P, ...), float64.
 
-    ``maximize(robot, x0, lower, upper, scale, grid=..., **static)`` takes a
-    chunk of gridded starts and their bounds and returns (x, K, c,
-    feasible); K is -inf where the result is not feasible, and the joints
+    ``maximize(robot, x0, lower, upper, scale, count, grid=..., **static)`` takes a
+    queue of gridded starts and their bounds, of which the first ``count`` are real, and returns (x, K, c,
+    feasible) (:func:`queued`); K is -inf where the result is not feasible, and the joints
     the grid does not run over keep its fixed values.
     """
     joints = list(grid.joints)
@@ -329,15 +419,14 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
     if count == 0:  # nothing to refine (every bin empty): empty results, nothing compiled
         q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
         return q, np.zeros(0), np.zeros((0,) + np.shape(lower)[1:])
-    # Fixed-size chunks: one compilation serves every call for this arm, and
-    # a slow start holds up only its own chunk.
-    padded = -(-count // CHUNK) * CHUNK
+    # Fixed-size queues: one compilation serves every call for this arm, and the padding is never run.
+    padded = -(-count // QUEUE) * QUEUE
     pad = lambda a: np.concatenate([a, np.repeat(a[-1:], padded - count, axis=0)])  # noqa: E731
     x0, lo, hi = pad(q0[:, joints]), pad(lower), pad(upper)
     out = []
     with measures.precision(np.float64):
-        for i in range(0, padded, CHUNK):
-            part = slice(i, i + CHUNK)
+        for i in range(0, padded, QUEUE):
+            part = slice(i, i + QUEUE)
             out.append(
                 maximize(
                     measures.structure_only(robot),  # another arm of the same structure reuses the program
@@ -345,6 +434,7 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
                     jnp.asarray(lo[part]),
                     jnp.asarray(hi[part]),
                     jnp.asarray(float(robot.reach())),
+                    jnp.asarray(min(QUEUE, count - i), jnp.int32),
                     grid=JointSpace.of(grid),
                     **static,
                 )
