@@ -2,6 +2,9 @@
 
     python -m benchmarks.cold_start [--quick] [--case NAME ...]
 
+``--quick``: the UR5 position case only, on a 4-point-per-joint grid (the refinement's programs are the
+same, so its compile is the default grid's; a few minutes on 2 quiet cores).
+
 Each case runs in a new process with the persistent compile cache off (``FTWS_COMPILE_CACHE=0``), as a
 new user's first run on a new machine, in a notebook on a cluster node or in CI: ``max_k_curve`` with
 ``refine=True`` (the CLI's default) at the default grid (``--quick``: a small one), then the same for a
@@ -33,6 +36,8 @@ CASES = {
     "Panda position": ("panda_description/urdf/panda.urdf", "panda_link8", "position"),
     "UR5 full pose": ("ur_description/urdf/ur5_robot.urdf", "tool0", "full"),
 }
+
+QUICK = ["UR5 position"]
 
 CHILD = """
 import dataclasses, json, sys, time
@@ -74,14 +79,17 @@ def run_case(urdf: str, tip: str | None, task: str, resolution: int | None) -> d
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a 4-point-per-joint grid (compile time is the same)")
+    parser.add_argument(
+        "--quick", action="store_true", help="UR5 position only, a 4-point-per-joint grid (the same programs compile)"
+    )
     parser.add_argument("--case", action="append", choices=sorted(CASES), help="only these cases (default all)")
     args = parser.parse_args(argv)
-    print(f"{platform.processor() or platform.machine()} x{os.cpu_count()}, {platform.platform()}")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"{platform.processor() or platform.machine()} x{os.cpu_count()}, {platform.platform()}, load average {load}")
     print(f"ftws {ftws.__version__}, jax {jax.__version__}, numpy {np.__version__}, python {platform.python_version()}")
     print("seconds; wall / CPU / of which compiling; the second arm has the first's structure")
     rows = []
-    for name in args.case or list(CASES):
+    for name in args.case or (QUICK if args.quick else list(CASES)):
         urdf, tip, task = CASES[name]
         out = run_case(urdf, tip, task, 4 if args.quick else None)
         for label in ("first", "second"):
@@ -92,6 +100,7 @@ def main(argv=None) -> list[dict]:
             )
             print(f"{name:<16} {label:<7} grid {r['grid']:<12} {stages}")
             rows.append({"case": name, "arm": label, **r})
+    print(f"load average at the end {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return rows
 
 

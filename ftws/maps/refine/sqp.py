@@ -32,8 +32,9 @@ The constraint on the tip is a parameter of the SQP (:class:`Constraint`,
 (:class:`DistanceInterval`), the cells of a map in
 :mod:`ftws.maps.refine.cells`.
 
-Runs in float64, vmapped over starts in fixed-size chunks so that one
-compilation serves every call for an arm.
+Runs in float64 over fixed-size queues of starts (:func:`queued`), so that
+one compilation serves every call for an arm: a fixed number of lanes run
+at once, each taking the next start of the queue when its own stops.
 """
 
 from __future__ import annotations
