@@ -14,6 +14,15 @@ derandomized, so that a landing is never failed by an old bug that a new random 
 hit.  Elsewhere the profile ``dev`` explores new examples on every run; a bug it finds becomes an
 explicit ``@example`` (or a regression test) next to the property.  ``--hypothesis-profile=NAME``
 picks one by name.
+
+XLA compiles the session's programs with LLVM's optimization level 0 (``XLA_FLAGS``
+``--xla_backend_optimization_level=0``, for this process and every process a test starts) unless
+``XLA_FLAGS`` already sets a level: the suite is compile-bound (thousands of small programs, each run
+once on a small grid), and level 0 compiles them in about half the CPU time (tests/test_measures.py's
+Jacobian checks: 59 s of CPU against 29 s).  It changes how fast the compiled code runs; the checks
+are the same: against numpy within tolerances, and bit for bit only between programs compiled alike
+(the device-count runs of tests/test_sharding.py inherit the flag).  Users' processes and benchmarks/
+keep XLA's default level.
 """
 
 import gc
@@ -27,6 +36,8 @@ _SESSION_CACHE = None
 if not os.environ.get("FTWS_COMPILE_CACHE"):
     _SESSION_CACHE = tempfile.mkdtemp(prefix="ftws-test-jax-")
     os.environ["FTWS_COMPILE_CACHE"] = _SESSION_CACHE
+if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 import jax  # noqa: E402
 
@@ -54,6 +65,38 @@ def pytest_report_header(config):
 def pytest_unconfigure(config):
     if _SESSION_CACHE is not None:
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
+
+
+# The files that take longest (pytest --durations of a CI run), longest first: xdist hands whole files
+# to the workers in collection order (``--dist loadfile --no-loadscope-reorder``), so a long file
+# starts early instead of running alone at the end while the other worker idles.  Every other file
+# follows in its usual order.  A guess at order only: a file missing here runs all the same.
+LONGEST_FIRST = (
+    "test_sharding.py",
+    "test_compile_reuse.py",
+    "test_max_k_map.py",
+    "test_measures.py",
+    "test_benchmarks.py",
+    "test_voxels.py",
+    "test_joints.py",
+    "test_examples.py",
+    "test_compile_cache.py",
+    "test_robustness.py",
+    "test_urdf.py",
+    "test_task.py",
+    "test_view.py",
+    "test_cli_map.py",
+    "test_limits.py",
+    "test_measures_m6.py",
+    "test_optimal.py",
+    "test_cli.py",
+    "test_chain.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's own order stays
 
 
 @pytest.fixture(autouse=True, scope="module")
