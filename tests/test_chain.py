@@ -202,6 +202,16 @@ def test_chain_from_dh_has_the_dh_arms_positions_and_jacobians(key):
     assert np.max(np.linalg.norm(ftws.position(arm, q), axis=-1)) <= arm.reach() <= dh.reach() + 1e-12
 
 
+def test_the_panda_chain_keeps_the_limits_and_the_reach():
+    dh = ftws.catalog["franka-panda"].robot
+    arm = chain_from_dh(dh, name="panda-chain")
+    assert arm.limits == dh.limits and math.isclose(arm.reach(), dh.reach(), rel_tol=1e-14)
+    assert arm.name == "panda-chain"
+
+
+# Two 7-joint grid programs (the DH kernel and the chain kernel), compiled for a minute and more; the
+# fast set checks the chain's positions, Jacobians and K against the DH arm's at random points above.
+@pytest.mark.slow
 def test_max_k_curve_of_the_panda_chain_equals_the_dh_arms():
     dh = ftws.catalog["franka-panda"].robot
     arm = chain_from_dh(dh, name="panda-chain")

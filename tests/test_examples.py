@@ -38,9 +38,10 @@ def test_every_example_is_listed():
     assert scripts == set(FIGURES)
 
 
-# Full-pose 7- and 8-joint arms and the planar study: each compiles for minutes in a fresh process, even
-# with --quick, so they run in the slow set (`-m slow`); the planar and 5-joint ones run everywhere.
-SLOW = {"real_arms", "spatial_design", "dextrous_ftws", "design_study"}
+# Full-pose 7- and 8-joint arms, the planar study and the optimal-design search (a minute and more of
+# compiling in a fresh process even with --quick; tests/test_optimal.py checks its search in the
+# fast set): the slow set (`-m slow`); the planar and 5-joint ones run everywhere.
+SLOW = {"real_arms", "spatial_design", "dextrous_ftws", "design_study", "optimal_design"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(FIGURES)])
