@@ -48,9 +48,19 @@ def voxel_of(p, reach, voxels):
     return index, np.min(np.abs(scaled - np.round(scaled)), axis=1)
 
 
-def test_each_voxel_holds_the_brute_force_maximum_over_all_joints():
-    voxels = (4, 4, 5)
-    result = ftws.max_k_voxels(LIMITED, 1, resolution=7, bins=voxels, dtype=F64, chunk_size=300, progress=False)
+# One grid, voxel grid and chunk size for every test of the limited arm (several chunks: 5^4 = 625 points in
+# chunks of 300), so its grid program is compiled once in this file; the grid pass is computed once too.
+SMALL = dict(failures=1, resolution=5, bins=(4, 4, 5), dtype=F64, progress=False, chunk_size=300)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return ftws.max_k_voxels(LIMITED, **SMALL)
+
+
+def test_each_voxel_holds_the_brute_force_maximum_over_all_joints(small):
+    voxels = SMALL["bins"]
+    result = small
     grid = result.grid
     assert grid.joints == (0, 1, 2, 3) and (grid.lower[0], grid.upper[0]) == (-1.0, 2.0) and not grid.periodic[0]
     q = grid_points(grid)
@@ -141,14 +151,6 @@ def test_voxel_refinement_only_raises_and_keeps_tips_in_their_voxels_within_limi
         assert np.all((lo <= q[:, joint]) & (q[:, joint] <= hi)), joint
     assert refined.coarse_max_k is None and "grid_check_cells" not in refined.metadata
     assert "refined" in dict(voxels_summary(refined))
-
-
-SMALL = dict(failures=1, resolution=5, bins=(4, 4, 5), dtype=F64, progress=False)
-
-
-@pytest.fixture(scope="module")
-def small():
-    return ftws.max_k_voxels(LIMITED, **SMALL)
 
 
 def test_voxel_file_round_trip_opens_in_xarray_with_named_dimensions_and_units(tmp_path):
