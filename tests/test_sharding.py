@@ -73,11 +73,6 @@ RUNNER = textwrap.dedent("""
     for kind, fields in (("locked", LOCKED_FIELDS), ("singular", SINGULAR_FIELDS), ("spatial", SPATIAL_FIELDS)):
         for field in fields:
             out[kind + "/" + field] = getattr(results[kind], field)
-    if jax.process_count() == 1:  # the full-pose scan: one device against several (in the same processes)
-        robot = ftws.DH(d=[0.34, 0, 0.4, 0, 0.4, 0, 0.126], a=[0.05] * 7, alpha=[-np.pi / 2, np.pi / 2] * 3 + [0.0],
-                        task="full", length_scale=0.5)
-        full = ftws.max_k_curve(robot, failures=1, resolution=3, bins=10, dtype=np.float64, progress=False)
-        out["meta_full_pose_max_k"] = full.max_k
     np.savez(sys.argv[1], **out)
     if len(sys.argv) > 2:
         jax.distributed.shutdown()
@@ -323,15 +318,47 @@ def test_process_slabs_cover_every_chunk_once(n_chunks, processes):
     assert all(hi - lo <= math.ceil(n_chunks / processes) for lo, hi in slabs)  # balanced
 
 
-def test_full_pose_scans_finish_on_several_cpu_devices(runs):
+FULL_POSE_RUNNER = textwrap.dedent("""
+    import sys, jax, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    import ftws
+    robot = ftws.DH(d=[0.34, 0, 0.4, 0, 0.4, 0, 0.126], a=[0.05] * 7, alpha=[-np.pi / 2, np.pi / 2] * 3 + [0.0],
+                    task="full", length_scale=0.5)
+    full = ftws.max_k_curve(robot, failures=1, resolution=3, bins=10, dtype=np.float64, progress=False)
+    np.savez(sys.argv[1], devices=len(jax.devices()), max_k=full.max_k)
+""")
+
+
+@pytest.mark.slow  # two fresh processes compile a 7-joint full-pose scan (minutes on 2 busy cores)
+def test_full_pose_scans_finish_on_several_cpu_devices(tmp_path):
     """A full-pose scan on two CPU devices finishes and gives the one-device curve.
 
     The full-pose kernel once batched LAPACK SVDs, which deadlocked XLA's CPU runtime on two
-    devices; it is elementwise now (``measures.uses_lapack`` is False) and runs on both.  The
-    one-device and two-device runners compute it (a 7-joint arm, full pose, k = 1)."""
-    one, two = runs["one_device"]["meta_full_pose_max_k"], runs["two_devices"]["meta_full_pose_max_k"]
-    assert np.isfinite(one).sum() > 3
-    np.testing.assert_array_equal(two, one)
+    devices; it is elementwise now (``measures.uses_lapack`` is False) and runs on both.  One
+    process per device count computes it (a 7-joint arm, full pose, k = 1), both at once."""
+    envs = {"one": _env(ftws_devices=1), "two": _env(devices=2)}
+    procs = {
+        label: subprocess.Popen(
+            [sys.executable, "-c", FULL_POSE_RUNNER, str(tmp_path / f"{label}.npz")],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        for label, env in envs.items()
+    }
+    try:
+        logs = {label: p.communicate(timeout=600)[0].decode(errors="replace") for label, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    for label, p in procs.items():
+        assert p.returncode == 0, f"{label}:\n{logs[label][-3000:]}"
+    one, two = (np.load(tmp_path / f"{label}.npz") for label in envs)
+    assert int(one["devices"]) == 1 and int(two["devices"]) == 2
+    assert np.isfinite(one["max_k"]).sum() > 3
+    np.testing.assert_array_equal(two["max_k"], one["max_k"])
 
 
 class _FakeDevice:
