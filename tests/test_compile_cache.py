@@ -6,6 +6,9 @@ import sys
 
 import pytest
 
+# Only the folder choice, no compile: for the tests of which folder is chosen.
+CHOICE_SCRIPT = "import ftws, json; from ftws.kernel import compile_cache; print(json.dumps(compile_cache.CHOICE))"
+
 SCRIPT = """
 import json, sys
 import jax.monitoring
@@ -21,8 +24,8 @@ print(json.dumps({"choice": compile_cache.CHOICE, "hits": hits.count("/jax/compi
 """
 
 
-def run(env):
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=300)
+def run(env, script=SCRIPT):
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     import json
 
@@ -46,25 +49,27 @@ def test_a_second_process_loads_the_compiled_step(env, tmp_path):
     assert second["max_k"] == first["max_k"]  # the same program, the same numbers
 
 
-@pytest.mark.parametrize("value", ["0", "off"])
-def test_it_can_be_switched_off(env, tmp_path, value):
-    env["FTWS_COMPILE_CACHE"] = value
+def test_it_can_be_switched_off(env, tmp_path):
+    env["FTWS_COMPILE_CACHE"] = "0"
     env["XDG_CACHE_HOME"] = str(tmp_path)
-    result = run(env)
+    result = run(env)  # a curve computed: nothing stored, nothing loaded
     assert result["choice"]["compile_cache"] is None and result["hits"] == 0
     assert not (tmp_path / "ftws").exists()
+    for value in ("off", "False", " no "):  # the other spellings, read the same way (no compile needed)
+        env["FTWS_COMPILE_CACHE"] = value
+        assert run(env, CHOICE_SCRIPT)["compile_cache"] is None, value
 
 
 def test_default_is_the_users_cache_folder(env, tmp_path):
     env.pop("FTWS_COMPILE_CACHE", None)
     env["XDG_CACHE_HOME"] = str(tmp_path)
-    assert run(env)["choice"]["compile_cache"] == str(tmp_path / "ftws" / "jax")
+    assert run(env, CHOICE_SCRIPT)["compile_cache"] == str(tmp_path / "ftws" / "jax")
 
 
 def test_the_users_own_jax_setting_is_left_alone(env, tmp_path):
     env.pop("FTWS_COMPILE_CACHE", None)
     env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "mine")
-    choice = run(env)["choice"]
+    choice = run(env, CHOICE_SCRIPT)
     assert choice["compile_cache"] == str(tmp_path / "mine") and "user" in choice["compile_cache_reason"]
 
 
@@ -74,8 +79,7 @@ def test_import_creates_nothing_on_disk(env, tmp_path):
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     (tmp_path / "cache").mkdir()
     env["MPLCONFIGDIR"] = str(tmp_path / "matplotlib")  # matplotlib's own font cache, made by the plot wing
-    code = "import ftws, json; from ftws.kernel import compile_cache; print(json.dumps(compile_cache.CHOICE))"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", CHOICE_SCRIPT], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert str(tmp_path / "cache" / "ftws" / "jax") in out.stdout
     assert list((tmp_path / "cache").iterdir()) == []
@@ -90,8 +94,8 @@ def test_a_read_only_cache_home_switches_the_cache_off(env, tmp_path):
             pytest.skip("running as a user who can write anywhere (root)")
         env.pop("FTWS_COMPILE_CACHE", None)
         env["XDG_CACHE_HOME"] = str(home)
-        result = run(env)
-        assert result["choice"]["compile_cache"] is None and "cannot create" in result["choice"]["compile_cache_reason"]
+        choice = run(env, CHOICE_SCRIPT)
+        assert choice["compile_cache"] is None and "cannot create" in choice["compile_cache_reason"]
     finally:
         home.chmod(0o700)
 

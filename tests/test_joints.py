@@ -41,11 +41,12 @@ def test_the_panda_flange_is_on_joint_7s_axis():
 
 def test_panda_curve_is_the_same_without_joint_7_on_the_grid():
     panda = ftws.catalog["franka-panda"].robot
-    common = dict(failures=1, resolution=6, bins=24, dtype=np.float64, progress=False)
+    # The grid and bins of the next test: the dropped curve's program is compiled once for both.
+    common = dict(failures=1, resolution=4, bins=8, dtype=np.float64, progress=False)
     dropped = ftws.max_k_curve(panda, **common)
     gridded = ftws.max_k_curve(panda, drop_idle=False, **common)
     assert dropped.grid.joints == (1, 2, 3, 4, 5) and gridded.grid.joints == (1, 2, 3, 4, 5, 6)
-    assert dropped.grid.size * 6 == gridded.grid.size
+    assert dropped.grid.size * 4 == gridded.grid.size
     assert np.array_equal(np.isfinite(dropped.max_k), np.isfinite(gridded.max_k))
     ok = np.isfinite(dropped.max_k)
     np.testing.assert_allclose(dropped.max_k[ok], gridded.max_k[ok], rtol=1e-12, atol=1e-14)
