@@ -14,15 +14,6 @@ derandomized, so that a landing is never failed by an old bug that a new random 
 hit.  Elsewhere the profile ``dev`` explores new examples on every run; a bug it finds becomes an
 explicit ``@example`` (or a regression test) next to the property.  ``--hypothesis-profile=NAME``
 picks one by name.
-
-XLA compiles the session's programs with LLVM's optimization level 0 (``XLA_FLAGS``
-``--xla_backend_optimization_level=0``, for this process and every process a test starts) unless
-``XLA_FLAGS`` already sets a level: the suite is compile-bound (thousands of small programs, each run
-once on a small grid), and level 0 compiles them in about half the CPU time (tests/test_measures.py's
-Jacobian checks: 59 s of CPU against 29 s).  It changes how fast the compiled code runs; the checks
-are the same: against numpy within tolerances, and bit for bit only between programs compiled alike
-(the device-count runs of tests/test_sharding.py inherit the flag).  Users' processes and benchmarks/
-keep XLA's default level.
 """
 
 import gc
@@ -36,8 +27,6 @@ _SESSION_CACHE = None
 if not os.environ.get("FTWS_COMPILE_CACHE"):
     _SESSION_CACHE = tempfile.mkdtemp(prefix="ftws-test-jax-")
     os.environ["FTWS_COMPILE_CACHE"] = _SESSION_CACHE
-if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 import jax  # noqa: E402
 
