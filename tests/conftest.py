@@ -56,6 +56,38 @@ def pytest_unconfigure(config):
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
+# The files that take longest (pytest --durations of a CI run), longest first: xdist hands whole files
+# to the workers in collection order (``--dist loadfile --no-loadscope-reorder``), so a long file
+# starts early instead of running alone at the end while the other worker idles.  Every other file
+# follows in its usual order.  A guess at order only: a file missing here runs all the same.
+LONGEST_FIRST = (
+    "test_sharding.py",
+    "test_compile_reuse.py",
+    "test_max_k_map.py",
+    "test_measures.py",
+    "test_benchmarks.py",
+    "test_voxels.py",
+    "test_joints.py",
+    "test_examples.py",
+    "test_compile_cache.py",
+    "test_robustness.py",
+    "test_urdf.py",
+    "test_task.py",
+    "test_view.py",
+    "test_cli_map.py",
+    "test_limits.py",
+    "test_measures_m6.py",
+    "test_optimal.py",
+    "test_cli.py",
+    "test_chain.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's own order stays
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
     """Drop JAX's compiled programs after each test module.
