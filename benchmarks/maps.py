@@ -60,7 +60,21 @@ class MapCase:
 
 
 MAPS = [
-    MapCase("locked_joint_ftws planar 3R k=1", 1 << 17, 1 << 11, 1 << 12, "numpy reach terms per lock, min over locks"),
+    MapCase(
+        "locked_joint_ftws planar 3R k=1",
+        1 << 17,
+        1 << 11,
+        1 << 12,
+        "numpy reach terms per lock and radius, min over locks: the definition, which ftws no longer evaluates",
+    ),
+    MapCase(
+        "locked_joint_ftws planar 3R k=1 (envelope)",
+        1 << 17,
+        1 << 11,
+        1 << 17,
+        "numpy reach terms per lock, np.maximum.at / np.minimum.at into radius buckets, running extremes: "
+        "the lower envelope ftws evaluates",
+    ),
     MapCase("singular_image pk1996-5dof", 32, 12, 1 << 15, "numpy FK + SVD of J, np.minimum.at into (rho, z)"),
     MapCase(
         "spatial_ftws pk1996-5dof",
@@ -229,8 +243,9 @@ def _rho_z_cells(p, reach, cells):
     return i * cells[1] + j
 
 
-def _numpy_locked(grid, count, dtype):
-    """Per failure set the smallest outer / inner / hole reach terms over the first ``count`` locks."""
+def _numpy_locked(grid, count, dtype, envelope=False):
+    """Per failure set the smallest outer / inner reach terms and per based set the hole margins (C1, R)
+    over the first ``count`` locks: per lock and radius, or (``envelope``) along the lower envelope."""
     lengths = np.asarray(PLANAR_3R.lengths, dtype)
     radii = np.linspace(0.0, float(lengths.sum()), 1024, dtype=dtype)
     failed, member = locked.segment_structure(3, 1)
@@ -245,14 +260,28 @@ def _numpy_locked(grid, count, dtype):
     base, moving = seg[..., 0], seg[..., 1:]
     rho_max = moving.sum(-1)
     rho_min = np.maximum(0.0, 2 * moving.max(-1) - rho_max)
-    hole = np.abs(radii - base[:, based, None]) - rho_min[:, based, None]
-    return (rho_max - base).min(0), (-rho_min).min(0), hole.min(0)
+    if not envelope:
+        hole = (np.abs(radii - base[:, based, None]) - rho_min[:, based, None]).min(0)
+        return (rho_max - base).min(0), (-rho_min).min(0), hole
+    # |r - L_0| - rho_min is r - (L_0 + rho_min) for the radii r >= L_0 and (L_0 - rho_min) - r below:
+    # the largest L_0 + rho_min per bucket of radii, then a running maximum up the radii (and the
+    # smallest L_0 - rho_min, then a running minimum down them).
+    l0, hole_min = base[:, based], rho_min[:, based]
+    bucket = np.searchsorted(radii, l0, side="left") + (radii.size + 1) * np.arange(based.size)
+    near = np.full(based.size * (radii.size + 1), -np.inf)
+    far = np.full(based.size * (radii.size + 1), np.inf)
+    np.maximum.at(near, bucket.ravel(), (l0 + hole_min).ravel())
+    np.minimum.at(far, bucket.ravel(), (l0 - hole_min).ravel())
+    near = np.maximum.accumulate(near.reshape(based.size, -1), axis=1)
+    far = np.minimum.accumulate(far.reshape(based.size, -1)[:, ::-1], axis=1)[:, ::-1]
+    hole = np.minimum(radii - near[:, :-1], far[:, 1:] - radii)
+    return (rho_max - base).min(0), (-rho_min).min(0), hole
 
 
 def numpy_map(name: str, grid, count: int, chunk: int = 1 << 13, dtype=DTYPE):
     """The numpy pipeline of map ``name`` on the grid's first ``count`` points."""
     if name.startswith("locked"):
-        return _numpy_locked(grid, count, dtype)
+        return _numpy_locked(grid, count, dtype, envelope="envelope" in name)
     robot = _robot(name)
     reach = robot.reach()
     if "full-pose" in name:

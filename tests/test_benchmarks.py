@@ -109,8 +109,9 @@ def test_each_map_pipeline_does_the_work_of_its_map(case):
         lengths = np.asarray(maps.PLANAR_3R.lengths)
         radii = np.linspace(0.0, lengths.sum(), 1024)  # the radii numpy_map folds over
         state = locked.scan_locks(lengths, radii, grid, 16, np.float64, False)
-        for value, key in zip(got, ("outer", "inner", "hole")):
-            np.testing.assert_allclose(value, state[key], rtol=1e-12, atol=1e-12)
+        hole, _ = locked.hole_from_state(state, radii)
+        for value, expected in zip(got, (state["outer"], state["inner"], hole)):
+            np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-12)
         return
     if case.name.startswith("spatial"):
         np.testing.assert_array_equal(got.reshape(result.reachable.shape), result.reachable)

@@ -267,6 +267,53 @@ def test_brute_force_reachability(lengths, k):
         assert gap == pytest.approx(-g[i], abs=1e-6)
 
 
+# ------------------------------------- the envelope against brute force
+def brute_force_margins(lengths, k, lock_resolution, radii):
+    """The margin min over locks of min(rho_max - L_0 - r, |r - L_0| - rho_min) (C, R), per lock and radius.
+
+    The definition written out in numpy: every failure set, every lock of the grid, every radius,
+    the reduced arm's segments from its links' directions (complex exponentials of the cumulative
+    angles), no envelope.  Also returns a function giving the margins (C, R) at given locks (C, R, k).
+    """
+    a = np.asarray(lengths, dtype=np.float64)
+    n = a.size
+    sets = ftws.failure_sets(n, k)
+    angles = -np.pi + 2 * np.pi * np.arange(lock_resolution) / lock_resolution
+    grid = np.stack(np.meshgrid(*[angles] * k, indexing="ij"), axis=-1).reshape(-1, k)  # (L, k)
+
+    def terms(failed, locks):  # locks (..., k) -> L_0, rho_max, rho_min (...)
+        theta = np.zeros(locks.shape[:-1] + (n,))
+        theta[..., list(failed)] = locks
+        links = a * np.exp(1j * np.cumsum(theta, axis=-1))
+        free = [j for j in range(n) if j not in failed]
+        bounds = free + [n]
+        base = np.abs(links[..., : free[0]].sum(axis=-1))
+        moving = np.stack([np.abs(links[..., lo:hi].sum(axis=-1)) for lo, hi in zip(bounds[:-1], bounds[1:])], -1)
+        rho_max = moving.sum(axis=-1)
+        return base, rho_max, np.maximum(0.0, 2 * moving.max(axis=-1) - rho_max)
+
+    def margins(failed, locks, r):
+        base, rho_max, rho_min = terms(failed, locks)
+        return np.minimum(rho_max - base - r, np.abs(r - base) - rho_min)
+
+    brute = np.stack([margins(f, grid[:, None, :], radii[None, :]).min(axis=0) for f in sets])
+    at_locks = lambda locks: np.stack([margins(f, locks[c], radii) for c, f in enumerate(sets)])  # noqa: E731
+    return brute, at_locks
+
+
+@pytest.mark.parametrize("lengths, k", random_arms(4, seed=11) + [((0.65, 0.407, 0.393, 0.91, 0.381, 0.3), 2)])
+def test_envelope_matches_brute_force_margins(lengths, k):
+    """The margins, minimized along the locks' lower envelope, equal the brute-force minimum per lock and radius.
+
+    Equal to rounding (the envelope subtracts r from L_0 + rho_min where the definition subtracts rho_min
+    from |r - L_0|); the binding locks attain the margin (on a tie, any lock attaining it may be kept).
+    """
+    result = ftws_of(lengths, k)
+    brute, at_locks = brute_force_margins(lengths, k, LOCKS[k], result.radii)
+    np.testing.assert_allclose(result.margin, brute, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(at_locks(result.binding_locks), brute, atol=1e-12, rtol=0)
+
+
 # ---------------------------------------------------------- mechanics
 def test_chunk_size_does_not_change_the_result():
     a = ftws_of((1.0, 0.9, 0.8, 0.7, 0.6), 2)

@@ -63,8 +63,8 @@ from ftws.results.kinds import obtained
 from ftws.results.locked import LockedJointFTWS
 from ftws.validation import as_count, check_result_size
 
-# Elements of the (chunk, failure sets, radii) margin block evaluated at once.
-_BLOCK = 1 << 21
+# Segment lengths (chunk x failure sets x segments) of a default chunk.
+_BLOCK = 1 << 18
 
 
 # ------------------------------------------------------------ structure
@@ -90,31 +90,69 @@ def segment_structure(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
     return failed, member
 
 
-def segment_lengths_single(lengths, locks, failed, member):
-    """Segment lengths (C, n + 1) of every failure set with its joints locked at ``locks`` (k,)."""
-    n_sets, n = member.shape[0], member.shape[2]
-    relative = jnp.zeros((n_sets, n), locks.dtype).at[jnp.arange(n_sets)[:, None], failed].set(locks[None, :])
-    psi = jnp.cumsum(relative, axis=1)
-    links = lengths[None, :, None] * jnp.stack([jnp.cos(psi), jnp.sin(psi)], axis=-1)  # (C, n, 2)
-    segments = jnp.einsum("csl,cld->csd", jnp.asarray(member, locks.dtype), links)
-    out = jnp.linalg.norm(segments, axis=-1)
-    assert out.shape == (n_sets, n + 1), out.shape
+def _segments(lengths, locks, failed, member) -> list[list]:
+    """Per failure set, its n + 1 segment lengths (scalars, zero for an empty segment) at ``locks`` (k,).
+
+    ``failed`` and ``member`` are the static structure (numpy) of :func:`segment_structure`.  Failure
+    sets list their joints in increasing order, so link l's cumulative locked angle is the sum of
+    the first m locks, m the number of failed joints up to l: every link points along one of k + 1
+    directions, and a lock costs k sines and cosines whatever the number of sets.  The segments are
+    sums over their links written out from the structure, and kept as scalars: XLA's CPU gathers,
+    dots and reductions over tiny axes are slow, where sums of products fuse into one loop.
+    """
+    failed, member = np.asarray(failed), np.asarray(member)
+    n = member.shape[2]
+    angles = jnp.cumsum(locks)
+    cos = [jnp.ones((), locks.dtype)] + [jnp.cos(angles[i]) for i in range(failed.shape[1])]
+    sin = [jnp.zeros((), locks.dtype)] + [jnp.sin(angles[i]) for i in range(failed.shape[1])]
+    out = []
+    for fs, rows in zip(failed, member):
+        before = np.sum(fs[None, :] <= np.arange(n)[:, None], axis=1)  # (n,): the locks turning link l
+        row = []
+        for links in (np.flatnonzero(r) for r in rows):
+            x = sum((lengths[i] * cos[before[i]] for i in links), jnp.zeros((), locks.dtype))
+            y = sum((lengths[i] * sin[before[i]] for i in links), jnp.zeros((), locks.dtype))
+            row.append(jnp.sqrt(x * x + y * y) if links.size else x)
+        out.append(row)
     return out
 
 
-def reach_terms_single(lengths, locks, radii, failed, member, based):
-    """What bounds the reduced arms' reach at one lock (module doc).
+def segment_lengths_single(lengths, locks, failed, member):
+    """Segment lengths (C, n + 1) of every failure set with its joints locked at ``locks`` (k,).
 
-    (rho_max - L_0 (C,), rho_min (C,), |r - L_0| - rho_min (C1, R)): the
-    last only for the C1 failure sets ``based`` that lock joint 1; for the
-    others L_0 = 0 and the reachable set is the annulus [rho_min, rho_max].
+    ``failed`` (C, k) and ``member`` (C, n + 1, n): the structure of :func:`segment_structure`.
     """
-    seg = segment_lengths_single(lengths, locks, failed, member)
-    base, moving = seg[:, 0], seg[:, 1:]
-    rho_max = jnp.sum(moving, axis=1)
-    rho_min = jnp.maximum(0.0, 2 * jnp.max(moving, axis=1) - rho_max)
-    hole = jnp.abs(radii[None, :] - base[based, None]) - rho_min[based, None]
-    return rho_max - base, rho_min, hole
+    return jnp.stack([jnp.stack(row) for row in _segments(lengths, locks, failed, member)])
+
+
+def _reach(row):
+    """(L_0, rho_max, rho_min) of one failure set from its segment lengths (module doc)."""
+    base, moving = row[0], row[1:]
+    rho_max = sum(moving[1:], moving[0])
+    longest = functools.reduce(jnp.maximum, moving[1:], moving[0])
+    return base, rho_max, jnp.maximum(0.0, 2 * longest - rho_max)
+
+
+def reach_terms_single(lengths, locks, radii, failed, member, based):
+    """What bounds the reduced arms' reach at one lock, with no radius factor (module doc).
+
+    (rho_max - L_0 (C,), rho_min (C,), and for the C1 failure sets ``based``
+    that lock joint 1: the bucket b (C1,), the number of ``radii`` (sorted)
+    below L_0, and L_0 + rho_min, L_0 - rho_min (C1,)).  For the other sets
+    L_0 = 0 and the reachable set is the annulus [rho_min, rho_max].  A based
+    set's term |r - L_0| - rho_min is r - (L_0 + rho_min) at the radii r >= L_0
+    (indices >= b) and (L_0 - rho_min) - r below: so its minimum over locks at
+    radius j is a maximum of L_0 + rho_min over buckets <= j and a minimum of
+    L_0 - rho_min over buckets > j (:func:`hole_from_state`), and a lock costs
+    a search among the radii, not one term per radius.
+    """
+    terms = [_reach(row) for row in _segments(lengths, locks, failed, member)]
+    outer = jnp.stack([rho_max - base for base, rho_max, _ in terms])
+    inner = jnp.stack([rho_min for _, _, rho_min in terms])
+    l0 = jnp.stack([terms[c][0] for c in based])
+    hole_min = jnp.stack([terms[c][2] for c in based])
+    bucket = jnp.searchsorted(radii, l0, side="left").astype(jnp.int32)
+    return outer, inner, bucket, l0 + hole_min, l0 - hole_min
 
 
 def based_sets(n: int, k: int) -> np.ndarray:
@@ -125,37 +163,47 @@ def based_sets(n: int, k: int) -> np.ndarray:
 def _lock_kernel(replicated, chunk):
     """The reach terms of every failure set at every lock of a chunk (a kernel of :func:`ftws.kernel.engine.scan`).
 
-    Every lock reaches every bin (failure set, or failure set and radius):
-    the carry keeps, per bin, the smallest term and the lock attaining it.
+    Every lock reaches every failure set's outer and inner bin, and one
+    bucket (among the radii) of each set that locks joint 1: the carry keeps,
+    per bin, the extreme term and the lock attaining it.
     """
     lengths, radii = replicated
     n, k = lengths.shape[0], len(chunk.grid.joints)
     failed, member = segment_structure(n, k)
     based = based_sets(n, k)
     locks = chunk.points(radii.dtype)  # (chunk, k)
-    outer, inner, hole = jax.vmap(lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based))(locks)
-    assert hole.shape == chunk.shape + (based.size, radii.shape[0]), hole.shape
+    outer, inner, bucket, near, far = jax.vmap(
+        lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based)
+    )(locks)
+    assert bucket.shape == chunk.shape + (based.size,), bucket.shape
+    bins = bucket + (radii.shape[0] + 1) * jnp.arange(based.size, dtype=jnp.int32)  # flat (set, bucket)
     at = lambda point: chunk.points_at(point, radii.dtype)
     return {
         "outer": engine.Contribution(outer, payload=at),
         # The annulus' inner radius is the largest rho_min: a minimum of -rho_min.
         "inner": engine.Contribution(-inner, payload=at),
-        "hole": engine.Contribution(hole, payload=at),
+        "near": engine.Contribution(near, bins=bins, payload=at),
+        "far": engine.Contribution(far, bins=bins, payload=at),
     }
 
 
 def scan_locks(lengths, radii, grid: JointGrid, chunk_size: int, dtype, progress: bool) -> dict:
-    """Stream the lock grid: per failure set the smallest reach terms and their locks.
+    """Stream the lock grid: per failure set the extreme reach terms and their locks.
 
-    The carry is three per-bin minima with their locks, the state :func:`margins_from_state` reads.
+    ``radii`` sorted.  The carry is per set the smallest rho_max - L_0 and
+    -rho_min, and per set that locks joint 1 and bucket the largest
+    L_0 + rho_min and smallest L_0 - rho_min (:func:`reach_terms_single`),
+    each with its lock: the state :func:`margins_from_state` reads.
     """
     n, k = lengths.size, len(grid.joints)
     n_sets, n_based = math.comb(n, k), math.comb(n - 1, k - 1)
     dtype = np.dtype(dtype)
+    buckets = (n_based, radii.size + 1)
     folds = {
         "outer": engine.Min((n_sets,), dtype, payload=(k,)),
         "inner": engine.Min((n_sets,), dtype, payload=(k,)),
-        "hole": engine.Min((n_based, radii.size), dtype, payload=(k,)),
+        "near": engine.Max(buckets, dtype, payload=(k,)),
+        "far": engine.Min(buckets, dtype, payload=(k,)),
     }
     out = engine.scan(
         _lock_kernel,
@@ -163,7 +211,7 @@ def scan_locks(lengths, radii, grid: JointGrid, chunk_size: int, dtype, progress
         grid,
         chunk_size,
         (np.asarray(lengths, dtype), np.asarray(radii, dtype)),
-        cost=n_sets + n_based * radii.size,
+        cost=2 * n_sets + 2 * n_based,
         progress=progress,
         desc=f"FTWS k={k}",
         name="lock_step",
@@ -174,20 +222,67 @@ def scan_locks(lengths, radii, grid: JointGrid, chunk_size: int, dtype, progress
     return state
 
 
+def _running(values, locks, better, initial):
+    """Running extremes of ``values`` (C, B) along the buckets and the locks (C, B, k) attaining them.
+
+    ``better`` is np.maximum or np.minimum; a later bucket wins only when strictly better, so ties keep
+    the earlier lock.
+    """
+    best = better.accumulate(values, axis=1)
+    before = np.concatenate([np.full(values[:, :1].shape, initial), best[:, :-1]], axis=1)
+    improved = (values > before) if better is np.maximum else (values < before)
+    where = np.maximum.accumulate(np.where(improved, np.arange(values.shape[1]), 0), axis=1)
+    return best, np.take_along_axis(locks, where[..., None], axis=1)
+
+
+def hole_from_state(state, radii):
+    """min over locks of |r - L_0| - rho_min (C1, R) at ``radii`` (R,), sorted, and the locks (C1, R, k) attaining it.
+
+    At radius j the locks with L_0 <= r_j are those of buckets <= j and give r_j - (L_0 + rho_min), the
+    others r_j's distance below L_0 minus rho_min: a running maximum from the first bucket and a running
+    minimum from the last (:func:`reach_terms_single`).
+    """
+    near = np.asarray(state["near"], dtype=np.float64)
+    far = np.asarray(state["far"], dtype=np.float64)
+    near_best, near_locks = _running(near, state["near_locks"], np.maximum, -np.inf)
+    far_best, far_locks = _running(far[:, ::-1], state["far_locks"][:, ::-1], np.minimum, np.inf)
+    far_best, far_locks = far_best[:, ::-1], far_locks[:, ::-1]  # over buckets >= j
+    r = np.asarray(radii, dtype=np.float64)[None, :]
+    below = r - near_best[:, :-1]  # locks with L_0 <= r_j: buckets 0 .. j
+    above = far_best[:, 1:] - r  # L_0 > r_j: buckets j + 1 .. R
+    use_below = below <= above
+    hole = np.where(use_below, below, above)
+    locks = np.where(use_below[..., None], near_locks[:, :-1], far_locks[:, 1:])
+    return hole, locks
+
+
 def margins_from_state(state, radii, n, k):
     """The signed margin (C, R) of each failure set at each radius, and the locks (C, R, k) attaining it."""
+    hole, hole_locks = hole_from_state(state, radii)
     state = {key: np.asarray(value, dtype=np.float64) for key, value in state.items()}
     n_sets, based = math.comb(n, k), based_sets(n, k)
     r = radii[None, :]
     outer = state["outer"][:, None] - r
     inner = r + state["inner"][:, None]  # r - max rho_min
     inner_locks = np.broadcast_to(state["inner_locks"][:, None, :], (n_sets, radii.size, k)).copy()
-    inner[based] = state["hole"]
-    inner_locks[based] = state["hole_locks"]
+    inner[based] = hole
+    inner_locks[based] = hole_locks
     use_outer = outer <= inner
     margin = np.where(use_outer, outer, inner)
     locks = np.where(use_outer[..., None], state["outer_locks"][:, None, :], inner_locks)
     return margin, locks
+
+
+def set_segment_lengths_single(lengths, locks, failed, member):
+    """The segment lengths (n + 1,) of one failure set (failed (k,), member (n + 1, n), traced) at ``locks`` (k,).
+
+    The same lengths as :func:`segment_lengths_single`, from a structure that may be traced (the
+    refinement maps over the failure sets): the lock angles scattered onto the joints and summed.
+    """
+    n = member.shape[1]
+    psi = jnp.cumsum(jnp.zeros((n,), locks.dtype).at[failed].set(locks))
+    links = lengths[:, None] * jnp.stack([jnp.cos(psi), jnp.sin(psi)], axis=-1)  # (n, 2)
+    return jnp.linalg.norm(jnp.asarray(member, locks.dtype) @ links, axis=-1)
 
 
 def set_margin_single(lengths, locks, r, failed, member):
@@ -195,7 +290,7 @@ def set_margin_single(lengths, locks, r, failed, member):
 
     min(rho_max - L_0 - r, |r - L_0| - rho_min), with L_0 = 0 when joint 1 is free (module doc).
     """
-    seg = segment_lengths_single(lengths, locks, failed[None], member[None])[0]
+    seg = set_segment_lengths_single(lengths, locks, failed, member)
     base, moving = seg[0], seg[1:]
     rho_max = jnp.sum(moving)
     rho_min = jnp.maximum(0.0, 2 * jnp.max(moving) - rho_max)
@@ -366,11 +461,14 @@ def locked_joint_ftws(
     regular grid of ``lock_resolution`` values each on [-pi, pi) (an integer
     >= 2; default :func:`default_lock_resolution`: 1440, 240, 48, 24 for
     k = 1, 2, 3, 4+), streamed in chunks of ``chunk_size`` locks (default: a
-    block of about 2**21 margins).  For each lock the reduced arm's
-    reachable set, in closed form, gives a signed margin at ``radii``
-    (integer >= 2, default 1024) uniform distances on [0, reach] plus every
-    critical value |a_1 +- ... +- a_n| and closure value.  The minimum over
-    all locks and failure sets gives the FTWS (a superset of the exact one by
+    power of two, about 2**18 segment lengths a chunk).  For each lock the
+    reduced arm's reachable set, in closed form, gives a signed margin at
+    ``radii`` (integer >= 2, default 1024) uniform distances on [0, reach]
+    plus every critical value |a_1 +- ... +- a_n| and closure value.  The
+    minimum over all locks and failure sets (taken along the lower envelope
+    of the locks' terms, so a lock costs no work per radius; the margins
+    agree with a brute-force minimum per lock and radius to a few rounding
+    errors of the reach) gives the FTWS (a superset of the exact one by
     the grid's error), whose boundaries are snapped to those values
     (``boundary_kind`` says which).  The snap window (in length units) is
     ``tol`` (a number >= 0) or by default the radial step plus the lock
@@ -481,9 +579,8 @@ def _compute(robot, k, resolution, n_radii, snap_tol, dtype, chunk_size, progres
     pad = np.full(max(slots - critical.size - closure.size, 0), reach)
     radii = np.sort(np.concatenate([np.linspace(0.0, reach, n_radii), critical, closure, pad]))
     grid = _lock_grid(k, resolution)
-    n_based = math.comb(n - 1, k - 1)
     if chunk_size is None:
-        chunk_size = max(1, _BLOCK // (n_based * radii.size))
+        chunk_size = 1 << max(0, (_BLOCK // (math.comb(n, k) * (n + 1))).bit_length() - 1)
     chunk_size = int(min(chunk_size, grid.size))
     start = time.perf_counter()
     with measures.precision(dtype):
