@@ -3,7 +3,8 @@
     python -m benchmarks.maps [--quick] [--out results] [--only NAME ...]
 
 For each map, a fresh process (``--probe NAME``) runs the public ftws call twice (the first compiles)
-and reports the second call's rate and the process's resident-set high-water mark; it also counts, with
+and reports the second call's rate (CPU seconds, as the numpy side: on a shared machine the wall clock
+counts the other work too) and the process's resident-set high-water mark; it also counts, with
 XLA's cost analysis, the flops of the map's per-configuration kernel (kinematics, reduced-Jacobian
 singular values, cell index), which against the machine's measured float32 FMA rate gives a roofline
 fraction. The parent then times a numpy pipeline on a prefix of the same grid, in grid order: numpy
@@ -209,9 +210,9 @@ def probe(name: str, resolution: int) -> dict:
     start = time.perf_counter()
     _, grid, configs = run_map(name, resolution)
     first = time.perf_counter() - start
-    start = time.perf_counter()
+    start = time.process_time()  # CPU seconds: on a shared machine the wall clock counts the other work too
     run_map(name, resolution)
-    seconds = time.perf_counter() - start
+    seconds = time.process_time() - start
     return {
         "map": name,
         "resolution": resolution,
@@ -339,13 +340,13 @@ def numpy_map(name: str, grid, count: int, chunk: int = 1 << 13, dtype=DTYPE):
 
 
 def time_numpy(name: str, grid, count: int, budget: float) -> float:
-    """Best seconds of the numpy pipeline on ``count`` grid points (one warm-up, then within ``budget``)."""
+    """Best CPU seconds of the numpy pipeline on ``count`` grid points (one warm-up, then within ``budget``)."""
     numpy_map(name, grid, count)
     best, spent = math.inf, 0.0
     while spent < budget or best == math.inf:
-        start = time.perf_counter()
+        start = time.process_time()
         numpy_map(name, grid, count)
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         best, spent = min(best, elapsed), spent + elapsed
     return best
 
@@ -359,7 +360,8 @@ def markdown(results) -> str:
     env = results["environment"]
     lines = [
         f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores, **shared with other work**: rates are "
-        f"noisy, ratios less so), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
+        f"noisy, ratios less so; CPU seconds of each side, time.process_time; load average "
+        f"{results.get('load', '?')}), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
         f"mode {'quick' if results['quick'] else 'full'}; float32; one CPU device; machine f32 FMA rate "
         f"{results['fma_flops'] / 1e9:.1f} GFLOP/s (one device).",
         "",
@@ -392,7 +394,8 @@ def main(argv=None) -> dict:
         print(json.dumps(out))
         return out
     env = environment()
-    results = {"environment": env, "quick": args.quick, "fma_flops": fma_rate(), "maps": []}
+    load = " / ".join(f"{x:.1f}" for x in os.getloadavg())  # the machine's other work, 1 / 5 / 15 minutes
+    results = {"environment": env, "quick": args.quick, "fma_flops": fma_rate(), "maps": [], "load": load}
     print(f"ftws map benchmarks ({'quick' if args.quick else 'full'}), {env['date']}", flush=True)
     print(f"{env['cpu']} x{env['cpu_count']}, {env['platform']}", flush=True)
     print(f"python {env['python']}, numpy {env['numpy']}, jax {env['jax']}, ftws {env['ftws']}", flush=True)

@@ -12,6 +12,11 @@ size in a fresh process), the chunk-size lever and a two-device run.
 Writes ``OUT/benchmarks.json``, ``OUT/benchmarks.md`` and
 ``OUT/benchmarks.png``.  Ratios are reported, never asserted: ``--quick``
 (under a minute) is what CI runs.
+
+The in-process comparisons are per core and in CPU seconds: ftws runs on one CPU device
+(``FTWS_CPU_DEVICES=1`` unless set), as numpy's batched SVD runs on one core, and each side is
+timed by ``time.process_time``.  The fresh-process sections (scaling, chunk lever, devices) are
+wall seconds of the ftws call alone.
 """
 
 from __future__ import annotations
@@ -28,6 +33,11 @@ from pathlib import Path
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+# The in-process comparisons are per core: numpy's batched LAPACK (the baselines) runs on one
+# core, so ftws gets one CPU device here (unless the caller chose); the devices section measures
+# two devices in fresh processes.  Read when ftws is imported, below.
+os.environ.setdefault("FTWS_CPU_DEVICES", "1")
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
@@ -72,13 +82,17 @@ def environment() -> dict:
 
 
 def best_time(fn, budget: float, max_repeats: int = 50) -> float:
-    """Best wall time of fn() over repeats that fit in ``budget`` seconds (after one warm-up call)."""
+    """Best CPU time of fn() over repeats that fit in ``budget`` CPU seconds (after one warm-up call).
+
+    CPU seconds of this process (``time.process_time``), not wall seconds: on a shared machine the
+    wall clock also counts the other work, and both sides run on one core (module doc).
+    """
     fn()
     best, spent, repeats = float("inf"), 0.0, 0
     while repeats < max_repeats and (repeats < 2 or spent < budget):
-        start = time.perf_counter()
+        start = time.process_time()
         fn()
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         best, spent, repeats = min(best, elapsed), spent + elapsed, repeats + 1
     return best
 
@@ -144,9 +158,9 @@ def curve_case(case, dtype, quick: bool) -> dict:
     first = time.perf_counter() - start
     repeats = [first]
     for _ in range(1 if quick else 2):
-        start = time.perf_counter()
+        start = time.process_time()  # CPU seconds, as the baselines (best_time)
         curve = ftws.max_k_curve(case.robot, k, resolution=resolution, bins=bins, dtype=dtype, progress=False)
-        repeats.append(time.perf_counter() - start)
+        repeats.append(time.process_time() - start)
     points = curve.grid.size
     grid = curve.grid
     rates = {"ftws": points / min(repeats[1:])}
@@ -246,7 +260,8 @@ def markdown(results) -> str:
     lines = [
         f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores), {env['platform']}; "
         f"jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; mode "
-        f"{'quick' if results['quick'] else 'full'}.",
+        f"{'quick' if results['quick'] else 'full'}; in-process comparisons on {len(env['devices'])} ftws "
+        f"device(s), in CPU seconds (time.process_time), each side on one core.",
         "",
     ]
     baselines = ("numpy_svd", "numpy_closed_form", "jax_vmap_svd")

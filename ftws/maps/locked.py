@@ -151,7 +151,7 @@ def reach_terms_single(lengths, locks, radii, failed, member, based):
     inner = jnp.stack([rho_min for _, _, rho_min in terms])
     l0 = jnp.stack([terms[c][0] for c in based])
     hole_min = jnp.stack([terms[c][2] for c in based])
-    bucket = jnp.searchsorted(radii, l0, side="left").astype(jnp.int32)
+    bucket = jnp.searchsorted(radii, l0, side="left", method="scan_unrolled").astype(jnp.int32)
     return outer, inner, bucket, l0 + hole_min, l0 - hole_min
 
 
