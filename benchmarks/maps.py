@@ -3,7 +3,8 @@
     python -m benchmarks.maps [--quick] [--out results] [--only NAME ...]
 
 For each map, a fresh process (``--probe NAME``) runs the public ftws call twice (the first compiles)
-and reports the second call's rate and the process's resident-set high-water mark; it also counts, with
+and reports the second call's rate (CPU seconds, as the numpy side: on a shared machine the wall clock
+counts the other work too) and the process's resident-set high-water mark; it also counts, with
 XLA's cost analysis, the flops of the map's per-configuration kernel (kinematics, reduced-Jacobian
 singular values, cell index), which against the machine's measured float32 FMA rate gives a roofline
 fraction. The parent then times a numpy pipeline on a prefix of the same grid, in grid order: numpy
@@ -60,7 +61,21 @@ class MapCase:
 
 
 MAPS = [
-    MapCase("locked_joint_ftws planar 3R k=1", 1 << 17, 1 << 11, 1 << 12, "numpy reach terms per lock, min over locks"),
+    MapCase(
+        "locked_joint_ftws planar 3R k=1",
+        1 << 17,
+        1 << 11,
+        1 << 12,
+        "numpy reach terms per lock and radius, min over locks: the definition, which ftws no longer evaluates",
+    ),
+    MapCase(
+        "locked_joint_ftws planar 3R k=1 (envelope)",
+        1 << 17,
+        1 << 11,
+        1 << 17,
+        "numpy reach terms per lock, np.maximum.at / np.minimum.at into radius buckets, running extremes: "
+        "the lower envelope ftws evaluates",
+    ),
     MapCase("singular_image pk1996-5dof", 32, 12, 1 << 15, "numpy FK + SVD of J, np.minimum.at into (rho, z)"),
     MapCase(
         "spatial_ftws pk1996-5dof",
@@ -195,9 +210,9 @@ def probe(name: str, resolution: int) -> dict:
     start = time.perf_counter()
     _, grid, configs = run_map(name, resolution)
     first = time.perf_counter() - start
-    start = time.perf_counter()
+    start = time.process_time()  # CPU seconds: on a shared machine the wall clock counts the other work too
     run_map(name, resolution)
-    seconds = time.perf_counter() - start
+    seconds = time.process_time() - start
     return {
         "map": name,
         "resolution": resolution,
@@ -229,8 +244,9 @@ def _rho_z_cells(p, reach, cells):
     return i * cells[1] + j
 
 
-def _numpy_locked(grid, count, dtype):
-    """Per failure set the smallest outer / inner / hole reach terms over the first ``count`` locks."""
+def _numpy_locked(grid, count, dtype, envelope=False):
+    """Per failure set the smallest outer / inner reach terms and per based set the hole margins (C1, R)
+    over the first ``count`` locks: per lock and radius, or (``envelope``) along the lower envelope."""
     lengths = np.asarray(PLANAR_3R.lengths, dtype)
     radii = np.linspace(0.0, float(lengths.sum()), 1024, dtype=dtype)
     failed, member = locked.segment_structure(3, 1)
@@ -245,14 +261,28 @@ def _numpy_locked(grid, count, dtype):
     base, moving = seg[..., 0], seg[..., 1:]
     rho_max = moving.sum(-1)
     rho_min = np.maximum(0.0, 2 * moving.max(-1) - rho_max)
-    hole = np.abs(radii - base[:, based, None]) - rho_min[:, based, None]
-    return (rho_max - base).min(0), (-rho_min).min(0), hole.min(0)
+    if not envelope:
+        hole = (np.abs(radii - base[:, based, None]) - rho_min[:, based, None]).min(0)
+        return (rho_max - base).min(0), (-rho_min).min(0), hole
+    # |r - L_0| - rho_min is r - (L_0 + rho_min) for the radii r >= L_0 and (L_0 - rho_min) - r below:
+    # the largest L_0 + rho_min per bucket of radii, then a running maximum up the radii (and the
+    # smallest L_0 - rho_min, then a running minimum down them).
+    l0, hole_min = base[:, based], rho_min[:, based]
+    bucket = np.searchsorted(radii, l0, side="left") + (radii.size + 1) * np.arange(based.size)
+    near = np.full(based.size * (radii.size + 1), -np.inf)
+    far = np.full(based.size * (radii.size + 1), np.inf)
+    np.maximum.at(near, bucket.ravel(), (l0 + hole_min).ravel())
+    np.minimum.at(far, bucket.ravel(), (l0 - hole_min).ravel())
+    near = np.maximum.accumulate(near.reshape(based.size, -1), axis=1)
+    far = np.minimum.accumulate(far.reshape(based.size, -1)[:, ::-1], axis=1)[:, ::-1]
+    hole = np.minimum(radii - near[:, :-1], far[:, 1:] - radii)
+    return (rho_max - base).min(0), (-rho_min).min(0), hole
 
 
 def numpy_map(name: str, grid, count: int, chunk: int = 1 << 13, dtype=DTYPE):
     """The numpy pipeline of map ``name`` on the grid's first ``count`` points."""
     if name.startswith("locked"):
-        return _numpy_locked(grid, count, dtype)
+        return _numpy_locked(grid, count, dtype, envelope="envelope" in name)
     robot = _robot(name)
     reach = robot.reach()
     if "full-pose" in name:
@@ -310,13 +340,13 @@ def numpy_map(name: str, grid, count: int, chunk: int = 1 << 13, dtype=DTYPE):
 
 
 def time_numpy(name: str, grid, count: int, budget: float) -> float:
-    """Best seconds of the numpy pipeline on ``count`` grid points (one warm-up, then within ``budget``)."""
+    """Best CPU seconds of the numpy pipeline on ``count`` grid points (one warm-up, then within ``budget``)."""
     numpy_map(name, grid, count)
     best, spent = math.inf, 0.0
     while spent < budget or best == math.inf:
-        start = time.perf_counter()
+        start = time.process_time()
         numpy_map(name, grid, count)
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         best, spent = min(best, elapsed), spent + elapsed
     return best
 
@@ -330,7 +360,8 @@ def markdown(results) -> str:
     env = results["environment"]
     lines = [
         f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores, **shared with other work**: rates are "
-        f"noisy, ratios less so), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
+        f"noisy, ratios less so; CPU seconds of each side, time.process_time; load average "
+        f"{results.get('load', '?')}), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
         f"mode {'quick' if results['quick'] else 'full'}; float32; one CPU device; machine f32 FMA rate "
         f"{results['fma_flops'] / 1e9:.1f} GFLOP/s (one device).",
         "",
@@ -363,7 +394,8 @@ def main(argv=None) -> dict:
         print(json.dumps(out))
         return out
     env = environment()
-    results = {"environment": env, "quick": args.quick, "fma_flops": fma_rate(), "maps": []}
+    load = " / ".join(f"{x:.1f}" for x in os.getloadavg())  # the machine's other work, 1 / 5 / 15 minutes
+    results = {"environment": env, "quick": args.quick, "fma_flops": fma_rate(), "maps": [], "load": load}
     print(f"ftws map benchmarks ({'quick' if args.quick else 'full'}), {env['date']}", flush=True)
     print(f"{env['cpu']} x{env['cpu_count']}, {env['platform']}", flush=True)
     print(f"python {env['python']}, numpy {env['numpy']}, jax {env['jax']}, ftws {env['ftws']}", flush=True)
