@@ -127,9 +127,9 @@ def test_float32_curve_tracks_float64():
 def test_new_link_lengths_do_not_recompile_the_grid_step():
     # An internal on purpose: a retrace changes no result, only the kernel's trace counter shows it.
     ftws.max_k_curve(ftws.Planar([1.0, 1.0, 1.0]), 1, resolution=16, bins=8)
-    before = _measures.TRACES["grid_step"]
-    ftws.max_k_curve(ftws.Planar([2.0, 0.5, 0.7]), 1, resolution=16, bins=8)
-    assert _measures.TRACES["grid_step"] == before
+    with _measures.counting() as traces:
+        ftws.max_k_curve(ftws.Planar([2.0, 0.5, 0.7]), 1, resolution=16, bins=8)
+    assert traces["grid_step"] == 0
 
 
 def test_catalog_entry_supplies_defaults():

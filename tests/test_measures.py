@@ -8,6 +8,7 @@ from helpers import EPS64, PUBLISHED_6X8, assert_close, numpy_reduced_sigmas
 
 import ftws
 from ftws.kernel import measures as _measures
+from ftws.kernel.measures import closed_forms
 
 RNG = np.random.default_rng(20141)
 
@@ -138,7 +139,7 @@ def test_sym3_extreme_eigenvalues_of_random_symmetric_matrices():
 
 def check_sym3_extremes(a):
     entries = [a[:, i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
-    lam1, lam3 = (np.asarray(x) for x in _measures._sym3_extreme_eigenvalues(*entries))
+    lam1, lam3 = (np.asarray(x) for x in closed_forms._sym3_extreme_eigenvalues(*entries))
     reference = np.linalg.eigvalsh(a)
     scale = np.abs(reference).max(axis=-1)
     scale = np.where(scale > 0, scale, 1.0)  # the zero matrix: exact zeros expected
@@ -148,7 +149,7 @@ def check_sym3_extremes(a):
 
 def test_cos_third_arccos_is_the_chebyshev_root():
     x = np.concatenate([np.linspace(0, 1, 10001), 1 - np.logspace(-16, -1, 200), np.logspace(-16, -1, 200)])
-    assert_close(np.asarray(_measures._cos_third_arccos(x)), np.cos(np.arccos(x) / 3), rtol=0, atol=4 * EPS64)
+    assert_close(np.asarray(closed_forms._cos_third_arccos(x)), np.cos(np.arccos(x) / 3), rtol=0, atol=4 * EPS64)
 
 
 def test_optimal_planar_3r_jacobian():
@@ -241,12 +242,13 @@ def test_new_values_do_not_retrace():
     """Robot parameters are pytree leaves and q is an argument: only structure changes retrace."""
     q = RNG.uniform(-3, 3, (16, 5))
     ftws.fault_tolerance(ftws.Planar([1.0, 1, 1, 1, 1]), q, failures=2)
-    before = dict(_measures.TRACES)
-    for lengths in ([2.0, 1, 0.5, 0.3, 0.1], [0.2, 0.4, 0.6, 0.8, 1.0]):
-        ftws.fault_tolerance(ftws.Planar(lengths), RNG.uniform(-3, 3, (16, 5)), failures=2)
-    assert dict(_measures.TRACES) == before
-    ftws.fault_tolerance(ftws.Planar([1.0, 1, 1, 1, 1]), q, failures=3)  # a new structure: one new trace
-    assert _measures.TRACES["robot", "k"] == before[("robot", "k")] + 1
+    with _measures.counting() as traces:
+        for lengths in ([2.0, 1, 0.5, 0.3, 0.1], [0.2, 0.4, 0.6, 0.8, 1.0]):
+            ftws.fault_tolerance(ftws.Planar(lengths), RNG.uniform(-3, 3, (16, 5)), failures=2)
+    assert not traces
+    with _measures.counting() as traces:
+        ftws.fault_tolerance(ftws.Planar([1.0, 1, 1, 1, 1]), q, failures=3)  # a new structure: one new trace
+    assert traces["robot", "k"] == 1
 
 
 # -------------------------------------------------------------- bad input

@@ -11,6 +11,7 @@ import pytest
 
 import ftws
 from ftws.kernel import measures
+from ftws.kernel.measures import batched, gram
 
 
 def _svd_sigmas(jac, k):
@@ -63,7 +64,7 @@ def test_float32_error_bound():
 def test_intact_sigma_min_matches_numpy():
     """k = 0 (the intact Jacobian, used by the singular image) through the same kernel."""
     jac = _jacobians(7, count=100)
-    got = np.asarray(measures._jacobian_core(jac, 0, "sigmas"))[:, 0]
+    got = np.asarray(batched._jacobian_core(jac, 0, "sigmas"))[:, 0]
     ref = np.linalg.svd(jac, compute_uv=False)
     assert np.max(np.abs(got - ref[:, -1]) / ref[:, 0]) < 1e-12
 
@@ -88,7 +89,7 @@ def test_full_pose_arm_from_q_matches_numpy_svd_of_its_jacobian():
 def test_round_robin_meets_every_pair_once_per_sweep(size):
     """The Jacobi's row permutation: rotating (0, 1), (2, 3), ... and permuting after each round visits
     every pair of original rows exactly once in size - 1 rounds and ends in the original order."""
-    shift = measures._round_robin_shift(size)
+    shift = gram._round_robin_shift(size)
     order = list(range(size))  # order[i]: the original row now at position i
     met = []
     for _ in range(size - 1):

@@ -105,7 +105,7 @@ def _symbol(length: float, symbols: dict[str, float]) -> str:
 
 def _bg2014_entries(prefix, make_jacobian, failures, k_opt, symbols, legend):
     jac = make_jacobian()
-    found = designs._ordered_designs(jac, designs._check_tol(jac, None), 1e-8)
+    found = designs.ordered_designs(jac)
     n = jac.shape[1]
     # Named by the paper's Robot numbers, listed in their order; the order by reach stays in the description.
     for d in sorted(found, key=lambda d: d.paper_number):

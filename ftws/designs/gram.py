@@ -385,6 +385,12 @@ def _ordered_designs(jac, tol, rtol) -> list[PlanarDesign]:
     return out
 
 
+def ordered_designs(jac, *, tol: float | None = None, rtol: float = 1e-8) -> list[PlanarDesign]:
+    """The designs of :func:`enumerate_designs`, numbered and ordered as there, without K (numpy only, so
+    that the catalog builds on it at import): ``jac`` (2, n), ``tol`` and ``rtol`` as there."""
+    return _ordered_designs(jac, _check_tol(jac, tol), rtol)
+
+
 def _check_tol(jac, tol) -> float:
     if tol is None:
         return 1e-6 * float(np.max(np.linalg.norm(jac, axis=0)))

@@ -436,7 +436,7 @@ def scan(
 
     Chunks of ``chunk_size`` points (``blocks``: blocks of at most that many); ``cost`` is the
     relative work per point, which sizes the dispatched calls.  ``name`` is the key of the
-    compiled step in ``measures.TRACES`` (default: the kernel's name).  Returns per carry entry an
+    compiled step in ``measures.counting()`` (default: the kernel's name).  Returns per carry entry an
     :class:`Extreme` (``Max``/``Min``) or a bool array (``Or``), shaped by its bins, the same on
     every process.  Call it inside the map's ``measures.precision``.
 

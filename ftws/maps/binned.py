@@ -52,7 +52,7 @@ def scan_bins(robot, grid: JointGrid, failures: int, bins, reach: float, coordin
     """Per bin the best K on the grid (-inf where empty) and its configuration: ``bins``, ``bins`` + (n,).
 
     ``coordinates``: as for the kernel, a module-level function (it is part of the compile key);
-    ``name``: the compiled step's key in ``measures.TRACES``.
+    ``name``: the compiled step's key in ``measures.counting()``.
     """
     best = engine.scan(
         _binned_kernel,

@@ -47,7 +47,7 @@ MAX_CHUNKS = 2**31 - 1
 def dtype_of(dtype) -> np.dtype:
     """The precision of a map: float32 or float64 (``None``: float32, or float64 when JAX runs in x64 mode)."""
     try:
-        return measures._dtype_for(dtype)
+        return measures.kernel_dtype(dtype)
     except (TypeError, ValueError):
         raise InvalidValue("dtype", dtype, "{name} must be float32 or float64, got {value}") from None
 

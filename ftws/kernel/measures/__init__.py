@@ -19,25 +19,14 @@ The package, by concept: :mod:`~ftws.kernel.measures.combinatorics` (failure set
 :mod:`~ftws.kernel.measures.gram` (m >= 4), :mod:`~ftws.kernel.measures.columns` (the kinematics once, then
 the kernel of its m), :mod:`~ftws.kernel.measures.policy` (dtype and chunks), :mod:`~ftws.kernel.measures.scaling`
 (powers of two that keep a kernel in range), :mod:`~ftws.kernel.measures.traces` and
-:mod:`~ftws.kernel.measures.batched` (the public functions and their jitted cores).  Every name is
-re-exported here, so ``ftws.kernel.measures.NAME`` keeps working.
+:mod:`~ftws.kernel.measures.batched` (the public functions and their jitted cores).  Every public name is
+re-exported here, so ``ftws.kernel.measures.NAME`` works for each; a private (``_name``) one stays in its
+module, used only inside this package.
 
 Shapes in the docstrings: ``(*batch, n)`` an array with any leading batch shape, ``n x m x (*batch)`` the
 column form (a list of n tuples of m arrays, each broadcastable to the batch), C = C(n, k) failure sets.
 """
 
-from ftws.kernel.measures.batched import _as_jac as _as_jac
-from ftws.kernel.measures.batched import _as_q as _as_q
-from ftws.kernel.measures.batched import _batch_jac as _batch_jac
-from ftws.kernel.measures.batched import _check_jac_failures as _check_jac_failures
-from ftws.kernel.measures.batched import _finite_rows as _finite_rows
-from ftws.kernel.measures.batched import _jacobian_core as _jacobian_core
-from ftws.kernel.measures.batched import _jacobian_measure as _jacobian_measure
-from ftws.kernel.measures.batched import _jacobian_measure_np as _jacobian_measure_np
-from ftws.kernel.measures.batched import _robot_core as _robot_core
-from ftws.kernel.measures.batched import _robot_measure as _robot_measure
-from ftws.kernel.measures.batched import _stacked as _stacked
-from ftws.kernel.measures.batched import _with_nan_rows as _with_nan_rows
 from ftws.kernel.measures.batched import fault_tolerance as fault_tolerance
 from ftws.kernel.measures.batched import fault_tolerance_of as fault_tolerance_of
 from ftws.kernel.measures.batched import reduced_sigmas as reduced_sigmas
@@ -45,15 +34,6 @@ from ftws.kernel.measures.batched import reduced_sigmas_of as reduced_sigmas_of
 from ftws.kernel.measures.batched import relative_manipulability as relative_manipulability
 from ftws.kernel.measures.batched import relative_manipulability_of as relative_manipulability_of
 from ftws.kernel.measures.batched import singular_values as singular_values
-from ftws.kernel.measures.closed_forms import _ROOT_START as _ROOT_START
-from ftws.kernel.measures.closed_forms import _chebyshev_root_start as _chebyshev_root_start
-from ftws.kernel.measures.closed_forms import _cos_third_arccos as _cos_third_arccos
-from ftws.kernel.measures.closed_forms import _cross as _cross
-from ftws.kernel.measures.closed_forms import _dot as _dot
-from ftws.kernel.measures.closed_forms import _sigma_min_m2 as _sigma_min_m2
-from ftws.kernel.measures.closed_forms import _sigma_min_m3 as _sigma_min_m3
-from ftws.kernel.measures.closed_forms import _sum as _sum
-from ftws.kernel.measures.closed_forms import _sym3_extreme_eigenvalues as _sym3_extreme_eigenvalues
 from ftws.kernel.measures.columns import columns_of as columns_of
 from ftws.kernel.measures.columns import fault_tolerance_and_tip as fault_tolerance_and_tip
 from ftws.kernel.measures.columns import fault_tolerance_columns as fault_tolerance_columns
@@ -62,47 +42,18 @@ from ftws.kernel.measures.columns import reduced_sigma_min_columns as reduced_si
 from ftws.kernel.measures.columns import reduced_sigma_min_single as reduced_sigma_min_single
 from ftws.kernel.measures.columns import reduced_sigmas_and_tip as reduced_sigmas_and_tip
 from ftws.kernel.measures.columns import relative_manipulability_single as relative_manipulability_single
-from ftws.kernel.measures.combinatorics import _keep_masks as _keep_masks
-from ftws.kernel.measures.combinatorics import _kept as _kept
-from ftws.kernel.measures.combinatorics import _masked as _masked
-from ftws.kernel.measures.combinatorics import _masked_sum as _masked_sum
-from ftws.kernel.measures.combinatorics import _subset_index as _subset_index
 from ftws.kernel.measures.combinatorics import failure_label as failure_label
 from ftws.kernel.measures.combinatorics import failure_sets as failure_sets
+from ftws.kernel.measures.combinatorics import keep_masks as keep_masks
 from ftws.kernel.measures.gram import DETERMINANT_BELOW as DETERMINANT_BELOW
 from ftws.kernel.measures.gram import JACOBI_SWEEPS as JACOBI_SWEEPS
 from ftws.kernel.measures.gram import SECULAR_STEPS as SECULAR_STEPS
-from ftws.kernel.measures.gram import _det_sq as _det_sq
-from ftws.kernel.measures.gram import _jacobi_rows as _jacobi_rows
-from ftws.kernel.measures.gram import _others_product as _others_product
-from ftws.kernel.measures.gram import _pick as _pick
-from ftws.kernel.measures.gram import _poly_times_linear as _poly_times_linear
-from ftws.kernel.measures.gram import _round_robin_shift as _round_robin_shift
-from ftws.kernel.measures.gram import _secular_smallest_root as _secular_smallest_root
-from ftws.kernel.measures.gram import _sigma_min_gram as _sigma_min_gram
-from ftws.kernel.measures.gram import _smallest_of as _smallest_of
-from ftws.kernel.measures.minors import _maximal_minors_sq as _maximal_minors_sq
-from ftws.kernel.measures.minors import _pair_crosses_sq as _pair_crosses_sq
-from ftws.kernel.measures.minors import _triple_dets_sq as _triple_dets_sq
 from ftws.kernel.measures.policy import CPU_CHUNK_GRAM as CPU_CHUNK_GRAM
-from ftws.kernel.measures.policy import _dtype_for as _dtype_for
-from ftws.kernel.measures.policy import _host_chunk as _host_chunk
-from ftws.kernel.measures.policy import _in_chunks as _in_chunks
 from ftws.kernel.measures.policy import cpu_chunk_limit as cpu_chunk_limit
+from ftws.kernel.measures.policy import kernel_dtype as kernel_dtype
 from ftws.kernel.measures.policy import precision as precision
 from ftws.kernel.measures.policy import uses_lapack as uses_lapack
-from ftws.kernel.measures.scaling import _largest_power as _largest_power
-from ftws.kernel.measures.scaling import _safe_exponent as _safe_exponent
 from ftws.kernel.measures.scaling import unit_robot as unit_robot
-from ftws.kernel.measures.traces import (
-    TRACES as TRACES,
-)
-from ftws.kernel.measures.traces import (
-    counting as counting,
-)
-from ftws.kernel.measures.traces import (
-    structure_only as structure_only,
-)
-from ftws.kernel.measures.traces import (
-    traced as traced,
-)
+from ftws.kernel.measures.traces import counting as counting
+from ftws.kernel.measures.traces import structure_only as structure_only
+from ftws.kernel.measures.traces import traced as traced

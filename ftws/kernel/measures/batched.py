@@ -15,7 +15,7 @@ from ftws.kernel.measures.columns import (
     reduced_sigmas_and_tip,
     relative_manipulability_single,
 )
-from ftws.kernel.measures.policy import _dtype_for, _host_chunk, _in_chunks, precision
+from ftws.kernel.measures.policy import _host_chunk, _in_chunks, kernel_dtype, precision
 from ftws.kernel.measures.scaling import check_representable, unit_robot
 from ftws.kernel.measures.traces import structure_only, traced
 from ftws.kinematics import forward as kinematics
@@ -124,7 +124,7 @@ def _with_nan_rows(out, finite):
 
 
 def _robot_measure(robot, q, failures, measure, dtype):
-    dtype = _dtype_for(dtype)
+    dtype = kernel_dtype(dtype)
     if measure != "singular_values":  # None is not "no failures": it is a mistake, named as such
         failures = check_failures(robot, failures)
     unit, scale = unit_robot(robot, measure, dtype)
@@ -140,7 +140,7 @@ def _robot_measure(robot, q, failures, measure, dtype):
 
 
 def _jacobian_measure_np(jac, failures, measure, dtype):
-    dtype = _dtype_for(dtype)
+    dtype = kernel_dtype(dtype)
     # Read in float64 and scaled there, before the cast to ``dtype``: a float32 cast first turned
     # entries beyond its range into 0 or inf.
     jac = _as_jac(jac, np.float64)

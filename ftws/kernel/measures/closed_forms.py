@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.kernel.measures.combinatorics import _keep_masks, _kept, _masked_sum, failure_sets
+from ftws.kernel.measures.combinatorics import _kept, _masked_sum, failure_sets, keep_masks
 
 
 def _sum(terms):
@@ -161,9 +161,9 @@ def _sigma_min_m3(cols, k):
         (i, j, m): _sum(u * w for u, w in zip(cols[i], crosses[j, m])) ** 2
         for i, j, m in itertools.combinations(range(n), 3)
     }
-    g = [_masked_sum(_keep_masks(n, k, 1), [p[e] for p in prods]) for e in range(6)]
-    e2 = _masked_sum(_keep_masks(n, k, 2), [cross_sq[p] for p in pairs])
-    e3 = _masked_sum(_keep_masks(n, k, 3), list(dets_sq.values()))
+    g = [_masked_sum(keep_masks(n, k, 1), [p[e] for p in prods]) for e in range(6)]
+    e2 = _masked_sum(keep_masks(n, k, 2), [cross_sq[p] for p in pairs])
+    e3 = _masked_sum(keep_masks(n, k, 3), list(dets_sq.values()))
     lam1, lam3_direct = _sym3_extreme_eigenvalues(*g)
     ok = lam1 > 0
     lam1s = jnp.where(ok, lam1, 1)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from ftws.kernel import fusion
 from ftws.kernel.measures.closed_forms import _sigma_min_m2, _sigma_min_m3
-from ftws.kernel.measures.combinatorics import _keep_masks, _masked
+from ftws.kernel.measures.combinatorics import _masked, keep_masks
 from ftws.kernel.measures.gram import _sigma_min_gram
 from ftws.kernel.measures.minors import _maximal_minors_sq
 from ftws.kinematics import forward as kinematics
@@ -120,5 +120,5 @@ def relative_manipulability_single(jac, k: int):
     m, n = jac.shape
     minors = _maximal_minors_sq(jac)
     full = jnp.sum(minors)
-    reduced = _masked(_keep_masks(n, k, m), minors)
+    reduced = _masked(keep_masks(n, k, m), minors)
     return jnp.sqrt(reduced / full)

@@ -28,8 +28,10 @@ def failure_sets(n: int, k: int) -> tuple[tuple[int, ...], ...]:
 
 
 @functools.cache
-def _keep_masks(n: int, k: int, size: int) -> np.ndarray:
-    """(C(n,k), C(n,size)) 0/1: subset S of columns survives failure set F."""
+def keep_masks(n: int, k: int, size: int) -> np.ndarray:
+    """The 0/1 matrix, shape (C(n, k), C(n, size)), whose entry (F, S) says that the subset S of columns
+    (``size`` of them) survives the failure set F (shares no joint with it): both in
+    ``itertools.combinations`` order.  Row F times per-subset terms is their sum over what F keeps."""
     sets = failure_sets(n, k)
     subsets = list(itertools.combinations(range(n), size))
     mask = np.zeros((len(sets), len(subsets)))

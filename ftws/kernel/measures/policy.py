@@ -9,8 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def _dtype_for(dtype):
-    """float32 unless asked (or JAX runs in x64 mode); float64 switches x64 on locally."""
+def kernel_dtype(dtype):
+    """The dtype a kernel computes in: ``dtype`` (float32 or float64) as a numpy dtype, else float32, or
+    float64 when JAX runs in x64 mode.  A ValueError for any other dtype.  float64 switches x64 on only
+    inside :func:`precision`."""
     if dtype is None:
         return np.dtype(jnp.result_type(float))
     dtype = np.dtype(dtype)

@@ -26,15 +26,12 @@ import jax
 from ftws.kinematics.chain import Chain
 from ftws.kinematics.robots import DH, Planar, has_prismatic
 
-# Every trace since import, for code written against the former global counter; prefer :func:`counting`.
-TRACES: collections.Counter = collections.Counter()
-
 _SCOPES: list[collections.Counter] = []
 
 
 def traced(key) -> None:
-    """Count one trace of the jitted core ``key`` (call it in the core's body: it runs once per trace)."""
-    TRACES[key] += 1
+    """Count one trace of the jitted core ``key`` in every open :func:`counting` scope (call it in the core's
+    body: it runs once per trace; outside a scope it counts nothing)."""
     for scope in _SCOPES:
         scope[key] += 1
 

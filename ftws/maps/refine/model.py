@@ -91,7 +91,7 @@ def sigmas_and_gradients(robot, grid, x, failures: int):
     jac = jac_of(x)
     djac = jax.jacfwd(jac_of)(x)  # (m, n, n_q)
     sig = measures.reduced_sigma_min_single(jac, failures)
-    keep = jnp.asarray(measures._keep_masks(n, failures, 1), x.dtype)  # (C, n)
+    keep = jnp.asarray(measures.keep_masks(n, failures, 1), x.dtype)  # (C, n)
     gram = jnp.einsum("ac,fc,bc->fab", jac, keep, jac)
     proj = _min_eigenprojector(gram)
     # d lambda_F = tr(P_F dG_F) = 2 sum P_ab dJ_bc w_c J_ac; d sigma = d lambda / (2 sigma).
