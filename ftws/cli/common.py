@@ -275,6 +275,19 @@ def add_output_options(p: argparse.ArgumentParser, output_help: str, *, replaces
     p.add_argument("--no-plot", action="store_true", help="write the HDF5 file only")
 
 
+def add_study_output_options(p: argparse.ArgumentParser, folder: str) -> None:
+    """``--out DIR`` (default ``results/FOLDER``) and ``--quiet``: where a study's table and figures go, and
+    what it prints (check the folder with :func:`check_output_directory`)."""
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=DEFAULT_RESULTS / folder,
+        help=f"where the table and figures go (default results/{folder})",
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="print only the files written")
+
+
 def dtype_of(args: argparse.Namespace) -> np.dtype | None:
     """The precision ``--dtype`` asks for, None for the default."""
     return None if args.dtype is None else np.dtype(args.dtype)

@@ -8,21 +8,19 @@ from pathlib import Path
 import numpy as np
 
 from ftws.cli.common import (
-    DEFAULT_RESULTS,
     Command,
     UsageError,
+    add_study_output_options,
     check_output_directory,
     check_output_file,
     out,
     out_rows,
     positive_int,
 )
-from ftws.designs.catalog import CatalogEntry, write_robot_file
+from ftws.designs.catalog import ROBOT_FILE_SUFFIXES, CatalogEntry, write_robot_file
 from ftws.designs.optimal import DEFAULT_STARTS, JOINTS, optimal_jacobian, read_jacobian, write_jacobian
 from ftws.io.atomic import atomic_write
 from ftws.study.spatial import FULL, QUICK, run_study
-
-ROBOT_FILE_SUFFIXES = (".json", ".toml")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -148,13 +146,7 @@ COMMAND = Command(
 
 # --------------------------------------------------------- design-study
 def add_study_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=DEFAULT_RESULTS / "optimal",
-        help="where the table and figures go (default results/optimal)",
-    )
+    add_study_output_options(p, "optimal")
     p.add_argument(
         "--quick",
         action="store_true",
@@ -168,7 +160,6 @@ def add_study_arguments(p: argparse.ArgumentParser) -> None:
         help="a revolute 6 x n Jacobian written by `ftws design -o` (default: the published 6 x 8 of "
         "Ben-Gharbia et al. 2014)",
     )
-    p.add_argument("--quiet", "-q", action="store_true", help="print only the files written")
 
 
 def run_study_command(args) -> int:

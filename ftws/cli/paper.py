@@ -3,22 +3,15 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from ftws.cli.common import DEFAULT_RESULTS, Command, UsageError, check_output_directory, out, positive_int
+from ftws.cli.common import Command, UsageError, add_study_output_options, check_output_directory, out, positive_int
 from ftws.designs.catalog import catalog, nearest_names
 from ftws.study.planar import BINS, RESOLUTION_3R, RESOLUTION_4R, check_designs, run_study
 
 
 # ---------------------------------------------------------------- paper
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=DEFAULT_RESULTS / "paper",
-        help="where the table and figures go (default results/paper)",
-    )
+    add_study_output_options(p, "paper")
     p.add_argument(
         "--resolution-3r",
         type=positive_int,
@@ -41,7 +34,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="only these planar catalog designs (default: bg2014-3r-1..4 and bg2014-4r-1..14)",
     )
-    p.add_argument("--quiet", "-q", action="store_true", help="print only the files written")
 
 
 def run(args) -> int:

@@ -4,7 +4,7 @@ over (x, y, z) voxels, their regions W(tau) and their field tables (one for both
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple, cast
+from typing import Any, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -52,8 +52,46 @@ def critical_failure(sigmas: np.ndarray, reachable: np.ndarray) -> np.ndarray:
     return out
 
 
+class BinnedMaxK:
+    """What a max-K map binned by tip position derives from its arrays, whatever its bins: the base of
+    :class:`MaxKMap` ((rho, z) cells) and :class:`MaxKVoxels` ((x, y, z) voxels), which give ``cell_volumes``."""
+
+    robot: Any
+    failures: int
+    max_k: np.ndarray
+    sigmas: np.ndarray
+
+    @property
+    def cell_volumes(self) -> np.ndarray:
+        raise NotImplementedError
+
+    @property
+    def bins(self) -> tuple[int, ...]:
+        """The bins' shape: (B_rho, B_z) cells or (B_x, B_y, B_z) voxels."""
+        return cast(tuple[int, ...], self.max_k.shape)
+
+    @property
+    def reachable(self) -> np.ndarray:
+        """(bins): some configuration found puts the tip in the bin."""
+        return np.isfinite(self.max_k)
+
+    @property
+    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
+        """The C(n, k) failure sets, the order of the last axis of ``sigmas``."""
+        return measures.failure_sets(self.robot.n_joints, self.failures)
+
+    @property
+    def critical_failure(self) -> np.ndarray:
+        """(bins): index into ``failure_sets`` of the set attaining K (-1 where empty)."""
+        return critical_failure(self.sigmas, self.reachable)
+
+    def region(self, tau: float) -> Region:
+        """W(tau): the bins with M_k >= tau, their volume and share of the reachable bins' volume."""
+        return region_of(self.max_k, self.cell_volumes, tau)
+
+
 @dataclasses.dataclass
-class MaxKMap:
+class MaxKMap(BinnedMaxK):
     """Per (rho, z) cell, the largest K_k on the joint grid and a configuration attaining it.
 
     Cells cover rho in [0, R] and z in [-R, R] (``rho_edges``, ``z_edges``,
@@ -91,41 +129,20 @@ class MaxKMap:
     coarse_max_k: np.ndarray | None = None  # (B_rho, B_z): refined from a coarser grid, when checked
 
     @property
-    def bins(self) -> tuple[int, int]:
-        return cast(tuple[int, int], self.max_k.shape)
-
-    @property
     def cell_volumes(self) -> np.ndarray:
-        """(B_rho, B_z): the volume of the ring each cell sweeps about the z axis, 2 pi rho_centre d_rho d_z."""
+        """(B_rho, B_z): the volume of the ring each cell sweeps about the z axis, 2 pi rho_centre d_rho d_z
+        (the volume a region counts: a solid of revolution)."""
         rho, _ = self.centres
         return np.outer(2 * np.pi * rho * np.diff(self.rho_edges), np.diff(self.z_edges))
-
-    def region(self, tau: float) -> Region:
-        """W(tau): the cells with M_k >= tau, their volume (solid of revolution) and share of the reachable one."""
-        return region_of(self.max_k, self.cell_volumes, tau)
 
     @property
     def centres(self) -> tuple[np.ndarray, np.ndarray]:
         """Cell centres rho (B_rho,), z (B_z,)."""
         return 0.5 * (self.rho_edges[1:] + self.rho_edges[:-1]), 0.5 * (self.z_edges[1:] + self.z_edges[:-1])
 
-    @property
-    def reachable(self) -> np.ndarray:
-        """(B_rho, B_z): some grid configuration puts the tip in the cell."""
-        return np.isfinite(self.max_k)
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def critical_failure(self) -> np.ndarray:
-        """(B_rho, B_z): index into ``failure_sets`` of the set attaining K (-1 where empty)."""
-        return critical_failure(self.sigmas, self.reachable)
-
 
 @dataclasses.dataclass
-class MaxKVoxels:
+class MaxKVoxels(BinnedMaxK):
     """Per (x, y, z) voxel, the largest K_k found and a configuration attaining it.
 
     Voxels cover [-R, R]^3 (``x_edges``, ``y_edges``, ``z_edges``, R the
@@ -160,10 +177,6 @@ class MaxKVoxels:
     coarse_max_k: np.ndarray | None = None
 
     @property
-    def bins(self) -> tuple[int, int, int]:
-        return cast(tuple[int, int, int], self.max_k.shape)
-
-    @property
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.x_edges, self.y_edges, self.z_edges
 
@@ -173,27 +186,10 @@ class MaxKVoxels:
         return cast(tuple[np.ndarray, np.ndarray, np.ndarray], tuple(0.5 * (e[1:] + e[:-1]) for e in self.edges))
 
     @property
-    def reachable(self) -> np.ndarray:
-        return np.isfinite(self.max_k)
-
-    @property
-    def failure_sets(self) -> tuple[tuple[int, ...], ...]:
-        return measures.failure_sets(self.robot.n_joints, self.failures)
-
-    @property
-    def critical_failure(self) -> np.ndarray:
-        """Index into ``failure_sets`` of the set attaining K per voxel (-1 where empty)."""
-        return critical_failure(self.sigmas, self.reachable)
-
-    @property
     def cell_volumes(self) -> np.ndarray:
         """(B_x, B_y, B_z): each voxel's volume dx dy dz."""
         dx, dy, dz = (np.diff(e) for e in self.edges)
         return dx[:, None, None] * dy[None, :, None] * dz[None, None, :]
-
-    def region(self, tau: float) -> Region:
-        """W(tau): the voxels with M_k >= tau, their volume and share of the reachable voxels' volume."""
-        return region_of(self.max_k, self.cell_volumes, tau)
 
 
 # Jitted: run eagerly, the vmapped DH chain dispatches op by op.
