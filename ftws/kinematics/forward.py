@@ -13,6 +13,7 @@ from typing import cast
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, ArrayLike, Float
 
 from ftws.kinematics.chain import ROBOTS, Chain
 from ftws.kinematics.robots import DH, Planar
@@ -293,13 +294,13 @@ def chain_pose_single(robot: Chain, q):
     return jnp.concatenate([top, jnp.asarray([[0.0, 0.0, 0.0, 1.0]], q.dtype)])
 
 
-def position_single(robot, q):
+def position_single(robot, q: Float[Array, " n"]) -> Float[Array, " d"]:
     """:func:`position` of one configuration q of shape (n,)."""
     _, p = jacobian_columns(robot, _split(q))
     return jnp.stack([jnp.asarray(c, q.dtype) for c in p])
 
 
-def jacobian_single(robot, q):
+def jacobian_single(robot, q: Float[Array, " n"]) -> Float[Array, "m n"]:
     """:func:`jacobian` of one configuration q of shape (n,)."""
     columns, _ = jacobian_columns(robot, _split(q))
     jac = stack_columns(columns, q.dtype)
@@ -307,7 +308,7 @@ def jacobian_single(robot, q):
     return jac
 
 
-def distance_single(robot, q):
+def distance_single(robot, q: Float[Array, " n"]) -> Float[Array, ""]:
     """:func:`distance` of one configuration q of shape (n,)."""
     return jnp.linalg.norm(position_single(robot, q))
 
@@ -382,7 +383,7 @@ def _evaluate(single, robot, q, dtype):
         return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
 
 
-def position(robot, q, *, dtype=None):
+def position(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch d"]:
     """End-effector position p(q): (..., 2) planar or (..., 3) spatial, in the robot's length unit.
 
     ``q``: a numpy or JAX array of joint values, shape (..., n) (radians;
@@ -395,7 +396,7 @@ def position(robot, q, *, dtype=None):
     return _evaluate(position_single, robot, q, dtype)
 
 
-def jacobian(robot, q, *, dtype=None):
+def jacobian(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch m n"]:
     """The task Jacobian J(q) = dp/dq (with orientation rows for the pose and full tasks): (..., m, n).
 
     ``q`` of shape (..., n); positional rows in length per radian, angular
@@ -412,7 +413,9 @@ def jacobian(robot, q, *, dtype=None):
     return _evaluate(jacobian_single, robot, q, dtype)
 
 
-def joint_positions(robot, q, *, dtype=None):
+def joint_positions(
+    robot, q: Float[ArrayLike, "*batch n"], *, dtype=None
+) -> Float[Array | np.ndarray, "*batch n_plus_1 d"]:
     """Positions of joint 1 .. joint n and the end effector: (..., n + 1, dim), dim 2 (planar) or 3 (spatial).
 
     A DH joint's position is the origin of the frame on its axis: frame i-1
@@ -428,7 +431,7 @@ def joint_positions(robot, q, *, dtype=None):
     return _evaluate(joint_positions_single, robot, q, dtype)
 
 
-def distance(robot, q, *, dtype=None):
+def distance(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch"]:
     """|p|, the distance of the end effector from the base origin: (...), in the robot's length unit.
 
     ``q`` of shape (..., n).
@@ -486,7 +489,7 @@ def pose_single(robot, q):
     return _homogeneous(rot, trans)
 
 
-def pose(robot, q, *, dtype=None):
+def pose(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch 4 4"]:
     """The end-effector pose T(q): (..., 4, 4), rotation and position of the last frame in the base frame.
 
     A DH arm's last frame is frame n (the tool translation, if any, moves
