@@ -6,17 +6,20 @@ module named after it, in a subpackage by layer:
 * ``ftws.validation``: the checks of every input (one module, at the bottom);
 * ``ftws.kinematics``: robot models, forward kinematics, Jacobians, URDF;
 * ``ftws.kernel``: the fault-tolerance measures, precision, joint grids, the streaming engine;
-* ``ftws.designs``: designs from an optimal Jacobian, their bounds, the catalog, robot files, reliability;
+* ``ftws.platforms`` (``model``, ``designs``): Gough-Stewart platforms, their measures and designs;
+* ``ftws.designs``: designs from an optimal Jacobian, their bounds, the catalog (with the platforms),
+  robot files, reliability;
 * ``ftws.io``: the HDF5 result format (checksums, digest), the cache, atomic writes, provenance;
-* ``ftws.platforms``: Gough-Stewart platforms (model and designs below ``ftws.designs``, maps beside ``ftws.maps``);
 * ``ftws.results``: the result types, their field tables, summaries and regions, ``save``, ``load``;
 * ``ftws.maps``: the options every map shares, max-K curves and maps, refinement, paths,
   locked-joint FTWS, critical values, spatial cross-sections, task fault tolerance;
-* ``ftws.plot``: figures;  ``ftws.view``: the browser viewer (viser, optional);
+* ``ftws.platforms.maps``: a platform's pose-workspace maps, on the maps' engine and results;
+* ``ftws.plot``: figures, from result types (its style reads the maps' request checks);
+* ``ftws.view``: the browser viewer (viser, optional);
 * ``ftws.study``: reproduced studies;  ``ftws.cli``: the command line.
 
-Each layer imports only the ones before it in this list; ``ftws.validation`` (the checks of every
-argument) sits below them all.
+Each layer imports only the ones before it in this list (checked against the imports; ``ftws.platforms``
+is two layers, its maps above ``ftws.maps``).
 ``ftws.kernel.devices`` comes first: it gives JAX one CPU device per core before JAX starts its
 backends.
 """
