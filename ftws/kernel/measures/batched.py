@@ -8,7 +8,6 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import ArrayLike, Float
 
 from ftws.kernel.measures.columns import (
     columns_of,
@@ -148,9 +147,8 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     if measure != "singular_values":
         failures = _check_jac_failures(jac, failures)
     finite, jac = _finite_rows(jac, 2)
-    # Each Jacobian scaled by the power of two nearest its largest entry (exact), so that the cast to
-    # ``dtype`` keeps every entry and the m = 2 closed form's squared minors stay in range whatever the
-    # units (the m >= 3 kernels scale each Jacobian again, to the same end, as from joint values).
+    # Each Jacobian scaled by the power of two nearest its largest entry (exact), so that the squared
+    # minors of the closed forms stay inside the dtype's range whatever the units.
     largest = np.max(np.abs(jac), axis=(-2, -1), initial=0.0)
     if measure != "rho" and largest.size:
         positive = largest[largest > 0]
@@ -167,9 +165,7 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     return _with_nan_rows(out, finite)
 
 
-def reduced_sigmas(
-    robot, q: Float[ArrayLike, "*batch n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch C"]:
+def reduced_sigmas(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
     """^F sigma_m, the smallest singular value of each reduced Jacobian: shape (..., C(n, k)).
 
     ``robot`` a :class:`ftws.Planar` or :class:`ftws.DH`; ``q`` joint values
@@ -188,9 +184,7 @@ def reduced_sigmas(
     return _robot_measure(robot, q, failures, "sigmas", dtype)
 
 
-def fault_tolerance(
-    robot, q: Float[ArrayLike, "*batch n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch"]:
+def fault_tolerance(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
     """K_k = min over the failure sets F of ^F sigma_m: shape (...), one value per configuration.
 
     The worst-case dexterity of configuration q after any ``failures`` = k
@@ -210,9 +204,7 @@ def fault_tolerance(
     return _robot_measure(robot, q, failures, "k", dtype)
 
 
-def relative_manipulability(
-    robot, q: Float[ArrayLike, "*batch n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch C"]:
+def relative_manipulability(robot, q, failures: int = 1, *, dtype=None) -> np.ndarray:
     """^F rho = sqrt(det(^F J ^F J^T) / det(J J^T)) for each failure set: shape (..., C(n, k)).
 
     The fraction of the intact arm's manipulability (the volume of its
@@ -225,7 +217,7 @@ def relative_manipulability(
     return _robot_measure(robot, q, failures, "rho", dtype)
 
 
-def singular_values(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[np.ndarray, "*batch m"]:
+def singular_values(robot, q, *, dtype=None) -> np.ndarray:
     """All m singular values of the intact Jacobian J(q), descending: shape (..., m).
 
     ``q`` (..., n); values in the robot's length unit per radian.
@@ -235,9 +227,7 @@ def singular_values(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Fl
     return _robot_measure(robot, q, None, "singular_values", dtype)
 
 
-def reduced_sigmas_of(
-    jac: Float[ArrayLike, "*batch m n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch C"]:
+def reduced_sigmas_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
     """:func:`reduced_sigmas` of given Jacobians ``jac`` of shape (..., m, n): shape (..., C(n, k)).
 
     ``failures`` k, 1 <= k <= n - m (default 1); columns in
@@ -248,9 +238,7 @@ def reduced_sigmas_of(
     return _jacobian_measure_np(jac, failures, "sigmas", dtype)
 
 
-def fault_tolerance_of(
-    jac: Float[ArrayLike, "*batch m n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch"]:
+def fault_tolerance_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
     """:func:`fault_tolerance` of given Jacobians ``jac`` of shape (..., m, n): shape (...).
 
     ``failures`` k, 1 <= k <= n - m (default 1).
@@ -264,9 +252,7 @@ def fault_tolerance_of(
     return _jacobian_measure_np(jac, failures, "k", dtype)
 
 
-def relative_manipulability_of(
-    jac: Float[ArrayLike, "*batch m n"], failures: int = 1, *, dtype=None
-) -> Float[np.ndarray, "*batch C"]:
+def relative_manipulability_of(jac, failures: int = 1, *, dtype=None) -> np.ndarray:
     """:func:`relative_manipulability` of given Jacobians ``jac`` of shape (..., m, n): shape (..., C(n, k)).
 
     ``failures`` k, 1 <= k <= n - m (default 1).

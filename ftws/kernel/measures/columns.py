@@ -6,14 +6,12 @@ import functools
 import math
 
 import jax.numpy as jnp
-from jaxtyping import Array, Float
 
 from ftws.kernel import fusion
 from ftws.kernel.measures.closed_forms import _sigma_min_m2, _sigma_min_m3
 from ftws.kernel.measures.combinatorics import _masked, keep_masks
 from ftws.kernel.measures.gram import _sigma_min_gram
 from ftws.kernel.measures.minors import _maximal_minors_sq
-from ftws.kernel.measures.scaling import power_of_two, unit_scaled
 from ftws.kinematics import forward as kinematics
 
 
@@ -28,10 +26,13 @@ def jacobian_columns_once(robot, values, dtype):
     the 7-DOF full-pose kernel took 1.9x as long).  For m = 2 the recomputation is cheaper than the
     round trip through memory.
 
-    For m >= 3 the columns come divided by ``unit`` (:func:`~ftws.kernel.measures.scaling.unit_scaled`, the
-    one scaling of every m >= 3 kernel; None for m = 2, whose last link's column bounds the Jacobian
-    from below): :func:`reduced_sigmas_and_tip` multiplies the sigmas by it.  Done here, inside the
-    stage that is computed anyway, it costs nothing measurable.
+    For m = 3 the columns come divided by ``unit``, the power of two of each Jacobian's largest entry
+    (exact; None for other m): multiply the sigmas by it.  The closed form sums squared 3 x 3 minors
+    (length^6), and the arm's own scaling (:func:`unit_robot`) keeps them in range only where the
+    Jacobian is not much smaller than the reach (a huge offset along the joint axes makes it so).  The
+    m >= 4 kernel scales inside; for m = 2 the last link's column bounds the Jacobian from below.
+    Done here, inside the stage that is computed anyway, it costs nothing measurable; as a stage of its
+    own it made the 7-DOF positional curve twice as slow.
     """
     if robot.task_dim == 2:
         cols, p = kinematics.jacobian_columns(robot, values)
@@ -39,64 +40,56 @@ def jacobian_columns_once(robot, values, dtype):
 
     def columns_and_tip(*values):
         cols, p = kinematics.jacobian_columns(robot, list(values))
-        jac, exponent = unit_scaled(kinematics.stack_columns(cols, dtype))
-        return jac, tuple(jnp.asarray(x, dtype) for x in p), exponent
+        jac = kinematics.stack_columns(cols, dtype)
+        tip = tuple(jnp.asarray(x, dtype) for x in p)
+        if robot.task_dim != 3:
+            return jac, tip, ()
+        largest = functools.reduce(jnp.maximum, [jnp.abs(jac[r, c]) for r in range(3) for c in range(jac.shape[1])])
+        _, exponent = jnp.frexp(largest)
+        return jac * jnp.ldexp(jnp.ones_like(largest), -exponent), tip, exponent
 
     jac, p, exponent = fusion.computed_once(columns_and_tip, *values)
-    return columns_of(jac), p, power_of_two(exponent, jac.dtype)
+    unit = None if robot.task_dim != 3 else jnp.ldexp(jnp.ones(exponent.shape, jac.dtype), exponent)
+    return columns_of(jac), p, unit
 
 
-def columns_of(jac: Float[Array, "m n *batch"]) -> list[tuple[Float[Array, "*batch"], ...]]:
+def columns_of(jac):
     """Column form of a Jacobian array (m, n, *batch)."""
     m, n = jac.shape[:2]
     return [tuple(jac[r, c] for r in range(m)) for c in range(n)]
 
 
 def reduced_sigma_min_columns(cols, k: int, dtype=None):
-    """^F sigma_m for every failure set F of size k, a list of C(n, k) arrays, from column form at any scale.
+    """^F sigma_m for every failure set F of size k, a list of C(n, k) arrays, from column form.
 
     Shapes: ``cols`` n x m x (*batch) (lists of tuples of arrays) -> C(n, k) x (*batch).
 
     Every form broadcasts over any batch shape: the closed forms for m = 2, 3,
-    the shared Gram eigensystem for m >= 4; for m >= 3 on the columns scaled as
-    :func:`jacobian_columns_once` scales them (:func:`~ftws.kernel.measures.scaling.unit_scaled`).
-    """
-    m, n = len(cols[0]), len(cols)
-    if m == 2:
-        return _in_unit(cols, None, k, dtype)
-    # One batch shape for all entries (a pose row of constants, say), so that the failure-set axis
-    # leads every array.
-    flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in cols for e in col])
-    jac, exponent = unit_scaled(jnp.stack(flat).reshape((n, m) + flat[0].shape).swapaxes(0, 1))
-    return _in_unit(columns_of(jac), power_of_two(exponent, jac.dtype), k, dtype)
-
-
-def _in_unit(cols, unit, k: int, dtype):
-    """The kernel of m on columns divided by ``unit`` (None: as given), and its sigmas multiplied by it.
-
-    The one place where a Jacobian's unit is multiplied back (an exact power of two per configuration,
-    so min and max commute with it).
+    the shared Gram eigensystem for m >= 4.
     """
     m, n = len(cols[0]), len(cols)
     if m == 2:
         out = _sigma_min_m2(cols, k)
     else:
+        # One batch shape for all entries (a pose row of constants, say), so
+        # that the failure-set axis leads every array.
         flat = jnp.broadcast_arrays(*[jnp.asarray(e, dtype) for col in cols for e in col])
         cols = [tuple(flat[m * c : m * c + m]) for c in range(n)]
         out = _sigma_min_m3(cols, k) if m == 3 else _sigma_min_gram(cols, k, dtype)
     assert len(out) == math.comb(n, k), (len(out), n, k)
-    return out if unit is None else [s * unit for s in out]
+    return out
 
 
 def reduced_sigmas_and_tip(robot, values, k: int, dtype):
     """(^F sigma_m for every F of size k, tip position) on per-joint ``values``: kinematics once, then the kernel.
 
-    Every kernel that starts from joint values calls this, not the two steps: the columns of
-    :func:`jacobian_columns_once` come scaled, and their unit is multiplied back with the kernel's.
-    Shapes: ``values`` n x (*batch) -> C(n, k) x (*batch), tip d x (*batch).
+    The one place where the unit of :func:`jacobian_columns_once` is multiplied back (an exact power of
+    two per configuration, so min and max commute with it): every kernel that starts from joint values
+    calls this, not the two steps.  Shapes: ``values`` n x (*batch) -> C(n, k) x (*batch), tip d x (*batch).
     """
     cols, p, unit = jacobian_columns_once(robot, values, dtype)
-    return _in_unit(cols, unit, k, dtype), p
+    sigmas = reduced_sigma_min_columns(cols, k, dtype)
+    return (sigmas if unit is None else [s * unit for s in sigmas]), p
 
 
 def fault_tolerance_and_tip(robot, values, k: int, dtype):
@@ -110,7 +103,7 @@ def fault_tolerance_columns(cols, k: int, dtype=None):
     return functools.reduce(jnp.minimum, reduced_sigma_min_columns(cols, k, dtype))
 
 
-def reduced_sigma_min_single(jac: Float[Array, "m n"], k: int) -> Float[Array, " C"]:
+def reduced_sigma_min_single(jac, k: int):
     """^F sigma_m for every failure set F of size k: ``jac`` (m, n) -> (C(n, k),)."""
     m, n = jac.shape
     out = jnp.stack([jnp.asarray(s, jac.dtype) for s in reduced_sigma_min_columns(columns_of(jac), k, jac.dtype)])
@@ -118,7 +111,7 @@ def reduced_sigma_min_single(jac: Float[Array, "m n"], k: int) -> Float[Array, "
     return out
 
 
-def relative_manipulability_single(jac: Float[Array, "m n"], k: int) -> Float[Array, " C"]:
+def relative_manipulability_single(jac, k: int):
     """^F rho = sqrt(det(^F J ^F J^T) / det(J J^T)) for every F: ``jac`` (m, n) -> (C(n, k),).
 
     Both determinants are Binet-Cauchy sums of squared maximal minors, so

@@ -225,11 +225,7 @@ def _pick(x, index):
 def _sigma_min_gram(cols, k: int, dtype):
     """^F sigma_m for every F of size k (k >= 0), m >= 4: shared Jacobi, secular roots, determinant refinement.
 
-    Shapes: ``cols`` n x m x (*batch) -> C(n, k) x (*batch).  ``cols`` scaled to entries below 1 in
-    magnitude (:func:`~ftws.kernel.measures.scaling.unit_scaled`, as its callers in
-    :mod:`~ftws.kernel.measures.columns` do): the minors and the products of eigenvalues reach
-    length^(2m), which would leave float32's range for arms of reach outside ~0.03 .. 30; scaled, the
-    range is that of the squares, as for an SVD.
+    Shapes: ``cols`` n x m x (*batch) -> C(n, k) x (*batch).
 
     As in the m = 3 form, the per-set (per-minor, per-prefix) quantities carry a leading axis over
     the sets, so that each solver is written and compiled once, not once per set.
@@ -238,6 +234,12 @@ def _sigma_min_gram(cols, k: int, dtype):
     dtype = np.dtype(cols[0][0].dtype if dtype is None else dtype)
     sweeps, steps = JACOBI_SWEEPS[dtype], SECULAR_STEPS[dtype]
     jac = jnp.stack([jnp.stack(col) for col in cols], axis=1)  # (m, n, *batch)
+    # Each Jacobian scaled by a power of two (exact) to entries below 1: the minors and the
+    # products of eigenvalues reach length^(2m), which would leave float32's range for arms of
+    # reach outside ~0.03 .. 30; scaled, the range is that of the squares, as for an SVD.
+    _, exponent = jnp.frexp(jnp.max(jnp.abs(jac), axis=(0, 1)))
+    unit = jnp.ldexp(jnp.ones_like(jac[0, 0]), exponent)
+    jac = jac / unit
     sets = failure_sets(n, k)
 
     # det(^F J ^F J^T) = prod_s R_ss^2 for the QR of (^F J)^T, (n - k) x m: one Householder QR per set.
@@ -282,5 +284,5 @@ def _sigma_min_gram(cols, k: int, dtype):
         others = fusion.computed_once(_others_product, lam, w, mu)
     mu = jnp.maximum(mu, 0)
     refined = jnp.where(others > 0, det / jnp.where(others > 0, others, 1), 0)
-    sigma = jnp.sqrt(jnp.where(mu < DETERMINANT_BELOW * scale, refined, mu))
+    sigma = jnp.sqrt(jnp.where(mu < DETERMINANT_BELOW * scale, refined, mu)) * unit
     return list(sigma)

@@ -1,19 +1,10 @@
-"""Scaling by powers of two (exact) that keeps a kernel inside the dtype's exponent range: of an arm, of a Jacobian.
-
-Two levels, each multiplied back in one place: :func:`unit_robot` rescales an arm whose reach leaves the
-range (its factor is multiplied back by the map or measure that asked for it), and :func:`unit_scaled`
-divides every Jacobian of m >= 3 rows by the power of two of its largest entry before its kernel runs
-(multiplied back by ``ftws.kernel.measures.columns``, the one place, for every caller).
-"""
+"""Scaling of an arm by a power of two so that its kernel stays inside the dtype's exponent range."""
 
 from __future__ import annotations
 
-import functools
 import math
 
-import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float, Int
 
 from ftws.kinematics.robots import has_prismatic, unit_scale
 
@@ -21,12 +12,9 @@ from ftws.kinematics.robots import has_prismatic, unit_scale
 def _largest_power(m: int, measure: str) -> int:
     """The highest power of a length the measure's kernel forms (its squares of minors).
 
-    The m = 2 closed form sums squared 2 x 2 minors (length^4), as the relative
-    manipulability sums squared maximal minors; the SVD of the intact singular
-    values only squares.  The m >= 3 kernels run on each Jacobian scaled to unit
-    entries (:func:`unit_scaled`), so the m >= 4 bound is that of an SVD; the m = 3
-    bound stays that of its minors (length^6), conservative, so that the same arms
-    as ever run rescaled (no result changes).
+    The m = 2, 3 closed forms sum squared m x m minors (length^(2m)), as does
+    the relative manipulability; the m >= 4 kernel scales each Jacobian to unit
+    entries first and the SVD of the intact singular values only squares.
     """
     if measure == "rho" or (measure in ("sigmas", "k") and m <= 3):
         return 2 * m
@@ -68,29 +56,6 @@ def check_representable(magnitude: float, dtype, what: str) -> None:
             "(they would round to 0 or overflow): pass dtype=np.float64 (CLI: --dtype float64), or change the "
             "length unit"
         )
-
-
-def unit_scaled(jac: Float[Array, "m n *batch"]) -> tuple[Float[Array, "m n *batch"], Int[Array, "*batch"]]:
-    """(``jac`` / 2^e, e): each Jacobian divided by the power of two that brings its largest |entry| into
-    [1/2, 1) (e = 0 for a zero Jacobian).  Exact, so a kernel's sigmas times 2^e (:func:`power_of_two`)
-    are those of ``jac``.
-
-    Shapes: ``jac`` (m, n, *batch) -> the same, and e (*batch), integers.  The m >= 3 kernels form
-    squared minors and products of eigenvalues up to length^(2m): on unit entries they stay inside the
-    dtype's range whatever the arm's units, also where the Jacobian is far smaller than the reach (a huge
-    offset along the joint axes), which :func:`unit_robot` alone cannot see.  A max over unrolled
-    entries (elementwise over the batch), so that it fuses into the kinematics stage that computes
-    ``jac``: as a stage of its own it made the 7-DOF positional curve twice as slow.
-    """
-    m, n = jac.shape[:2]
-    largest = functools.reduce(jnp.maximum, [jnp.abs(jac[r, c]) for r in range(m) for c in range(n)])
-    _, exponent = jnp.frexp(largest)
-    return jac * jnp.ldexp(jnp.ones_like(largest), -exponent), exponent
-
-
-def power_of_two(exponent: Int[Array, "*batch"], dtype) -> Float[Array, "*batch"]:
-    """2^``exponent`` in ``dtype``, elementwise: the unit of :func:`unit_scaled`."""
-    return jnp.ldexp(jnp.ones(exponent.shape, dtype), exponent)
 
 
 def unit_robot(robot, measure, dtype):
