@@ -235,16 +235,22 @@ def _entry_from_table(doc, default_name: str, folder: pathlib.Path | None = None
     failures = doc.get("failures", 1)
     if not is_integer(failures):
         raise ValueError(f"failures must be an integer, got {failures!r}")
-    if isinstance(robot, StewartPlatform):
-        if failures or robot.n_struts > 6:
-            robot.check_failures(failures)
+
+    def entry(**extra) -> CatalogEntry:
+        """The entry, its texts checked after the robot's own checks (so a bad robot is named first)."""
         return CatalogEntry(
             name=_text("name", doc.get("name", default_name)),
             robot=robot,
             failures=failures,
             reference=_text("reference", doc.get("reference", "")),
             description=_text("description", doc.get("description", "")),
+            **extra,
         )
+
+    if isinstance(robot, StewartPlatform):
+        if failures or robot.n_struts > 6:
+            robot.check_failures(failures)
+        return entry()
     if robot.n_joints <= robot.task_dim:
         raise ValueError(
             f"the arm is not redundant: {robot.n_joints} joint{'s' if robot.n_joints > 1 else ''} for a "
@@ -255,15 +261,7 @@ def _entry_from_table(doc, default_name: str, folder: pathlib.Path | None = None
     if design_q is not None:
         design_q = tuple(_numbers("design_q", design_q, robot.n_joints))
     optional: dict[str, Any] = {key: _number(key, doc[key]) for key in ("k_opt", "design_distance") if key in doc}
-    return CatalogEntry(
-        name=_text("name", doc.get("name", default_name)),
-        robot=robot,
-        failures=failures,
-        reference=_text("reference", doc.get("reference", "")),
-        description=_text("description", doc.get("description", "")),
-        design_q=design_q,
-        **optional,
-    )
+    return entry(design_q=design_q, **optional)
 
 
 def load_robot_file(path) -> CatalogEntry:
