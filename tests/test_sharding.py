@@ -125,6 +125,26 @@ def _in_process():
     return out
 
 
+def _run_at_once(commands, *, timeout, meanwhile=lambda: None):
+    """Start every ``{label: (argv, env)}`` process at once, call ``meanwhile()`` while they run, and wait:
+    each must exit 0 (its output's tail is the failure message).  Returns what ``meanwhile`` returned."""
+    procs = {
+        label: subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        for label, (argv, env) in commands.items()
+    }
+    try:
+        result = meanwhile()
+        logs = {label: p.communicate(timeout=timeout)[0].decode(errors="replace") for label, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    for label, p in procs.items():
+        assert p.returncode == 0, f"{label}:\n{logs[label][-3000:]}"
+    return result
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Every configuration's results: all subprocesses run at once, then the maps in this process."""
@@ -136,25 +156,11 @@ def runs(tmp_path_factory):
         "process0": ([address, "2", "0"], _env(ftws_devices=1)),
         "process1": ([address, "2", "1"], _env(ftws_devices=1)),
     }
-    procs = {
-        label: subprocess.Popen(
-            [sys.executable, "-c", _script(), str(tmp / f"{label}.npz"), *args],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-        )
+    commands = {
+        label: ([sys.executable, "-c", _script(), str(tmp / f"{label}.npz"), *args], env)
         for label, (args, env) in jobs.items()
     }
-    try:
-        in_process = _in_process()
-        logs = {label: p.communicate(timeout=300)[0].decode(errors="replace") for label, p in procs.items()}
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    for label, p in procs.items():
-        assert p.returncode == 0, f"{label}:\n{logs[label][-3000:]}"
+    in_process = _run_at_once(commands, timeout=300, meanwhile=_in_process)
     saved = {label: dict(np.load(tmp / f"{label}.npz")) for label in jobs}
     saved["in_process"] = in_process
     return saved
@@ -337,24 +343,13 @@ def test_full_pose_scans_finish_on_several_cpu_devices(tmp_path):
     devices; it is elementwise now (``measures.uses_lapack`` is False) and runs on both.  One
     process per device count computes it (a 7-joint arm, full pose, k = 1), both at once."""
     envs = {"one": _env(ftws_devices=1), "two": _env(devices=2)}
-    procs = {
-        label: subprocess.Popen(
-            [sys.executable, "-c", FULL_POSE_RUNNER, str(tmp_path / f"{label}.npz")],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-        )
-        for label, env in envs.items()
-    }
-    try:
-        logs = {label: p.communicate(timeout=600)[0].decode(errors="replace") for label, p in procs.items()}
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    for label, p in procs.items():
-        assert p.returncode == 0, f"{label}:\n{logs[label][-3000:]}"
+    _run_at_once(
+        {
+            label: ([sys.executable, "-c", FULL_POSE_RUNNER, str(tmp_path / f"{label}.npz")], env)
+            for label, env in envs.items()
+        },
+        timeout=600,
+    )
     one, two = (np.load(tmp_path / f"{label}.npz") for label in envs)
     assert int(one["devices"]) == 1 and int(two["devices"]) == 2
     assert np.isfinite(one["max_k"]).sum() > 3
