@@ -107,7 +107,8 @@ def sigmas(robot, grid, x, failures: int):
     return measures.reduced_sigma_min_single(kinematics.jacobian_single(robot, full_q(grid, x)), failures)
 
 
-def squared_distance(robot, grid, x):
-    """|p(q)|^2, the squared distance of the end effector from the base, at gridded angles x (n_q,)."""
-    p = kinematics.position_single(robot, full_q(grid, x))
+def squared_distance(robot, grid, center, x):
+    """|p(q) - center|^2, the squared distance of the end effector from ``center`` ((2,) or (3,) like p,
+    or 0.0: the base), at gridded angles x (n_q,)."""
+    p = kinematics.position_single(robot, full_q(grid, x)) - center
     return jnp.sum(p * p)

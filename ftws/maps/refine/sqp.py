@@ -48,8 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel import measures
-from ftws.kinematics import forward as kinematics
-from ftws.maps.refine.model import JointSpace, full_q, sigmas, sigmas_and_gradients
+from ftws.maps.refine.model import JointSpace, sigmas, sigmas_and_gradients, squared_distance
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
 ITERATIONS = 60  # SQP steps per start
@@ -132,7 +131,7 @@ class DistanceInterval:
     """
 
     def __init__(self, robot, grid, lo2, hi2, scale, center=0.0):
-        self.squared_distance = functools.partial(squared_distance_from, robot, grid, center)
+        self.squared_distance = functools.partial(squared_distance, robot, grid, center)
         self.lo, self.hi, self.scale = lo2[None], hi2[None], scale
         self.tol = 64 * jnp.finfo(jnp.result_type(lo2)).eps * scale * scale
         self.pinned = hi2 - lo2 <= self.tol
@@ -159,12 +158,6 @@ class DistanceInterval:
 
     def contains(self, c):
         return (c[0] >= self.lo[0] - self.tol) & (c[0] <= self.hi[0] + self.tol)
-
-
-def squared_distance_from(robot, grid, center, x):
-    """|p(q) - center|^2 at gridded angles x (n_q,); center 0.0 is :func:`~ftws.maps.refine.model.squared_distance`."""
-    p = kinematics.position_single(robot, full_q(grid, x)) - center
-    return jnp.sum(p * p)
 
 
 def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
