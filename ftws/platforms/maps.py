@@ -33,7 +33,7 @@ import numpy as np
 
 from ftws.designs.catalog import CatalogEntry, resolve
 from ftws.io.provenance import provenance
-from ftws.kernel import engine, measures
+from ftws.kernel import engine, fusion, measures
 from ftws.kernel.grid import JointGrid
 from ftws.maps.options import check_options
 from ftws.maps.request import dtype_of
@@ -198,7 +198,11 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned, cone):
     if cone:
         tilted = rotation_tilt(*coordinates[3:], xp=jnp)
         rotation = rotation_product(tilted, [[centre[i, j] for j in range(3)] for i in range(3)])
-    rows, lengths = strut_rows(parameters, coordinates[:3], coordinates[3:], jnp, rotation=rotation)
+    # Computed once and kept: fused, the 48 entries of M were recomputed inside each of their consumers
+    # (the strokes, every failure set's sigma and rho).
+    rows, lengths = fusion.computed_once(
+        lambda c, r: strut_rows(parameters, c[:3], c[3:], jnp, rotation=r), coordinates, rotation
+    )
     inside = within_strokes_rows(parameters, rows, lengths, jnp)
     k = functools.reduce(jnp.minimum, measures.reduced_sigma_min_columns(rows, failures, dtype))
     rho = functools.reduce(jnp.minimum, relative_manipulability_rows(rows, failures, jnp))
