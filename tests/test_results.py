@@ -447,3 +447,106 @@ def test_a_home_relative_path_is_expanded(curve64, tmp_path, monkeypatch):
     assert written == tmp_path / "sub" / "c.h5" and written.is_file()
     assert_same_curve(ftws.load("~/sub/c.h5"), curve64)
     assert not (Path.cwd() / "~").exists()
+
+
+# -------------------------------------------------------------------- platform maps
+# Written before the platform map was on the common reader/writer (its own codec), and committed.
+PLATFORM_FILE = Path(__file__).resolve().parent.parent / "results" / "ogsp-4-4-platform-position-k1.h5"
+PLATFORM_FIELDS = ("reachable", "reachable_any", "k_worst", "k_best", "rho_worst", "rho_best", "worst_pose",
+                   "best_pose", "sigmas")  # fmt: skip
+
+
+def h5_contents(path) -> dict:
+    """Every dataset and group of a file by h5py: values, attributes, dimension labels and attached scales."""
+    out = {}
+    with h5py.File(path, "r") as f:
+
+        def visit(name, obj):
+            attrs = {k: v for k, v in obj.attrs.items() if k not in ("DIMENSION_LIST", "REFERENCE_LIST")}
+            if isinstance(obj, h5py.Dataset):
+                dims = [(d.label, [s.name for s in d.values()]) for d in obj.dims]
+                out[name] = (obj[()].tobytes(), obj.dtype.str, obj.shape, obj.is_scale, repr(attrs), dims)
+            elif name != "provenance":  # the time and place of the save
+                out[name] = repr(attrs)
+
+        f.visititems(visit)
+    return out
+
+
+def test_an_old_platform_file_reads_and_writes_back_the_same(tmp_path):
+    """The platform map on the common reader/writer keeps its datasets, attributes and dimension scales."""
+    old = ftws.load(PLATFORM_FILE)
+    assert old.workspace == "position" and old.axes == ("x", "y", "z") and old.platform.n_struts == 8
+    with h5py.File(PLATFORM_FILE, "r") as f:  # the fields as h5py reads them, against the loaded result
+        for field in PLATFORM_FIELDS:
+            np.testing.assert_array_equal(getattr(old, field), f[field][()])
+        for axis, edges in zip("xyz", old.edges):
+            np.testing.assert_array_equal(edges, f[f"{axis}_edges"][()])
+    written = ftws.save(old, tmp_path / "again.h5")
+    assert h5_contents(written) == h5_contents(PLATFORM_FILE)
+
+
+def test_a_platform_map_names_its_dimensions_by_its_workspace(tmp_path):
+    """An orientation map's scales are roll, pitch, yaw (and their edges), attached to every per-cell dataset."""
+    old = ftws.load(PLATFORM_FILE)
+    request = dict(old.metadata["request"], workspace="orientation")
+    turned = dataclasses.replace(old, workspace="orientation", binned=(3, 4, 5), metadata={"request": request})
+    path = ftws.save(turned, tmp_path / "orientation.h5")
+    with h5py.File(path, "r") as f:
+        assert not {"x", "x_edges"} & set(f)
+        for label, centres in zip(("roll", "pitch", "yaw"), turned.centres):
+            assert f[label].is_scale and f[f"{label}_edges"].is_scale
+            np.testing.assert_array_equal(f[label][()], centres)
+        for field in PLATFORM_FIELDS:
+            dims = [d.label for d in f[field].dims]
+            assert dims[:3] == ["roll", "pitch", "yaw"]
+            assert [s.name for s in f[field].dims[0].values()] == ["/roll"]
+        assert [d.label for d in f["failure_sets"].dims] == ["failure_set", "failure"]
+    loaded = ftws.load(path)
+    assert loaded.axes == ("roll", "pitch", "yaw") and loaded.binned == (3, 4, 5)
+    for a, b in zip(loaded.edges, old.edges):
+        np.testing.assert_array_equal(a, b)
+
+
+def rewritten(path, edit):
+    """Edit a file through h5py and store a fresh digest: only the checks behind the digest can tell."""
+    with h5py.File(path, "r+") as f:
+        edit(f)
+        hdf5.write_digest(f)
+    return path
+
+
+def platform_edits():
+    def other_platform(f):
+        inputs = hdf5.read_attrs(f["inputs"])
+        inputs["platform"]["l_max"] = [x + 0.01 for x in inputs["platform"]["l_max"]]
+        f["inputs"].attrs["platform"] = hdf5.to_json(inputs["platform"])
+
+    def other_grid(f):
+        grid = dict(hdf5.read_attrs(f["inputs"])["grid"])
+        grid["fixed"] = list(grid["fixed"]) + [0.0]
+        f["inputs"].attrs["grid"] = hdf5.to_json(grid)
+
+    def other_sigmas(f):
+        sigmas = f["sigmas"][()]
+        f["sigmas"][...] = sigmas + 1.0
+
+    def fewer_cells(f):
+        k = f["k_best"][()]
+        del f["k_best"]
+        hdf5.write_dataset(f, "k_best", k[:-1], "one row short")
+
+    return {
+        "platform": (other_platform, "inputs.platform is not the platform of the stored request"),
+        "grid": (other_grid, "inputs.grid is a grid of 7 joints, but a platform's poses have 6 coordinates"),
+        "sigmas": (other_sigmas, "k_worst is not the minimum of sigmas"),
+        "cells": (fewer_cells, r"'k_best' has shape \(9, 10, 10\).*should be 10"),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(platform_edits()))
+def test_an_edited_platform_file_is_refused(case, tmp_path):
+    edit, message = platform_edits()[case]
+    path = ftws.save(ftws.load(PLATFORM_FILE), tmp_path / "edited.h5")
+    with pytest.raises(ValueError, match=message):
+        ftws.load(rewritten(path, edit))

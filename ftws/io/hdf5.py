@@ -142,14 +142,6 @@ def read_attrs(obj: h5py.HLObject) -> dict:
     return out
 
 
-def write_inputs(root: h5py.Group, robot, inputs: dict) -> None:
-    """The ``/inputs`` group of a result file: the robot (its description, type and joint count), then ``inputs``."""
-    write_attrs(
-        root.create_group("inputs"),
-        {"robot": robot.describe(), "robot_type": type(robot).__name__, "n_joints": robot.n_joints, **inputs},
-    )
-
-
 def write_dataset(group: h5py.Group, name: str, data, description: str) -> h5py.Dataset:
     """A dataset with a one-line ``description`` attribute: what it holds, in the terms of the docs, and its shape.
 

@@ -50,7 +50,7 @@ from ftws.platforms.model import (
     within_strokes_rows,
 )
 from ftws.results.kinds import obtained
-from ftws.results.platform import RESULT_KIND, WORKSPACES, PlatformMap
+from ftws.results.platform import LAYOUT, WORKSPACES, PlatformMap
 from ftws.validation import finite_number
 
 DEFAULT_CELLS = (16, 16, 16)
@@ -361,7 +361,7 @@ def platform_map(
         raise ValueError(f"bins {cells} and samples {samples} give {grid.size:,} poses, more than 2^31 - 1; lower them")
     name = name if name is not None else (entry.name if entry is not None else gsp.name)
     key = {
-        "kind": RESULT_KIND.kind,
+        "kind": LAYOUT.kind,
         "platform": gsp.describe(),
         "failures": failures,
         "workspace": workspace,

@@ -7,17 +7,26 @@ any result by its layout and :func:`read_layout` reads it back, with the
 checks every kind gets:
 
 * every dataset the layout needs is there, with the shape its symbols give
-  (``"B"``, ``"n"``, ``"C"``, ...): ``n`` the robot's joints, ``k`` the
+  (``"B"``, ``"n"``, ``"C"``, ...): ``n`` the robot's joints (a platform's
+  struts), ``k`` the
   failures, ``C`` = C(n, k) the failure sets, ``m`` the task dimension, the
   kind's own sizes from its inputs (``Layout.sizes``), and any other symbol
   the same wherever it appears; ``"X+1"`` is one more than ``X``, ``"2"`` is 2;
-* a stored joint grid has the robot's joint count;
+* a stored joint grid has the robot's joint count (a platform's: the six
+  pose coordinates);
 * the inputs agree with the request stored beside them (the cache key): the
-  robot (its kinematic description), the failures, the dtype and the kind's
-  ``Layout.matches``;
+  robot (its kinematic description; a platform's description), the
+  failures, the dtype and the kind's ``Layout.matches``;
 * the kind's own invariants (``Layout.check``).
 
 A failed check is a :class:`ftws.io.hdf5.CorruptResultError`.
+
+How the robot itself is stored is the layout's :class:`Machine`:
+:data:`SERIAL` for serial arms (``inputs.robot``, a kinematic description),
+a platform's own for Gough-Stewart platforms (``inputs.platform``).  A kind
+whose datasets are named by the result (a platform map's axes are ``x, y,
+z`` or ``roll, pitch, yaw``, by its workspace) gives ``Layout.arrays`` as a
+function of the inputs instead of a fixed tuple.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ftws.io.hdf5 import CorruptResultError, read_attrs, to_json, write_dataset, write_inputs
+from ftws.io.hdf5 import CorruptResultError, read_attrs, to_json, write_attrs, write_dataset
 from ftws.kernel.grid import grid_from_description
 from ftws.kinematics.robots import kinematic_description, robot_from_description
 
@@ -84,29 +93,93 @@ class Array:
     dims: tuple[str, ...] | None = None
 
 
+def _canonical(value):
+    return json.loads(to_json(value))
+
+
+@dataclasses.dataclass(frozen=True)
+class Machine:
+    """How a kind of result stores its robot (a serial arm, a platform) in ``/inputs``.
+
+    ``field``: the result's attribute holding it; ``attrs(robot)``: the
+    ``/inputs`` attributes written first, before the layout's inputs;
+    ``read(inputs)``: the robot back from the ``/inputs`` attributes;
+    ``sizes(robot)``: the shape symbols it fixes (``n``, ...);
+    ``coordinates(robot)``: the dimension of a grid stored in ``inputs.grid``;
+    ``description``: the name of the input that ``request[description]``
+    must equal, and ``describe(robot)`` its value there (canonical JSON).
+    """
+
+    field: str
+    attrs: Callable[[Any], dict]
+    read: Callable[[dict], Any]
+    sizes: Callable[[Any], dict]
+    coordinates: Callable[[Any], int]
+    description: str
+    describe: Callable[[Any], Any]
+
+    def check_grid(self, robot, inputs: dict) -> None:
+        """A stored grid must have the robot's coordinates."""
+        if "grid" not in inputs:
+            return
+        grid = grid_from_description(inputs["grid"])
+        n = self.coordinates(robot)
+        if grid.n_joints != n:
+            has = f"the robot has {n}" if self.field == "robot" else f"a {self.field}'s poses have {n} coordinates"
+            raise CorruptResultError(f"inputs.grid is a grid of {grid.n_joints} joints, but {has}")
+
+    def check_request(self, robot, request: dict) -> None:
+        """The robot of the file must be the robot of the request it is stored under."""
+        key = self.description
+        if key in request and _canonical(self.describe(robot)) != request[key]:
+            raise CorruptResultError(f"inputs.{key} is not the {key} of the stored request: the file was changed")
+
+
+SERIAL = Machine(
+    "robot",
+    attrs=lambda robot: {"robot": robot.describe(), "robot_type": type(robot).__name__, "n_joints": robot.n_joints},
+    read=lambda inputs: robot_from_description(inputs["robot"]),
+    sizes=lambda robot: {"n": robot.n_joints, "m": robot.task_dim},
+    coordinates=lambda robot: robot.n_joints,
+    description="robot",
+    describe=kinematic_description,
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Layout:
     """The field table of one kind of result.
 
     ``kind`` (the file's ``kind`` attribute) and ``cls`` (the result type);
-    ``inputs`` and ``arrays`` in the order they are written; ``sizes(inputs)``
-    the sizes of the kind's shape symbols that its inputs fix; ``matches``
-    the inputs that must equal the request's entries of the same name;
-    ``check(result, arrays)`` the kind's own invariants; ``extra(result,
-    root)`` writes what is derived and not read back (a curve's regions).
+    ``inputs`` and ``arrays`` in the order they are written (``arrays`` a
+    tuple, or ``arrays(inputs)`` of the ``/inputs`` attributes for datasets
+    named by the result); ``sizes(inputs)`` the sizes of the kind's shape
+    symbols that its inputs fix; ``matches`` the inputs that must equal the
+    request's entries of the same name; ``check(result, arrays)`` the kind's
+    own invariants; ``extra(result, root)`` writes what is derived and not
+    read back (a curve's regions); ``machine`` how the robot is stored
+    (:data:`SERIAL`: a serial arm); ``collect(arrays, inputs)`` the result's
+    fields made of several datasets (a platform map's edges), from the
+    datasets read.
     """
 
     kind: str
     cls: type
     inputs: tuple[Input, ...]
-    arrays: tuple[Array, ...]
+    arrays: tuple[Array, ...] | Callable[[dict], tuple[Array, ...]]
     sizes: Callable[[dict], dict] = lambda inputs: {}
     matches: tuple[str, ...] = ()
     check: Callable[[Any, dict], None] | None = None
     extra: Callable[[Any, h5py.Group], None] | None = None
+    machine: Machine = SERIAL
+    collect: Callable[[dict, dict], dict] | None = None
+
+    def arrays_for(self, inputs: dict) -> tuple[Array, ...]:
+        """The datasets of a result whose ``/inputs`` attributes are ``inputs``."""
+        return self.arrays(inputs) if callable(self.arrays) else self.arrays
 
 
-# The inputs every kind stores besides the robot (which write_inputs adds).
+# The inputs every kind stores besides the robot (which the layout's machine writes).
 FAILURES = Input("failures", read=int)
 DTYPE = Input("dtype", read=str)
 NAME = Input("name")
@@ -128,9 +201,9 @@ def write_layout(result, root: h5py.Group, layout: Layout) -> None:
         if value is None and item.omit_none:
             continue
         inputs[item.name] = value
-    write_inputs(root, result.robot, inputs)
+    write_attrs(root.create_group("inputs"), {**layout.machine.attrs(getattr(result, layout.machine.field)), **inputs})
     scales: dict[str, h5py.Dataset] = {}
-    for array in layout.arrays:
+    for array in layout.arrays_for(_canonical(inputs)):
         value = _array_value(array, result)
         if value is None and array.optional:
             continue
@@ -146,10 +219,6 @@ def write_layout(result, root: h5py.Group, layout: Layout) -> None:
             ds.dims[axis].label = label
     if layout.extra is not None:
         layout.extra(result, root)
-
-
-def _canonical(value):
-    return json.loads(to_json(value))
 
 
 def check_shape(name: str, shape: tuple[int, ...], spec: tuple[str, ...], sizes: dict) -> None:
@@ -175,8 +244,7 @@ def _check_request(inputs: dict, robot, request: dict | None, layout: Layout) ->
     """The inputs read back must be those of the request the file is stored under (its cache key)."""
     if request is None:
         return
-    if "robot" in request and _canonical(kinematic_description(robot)) != request["robot"]:
-        raise CorruptResultError("inputs.robot is not the robot of the stored request: the file was changed")
+    layout.machine.check_request(robot, request)
     for key in ("failures", "dtype", *layout.matches):
         if key in request or key in inputs:
             stored, wanted = _canonical(inputs.get(key)), request.get(key)
@@ -189,8 +257,8 @@ def _check_request(inputs: dict, robot, request: dict | None, layout: Layout) ->
 def read_layout(root: h5py.Group, metadata: dict, layout: Layout):
     """The result stored in the open root group by ``layout``, checked (module doc)."""
     inputs = read_attrs(root["inputs"])
-    robot = robot_from_description(inputs["robot"])
-    fields: dict[str, Any] = {"robot": robot, "metadata": metadata}
+    robot = layout.machine.read(inputs)
+    fields: dict[str, Any] = {layout.machine.field: robot, "metadata": metadata}
     for item in layout.inputs:
         if item.field is None:
             continue
@@ -198,16 +266,13 @@ def read_layout(root: h5py.Group, metadata: dict, layout: Layout):
             raise CorruptResultError(f"inputs.{item.name} is missing")
         raw = inputs.get(item.name)
         fields[item.field or item.name] = None if raw is None and item.optional else item.read(raw)
-    n, k = robot.n_joints, int(inputs["failures"])
-    sizes = {"n": n, "k": k, "m": robot.task_dim, **layout.sizes(inputs)}
-    if 0 <= k <= n:
-        sizes["C"] = math.comb(n, k)
-    if "grid" in inputs:
-        grid = grid_from_description(inputs["grid"])
-        if grid.n_joints != n:
-            raise CorruptResultError(f"inputs.grid is a grid of {grid.n_joints} joints, but the robot has {n}")
+    k = int(inputs["failures"])
+    sizes = {"k": k, **layout.machine.sizes(robot), **layout.sizes(inputs)}
+    if 0 <= k <= sizes["n"]:
+        sizes["C"] = math.comb(sizes["n"], k)
+    layout.machine.check_grid(robot, inputs)
     arrays: dict[str, np.ndarray] = {}
-    for array in layout.arrays:
+    for array in layout.arrays_for(inputs):
         if array.name not in root:
             if not array.optional:
                 raise CorruptResultError(f"dataset {array.name!r} is missing")
@@ -219,6 +284,8 @@ def read_layout(root: h5py.Group, metadata: dict, layout: Layout):
         arrays[array.name] = values
         if array.field is not None:
             fields[array.field or array.name] = array.read(values)
+    if layout.collect is not None:
+        fields.update(layout.collect(arrays, inputs))
     _check_request(inputs, robot, metadata.get("request"), layout)
     result = layout.cls(**fields)
     if layout.check is not None:

@@ -49,7 +49,7 @@ KINDS: dict[str, ResultKind] = {
         result_kind(binned.MAP_LAYOUT, summaries.map_summary),
         result_kind(binned.VOXELS_LAYOUT, summaries.voxels_summary),
         result_kind(task.LAYOUT, summaries.task_summary),
-        platform.RESULT_KIND,
+        result_kind(platform.LAYOUT, platform.platform_summary),
     )
 }
 

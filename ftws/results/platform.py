@@ -1,54 +1,32 @@
-"""The result of a platform's pose-workspace map: :class:`PlatformMap`, its HDF5 codec and its summary.
+"""The result of a platform's pose-workspace map: :class:`PlatformMap`, its field table and its summary.
 
-A platform is not a serial arm (no joints, no kinematic description), so this
-kind writes and reads its own groups instead of a :class:`ftws.results.fields.Layout`;
-the digest, checksums and request check of every result file still apply
-(:mod:`ftws.io.hdf5`).
+A platform is not a serial arm (no joints, no kinematic description): its
+:class:`ftws.results.fields.Layout` stores it by :data:`PLATFORM`
+(``inputs.platform``, its description), and its datasets are named by its
+workspace: the cell centres and edges of the binned axes (``x``, ``x_edges``,
+...  or ``roll``, ``roll_edges``, ...) are dimension scales, and every
+per-cell array names them as its dimensions.  The one reader and writer
+(:mod:`ftws.results.fields`) checks the shapes, the inputs against the stored
+request and ``k_worst`` against ``sigmas``, as for every kind.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 
-import h5py
 import numpy as np
 
 from ftws.designs.bounds import optimal_relative_manipulability
-from ftws.io import hdf5
-from ftws.io.hdf5 import read_attrs, write_attrs, write_dataset
+from ftws.io.hdf5 import CorruptResultError
 from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.measures import failure_label
 from ftws.platforms.model import AXES, RANK_RHO, StewartPlatform, as_pose, tilt_matrix
+from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout, Machine
 
 WORKSPACES = ("position", "orientation", "total-orientation")
 UNITS = ("length unit of the platform",) * 3 + ("rad",) * 3
 M_UNIT = "unit of M (rows [u, (R b) x u / length_scale]: unitless)"
-
-
-def write_scales(root: h5py.Group, scales: dict) -> dict:
-    """Dimension scales ``{name: (values, description, units)}``: datasets that name an axis (netCDF-like
-    readers, xarray with h5netcdf, see every array with named dimensions)."""
-    out = {}
-    for label, (values, description, units) in scales.items():
-        ds = write_dataset(root, label, values, description)
-        if units is not None:
-            ds.attrs["units"] = units
-        ds.make_scale(label)
-        out[label] = ds
-    return out
-
-
-def write_labelled(root: h5py.Group, scales: dict, name, data, description, units, dims) -> h5py.Dataset:
-    """A dataset whose axes are the named ``dims`` (keys of ``scales``), with ``units`` when given."""
-    ds = write_dataset(root, name, data, description)
-    if units is not None:
-        ds.attrs["units"] = units
-    for axis, label in enumerate(dims):
-        ds.dims[axis].attach_scale(scales[label])
-        ds.dims[axis].label = label
-    return ds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,94 +219,23 @@ def platform_summary(result: PlatformMap) -> list[tuple[str, str]]:
 
 
 # ------------------------------------------------------------------ HDF5
-def _to_h5(result: PlatformMap, root: h5py.Group) -> None:
-    write_attrs(
-        root.create_group("inputs"),
-        {
-            "platform": result.platform.describe(),
-            "robot_type": "StewartPlatform",
-            "n_struts": result.platform.n_struts,
-            "failures": result.failures,
-            "workspace": result.workspace,
-            "grid": result.grid.describe(),
-            "grid_size": result.grid.size,
-            "binned": list(result.binned),
-            "cells": list(result.bins),
-            "dtype": result.dtype,
-            "name": result.name,
-            "pose_coordinates": "x, y, z (base frame), roll, pitch, yaw (rad, R = Rz(yaw) Ry(pitch) Rx(roll))",
-            **(
-                {}
-                if result.cone is None
-                else {
-                    "cone": {"tilt": result.cone[0], "torsion": list(result.cone[1]), "centre": list(result.cone[2])},
-                    "grid_coordinates": "x, y, z, then the cone's tilt, azimuth, torsion (rad, R = Rz(azimuth) "
-                    "Ry(tilt) Rz(torsion - azimuth) R_centre)",
-                }
-            ),
-        },
-    )
-    scales: dict = {}
-    for axis, centres, edges in zip(result.binned, result.centres, result.edges):
-        label, unit = AXES[axis], UNITS[axis]
-        scales[label] = (centres, f"cell centres in {label}, (B_{label},)", unit)
-        scales[f"{label}_edges"] = (edges, f"cell edges in {label}, (B_{label} + 1,)", unit)
-    c = len(result.failure_sets)
-    scales["coordinate"] = (np.arange(6), "pose coordinate: x, y, z, roll, pitch, yaw, (6,)", None)
-    scales["failure_set"] = (np.arange(c), "index of a failure set in failure_sets, (C,)", None)
-    scales["failure"] = (np.arange(result.failures), "position of a strut within a failure set, (k,)", None)
-    h5 = write_scales(root, scales)
-    put = functools.partial(write_labelled, root, h5)
-    dims = result.axes
-    shape = ", ".join(f"B_{a}" for a in dims)
-    put("reachable", result.reachable, f"every pose of the cell's set within the strokes, ({shape})", None, dims)
-    put("reachable_any", result.reachable_any, f"some pose of the cell's set within the strokes, ({shape})", None,
-        dims)  # fmt: skip
-    worst = "NaN where not reachable"
-    put("k_worst", result.k_worst, f"min over the cell's poses of K_k (min over F of sigma_6 of ^F M); {worst}, "
-        f"({shape})", M_UNIT, dims)  # fmt: skip
-    put("k_best", result.k_best, f"max over the cell's reachable poses of K_k; NaN where none, ({shape})", M_UNIT, dims)
-    put("rho_worst", result.rho_worst, f"min over the cell's poses of min_F ^F rho; {worst}, ({shape})", None, dims)
-    put("rho_best", result.rho_best, f"max over the cell's reachable poses of min_F ^F rho, ({shape})", None, dims)
-    put("worst_pose", result.worst_pose, f"the pose attaining k_worst, ({shape}, 6)", None, dims + ("coordinate",))
-    put("best_pose", result.best_pose, f"the pose attaining k_best, ({shape}, 6)", None, dims + ("coordinate",))
-    put("sigmas", result.sigmas, f"^F sigma_6 at worst_pose per failure set (k_worst their minimum), ({shape}, C)",
-        M_UNIT, dims + ("failure_set",))  # fmt: skip
-    put("failure_sets", np.asarray(result.failure_sets, dtype=np.int64).reshape(c, result.failures),
-        "the C(n, k) failure sets, 0-based strut indices, itertools.combinations order, (C, k)", None,
-        ("failure_set", "failure"))  # fmt: skip
+PLATFORM = Machine(
+    "platform",
+    attrs=lambda gsp: {"platform": gsp.describe(), "robot_type": "StewartPlatform", "n_struts": gsp.n_struts},
+    read=lambda inputs: StewartPlatform.from_description(inputs["platform"], name=inputs["name"]),
+    sizes=lambda gsp: {"n": gsp.n_struts},
+    coordinates=lambda gsp: 6,
+    description="platform",
+    describe=lambda gsp: gsp.describe(),
+)
+POSE_COORDINATES = "x, y, z (base frame), roll, pitch, yaw (rad, R = Rz(yaw) Ry(pitch) Rx(roll))"
+CONE_COORDINATES = (
+    "x, y, z, then the cone's tilt, azimuth, torsion (rad, R = Rz(azimuth) Ry(tilt) Rz(torsion - azimuth) R_centre)"
+)
 
 
-def _from_h5(root: h5py.Group, metadata: dict) -> PlatformMap:
-    inputs = read_attrs(root["inputs"])
-
-    def array(name):
-        return np.asarray(root[name][()])
-
-    binned = tuple(int(a) for a in inputs["binned"])
-    fields = {name: array(name) for name in ("k_worst", "k_best", "rho_worst", "rho_best", "sigmas")}
-    if not np.array_equal(np.where(array("reachable"), fields["sigmas"].min(axis=-1), np.nan), fields["k_worst"],
-                          equal_nan=True):  # fmt: skip
-        raise hdf5.CorruptResultError(
-            "k_worst is not the minimum of sigmas: the values were changed after they were computed"
-        )
-    return PlatformMap(
-        platform=StewartPlatform.from_description(inputs["platform"], name=inputs["name"]),
-        failures=int(inputs["failures"]),
-        workspace=str(inputs["workspace"]),
-        grid=grid_from_description(inputs["grid"]),
-        binned=binned,
-        edges=tuple(array(f"{AXES[a]}_edges") for a in binned),
-        reachable=array("reachable"),
-        reachable_any=array("reachable_any"),
-        worst_pose=array("worst_pose"),
-        best_pose=array("best_pose"),
-        dtype=str(inputs["dtype"]),
-        metadata=metadata,
-        name=inputs["name"],
-        cone=_cone_of(inputs.get("cone")),
-        **fields,
-    )
+def _cone_input(cone) -> dict | None:
+    return None if cone is None else {"tilt": cone[0], "torsion": list(cone[1]), "centre": list(cone[2])}
 
 
 def _cone_of(stored) -> tuple | None:
@@ -337,4 +244,142 @@ def _cone_of(stored) -> tuple | None:
     return (float(stored["tilt"]), tuple(map(float, stored["torsion"])), tuple(map(float, stored["centre"])))
 
 
-RESULT_KIND = hdf5.ResultKind("platform_map", PlatformMap, _to_h5, _from_h5, summary=platform_summary)
+def _axis_arrays(i: int, axis: int) -> tuple[Array, Array]:
+    """The dimension scales of binned axis ``axis`` (the i-th): its cell centres and its cell edges."""
+    label, unit = AXES[axis], UNITS[axis]
+    return (
+        Array(
+            label,
+            f"cell centres in {label}, (B_{label},)",
+            (f"B_{label}",),
+            value=lambda result: result.centres[i],
+            field=None,
+            units=unit,
+            scale=True,
+        ),  # fmt: skip
+        Array(
+            f"{label}_edges",
+            f"cell edges in {label}, (B_{label} + 1,)",
+            (f"B_{label}+1",),
+            value=lambda result: result.edges[i],
+            field=None,
+            units=unit,
+            scale=True,
+        ),  # fmt: skip
+    )
+
+
+def _arrays(inputs: dict) -> tuple[Array, ...]:
+    """The datasets of a map whose binned axes ``inputs["binned"]`` name its dimensions."""
+    dims = tuple(AXES[int(a)] for a in inputs["binned"])
+    cells = tuple(f"B_{a}" for a in dims)
+    shape = ", ".join(cells)
+    worst = "NaN where not reachable"
+    scales = tuple(array for i, axis in enumerate(inputs["binned"]) for array in _axis_arrays(i, int(axis)))
+    return scales + (
+        Array(
+            "coordinate",
+            "pose coordinate: x, y, z, roll, pitch, yaw, (6,)",
+            ("6",),
+            value=lambda result: np.arange(6),
+            field=None,
+            scale=True,
+        ),  # fmt: skip
+        Array(
+            "failure_set",
+            "index of a failure set in failure_sets, (C,)",
+            ("C",),
+            value=lambda result: np.arange(len(result.failure_sets)),
+            field=None,
+            scale=True,
+        ),  # fmt: skip
+        Array(
+            "failure",
+            "position of a strut within a failure set, (k,)",
+            ("k",),
+            value=lambda result: np.arange(result.failures),
+            field=None,
+            scale=True,
+        ),  # fmt: skip
+        Array("reachable", f"every pose of the cell's set within the strokes, ({shape})", cells, dims=dims),
+        Array("reachable_any", f"some pose of the cell's set within the strokes, ({shape})", cells, dims=dims),
+        Array(
+            "k_worst",
+            f"min over the cell's poses of K_k (min over F of sigma_6 of ^F M); {worst}, ({shape})",
+            cells,
+            units=M_UNIT,
+            dims=dims,
+        ),  # fmt: skip
+        Array(
+            "k_best",
+            f"max over the cell's reachable poses of K_k; NaN where none, ({shape})",
+            cells,
+            units=M_UNIT,
+            dims=dims,
+        ),  # fmt: skip
+        Array("rho_worst", f"min over the cell's poses of min_F ^F rho; {worst}, ({shape})", cells, dims=dims),
+        Array("rho_best", f"max over the cell's reachable poses of min_F ^F rho, ({shape})", cells, dims=dims),
+        Array(
+            "worst_pose", f"the pose attaining k_worst, ({shape}, 6)", cells + ("6",), dims=dims + ("coordinate",)
+        ),  # fmt: skip
+        Array("best_pose", f"the pose attaining k_best, ({shape}, 6)", cells + ("6",), dims=dims + ("coordinate",)),
+        Array(
+            "sigmas",
+            f"^F sigma_6 at worst_pose per failure set (k_worst their minimum), ({shape}, C)",
+            cells + ("C",),
+            units=M_UNIT,
+            dims=dims + ("failure_set",),
+        ),  # fmt: skip
+        Array(
+            "failure_sets",
+            "the C(n, k) failure sets, 0-based strut indices, itertools.combinations order, (C, k)",
+            ("C", "k"),
+            value=lambda result: np.asarray(result.failure_sets, dtype=np.int64).reshape(
+                len(result.failure_sets), result.failures
+            ),
+            field=None,
+            dims=("failure_set", "failure"),
+        ),  # fmt: skip
+    )
+
+
+def _edges(arrays: dict, inputs: dict) -> dict:
+    return {"edges": tuple(arrays[f"{AXES[int(a)]}_edges"] for a in inputs["binned"])}
+
+
+def _check(result: PlatformMap, arrays: dict) -> None:
+    if not np.array_equal(np.where(result.reachable, result.sigmas.min(axis=-1), np.nan), result.k_worst,
+                          equal_nan=True):  # fmt: skip
+        raise CorruptResultError(
+            "k_worst is not the minimum of sigmas: the values were changed after they were computed"
+        )
+
+
+LAYOUT = Layout(
+    "platform_map",
+    PlatformMap,
+    inputs=(
+        FAILURES,
+        Input("workspace", read=str),
+        Input("grid", lambda result: result.grid.describe(), read=grid_from_description),
+        Input("grid_size", lambda result: result.grid.size, field=None),
+        Input("binned", lambda result: list(result.binned), read=lambda value: tuple(int(a) for a in value)),
+        Input("cells", lambda result: list(result.bins), field=None),
+        DTYPE,
+        NAME,
+        Input("pose_coordinates", lambda result: POSE_COORDINATES, field=None),
+        Input("cone", lambda result: _cone_input(result.cone), read=_cone_of, optional=True, omit_none=True),
+        Input(
+            "grid_coordinates",
+            lambda result: None if result.cone is None else CONE_COORDINATES,
+            field=None,
+            omit_none=True,
+        ),  # fmt: skip
+    ),
+    arrays=_arrays,
+    sizes=lambda inputs: {f"B_{AXES[int(a)]}": int(c) for a, c in zip(inputs["binned"], inputs["cells"])},
+    matches=("workspace", "grid"),
+    check=_check,
+    machine=PLATFORM,
+    collect=_edges,
+)
