@@ -52,6 +52,10 @@ def test_total_orientation_map_against_numpy(total):
             assert result.rho_worst[index] == pytest.approx(min(v[2] for v in values), abs=1e-9)
             worst = min(values, key=lambda v: v[1])
             assert result.worst_pose[index][3] == pytest.approx(rolls[values.index(worst)])
+            m = gsp.inverse_jacobian(result.worst_pose[index])  # every failure set's sigma_6 there, by numpy
+            sigmas = [np.linalg.svd(np.delete(m, i, axis=0), compute_uv=False)[-1] for i in range(len(m))]
+            np.testing.assert_allclose(result.sigmas[index], sigmas, rtol=1e-9)
+            assert result.critical_failure[index] == int(np.argmin(sigmas))
         else:
             assert np.isnan(result.k_worst[index]) and np.isnan(result.rho_worst[index])
         if any(inside):

@@ -26,7 +26,8 @@ masks the points past the grid's end, so kernels never see a partial chunk.
 step, XLA fuses the kernel into the scatter of the fold and then runs the whole kernel serially,
 point by point, inside the scatter's loop.  The payload of a scatter's winner is computed at fold
 time by calling the kernel again on chunk j - 1 and using only its ``payload``: XLA drops the
-rest of that second call as dead code.  Reductions (contributions without ``bins``) are folded in
+rest of that second call as dead code.  (A payload the kernel computes anyway, given as an array,
+travels with the values instead.)  Reductions (contributions without ``bins``) are folded in
 the step that evaluates them: a reduction fused with the kernel is what one wants, and it spares
 writing the chunk's values out to the loop state.
 
@@ -121,13 +122,15 @@ class Contribution(NamedTuple):
     axes (several values per point); ``bins`` are flat indices into the entry's bins (those out of
     range are dropped).  With ``bins`` None, every point contributes to every bin: ``values`` is
     ``chunk.shape + entry.bins``.  ``payload(point)`` maps flat point indices within the chunk (an
-    int32 array) to the payloads of those points, shape ``point.shape + entry.payload``.  ``Or``
-    takes ``values`` None for "every point counts".
+    int32 array) to the payloads of those points, shape ``point.shape + entry.payload``; or
+    ``payload`` is an array ``chunk.shape + entry.payload``, every point's payload, for what the
+    kernel computed anyway (kept with the values, not recomputed at fold time).  ``Or`` takes
+    ``values`` None for "every point counts".
     """
 
     values: jax.Array | None = None
     bins: jax.Array | None = None
-    payload: Callable | None = None
+    payload: Callable | jax.Array | None = None
 
 
 class Extreme(NamedTuple):
@@ -287,6 +290,12 @@ def _merge(spec, stacked):
     return Extreme(value.reshape(spec.bins), payload.reshape(tuple(spec.bins) + tuple(spec.payload)))
 
 
+def _taken(payloads, layout: Layout):
+    """The payload function of per-point payloads (*chunk.shape, *payload): those at flat point indices."""
+    flat = payloads.reshape((layout.points,) + payloads.shape[len(layout.shape) :])
+    return lambda point: jnp.take(flat, point, axis=0, mode="clip")
+
+
 # ------------------------------------------------------------ one device's step
 def _device_step(replicated, digits, first, end, carry, *, kernel, statics, folds, layout, chunks):
     """Fold chunks first .. first + chunks - 1 (those below ``end``) into one device's carry."""
@@ -312,11 +321,12 @@ def _device_step(replicated, digits, first, end, carry, *, kernel, statics, fold
         deferred = {}
         for name, c in out.items():
             if c.bins is None:  # a reduction over the points: fused with the kernel, as it should be
+                payload = c.payload if c.payload is None or callable(c.payload) else _taken(c.payload, layout)
                 carry[name] = _fold(
-                    folds[name], carry[name], c.values, None, valid_points(chunk), c.payload, chunk.number
+                    folds[name], carry[name], c.values, None, valid_points(chunk), payload, chunk.number
                 )
             else:
-                deferred[name] = (c.values, c.bins)
+                deferred[name] = (c.values, c.bins, None if callable(c.payload) else c.payload)
         return carry, deferred
 
     def fold(j, carry, deferred):
@@ -324,12 +334,15 @@ def _device_step(replicated, digits, first, end, carry, *, kernel, statics, fold
         if not deferred:
             return carry
         chunk = chunk_at(j)
-        # Called again only for its payloads: XLA drops its values as dead code.
-        wanted = any(getattr(folds[name], "payload", None) is not None for name in deferred)
+        # Called again only for its payload functions: XLA drops its values as dead code.
+        wanted = any(
+            getattr(folds[name], "payload", None) is not None and kept is None
+            for name, (_, _, kept) in deferred.items()
+        )
         again = kernel(replicated, chunk, **statics) if wanted else {}
         carry = dict(carry)
-        for name, (values, bins) in deferred.items():
-            payload = getattr(again.get(name), "payload", None)
+        for name, (values, bins, kept) in deferred.items():
+            payload = getattr(again.get(name), "payload", None) if kept is None else _taken(kept, layout)
             carry[name] = _fold(folds[name], carry[name], values, bins, valid_points(chunk), payload, chunk.number)
         return carry
 

@@ -10,7 +10,8 @@ strokes, and evaluates the reduced sigma_6 of every failure set with the
 serial arms' column-form kernel (:func:`ftws.kernel.measures.reduced_sigma_min_columns`,
 on the columns of J = M^T) and the relative manipulability with
 :func:`ftws.platforms.model.relative_manipulability_rows`; the engine folds
-them into per-cell minima and maxima with the pose attaining them.  Nothing
+them into per-cell minima and maxima with the pose attaining them (and
+for the worst K_k, the sigma_6 of every failure set there).  Nothing
 but the per-cell carry is kept: memory is bounded by the cells, not the grid.
 
 * ``workspace="position"``: cells over (x, y, z) at one orientation (the
@@ -43,6 +44,7 @@ from ftws.platforms.model import (
     pose_vector,
     relative_manipulability_rows,
     rotation_product,
+    rotation_rpy,
     rotation_tilt,
     rpy_of,
     strut_rows,
@@ -61,7 +63,6 @@ DEFAULT_SAMPLES = (3, 3, 1)
 DEFAULT_CONE_SAMPLES = (3, 8, 1)
 DEFAULT_ORIENTATION_RANGE = math.radians(30)
 MAX_POSES = 2**31 - 1  # the kernel numbers the poses in int32
-PAD_POSES = 1 << 10
 
 
 # ------------------------------------------------------------ the front door
@@ -194,27 +195,29 @@ def _pose_kernel(replicated, chunk, *, failures, resolution, binned, cone):
         digits[axis] = rest % resolution[axis]
         rest = rest // resolution[axis]
     cell = functools.reduce(lambda acc, a: acc * resolution[a] + digits[a], binned[1:], digits[binned[0]])
-    rotation = None
-    if cone:
-        tilted = rotation_tilt(*coordinates[3:], xp=jnp)
-        rotation = rotation_product(tilted, [[centre[i, j] for j in range(3)] for i in range(3)])
-    # Computed once and kept: fused, the 48 entries of M were recomputed inside each of their consumers
-    # (the strokes, every failure set's sigma and rho).
+
+    def orientation(angles):
+        if not cone:
+            return rotation_rpy(*angles, xp=jnp)
+        return rotation_product(rotation_tilt(*angles, xp=jnp), [[centre[i, j] for j in range(3)] for i in range(3)])
+
+    # Each computed once and kept (ftws.kernel.fusion): fused, the 48 entries of M were recomputed inside
+    # each of their consumers (the strokes, every failure set's sigma and rho), and each entry recomputed
+    # the orientation's sines and cosines.
+    rotation = fusion.computed_once(orientation, coordinates[3:])
     rows, lengths = fusion.computed_once(
-        lambda c, r: strut_rows(parameters, c[:3], c[3:], jnp, rotation=r), coordinates, rotation
+        lambda p, r: strut_rows(parameters, p, None, jnp, rotation=r), coordinates[:3], rotation
     )
     inside = within_strokes_rows(parameters, rows, lengths, jnp)
-    k = functools.reduce(jnp.minimum, measures.reduced_sigma_min_columns(rows, failures, dtype))
+    sigmas = measures.reduced_sigma_min_columns(rows, failures, dtype)
+    k = functools.reduce(jnp.minimum, sigmas)
     rho = functools.reduce(jnp.minimum, relative_manipulability_rows(rows, failures, jnp))
     low = jnp.asarray(-jnp.inf, dtype)
     k, rho = jnp.where(inside, k, low), jnp.where(inside, rho, low)
-
-    def pose(point):
-        return chunk.points_at(point, dtype)
-
+    # The winners' payloads from what was computed: the pose, and for the worst its sigmas (k their minimum).
     return {
-        "k_worst": engine.Contribution(k, cell, pose),
-        "k_best": engine.Contribution(k, cell, pose),
+        "k_worst": engine.Contribution(k, cell, jnp.concatenate([poses, jnp.stack(sigmas, axis=-1)], axis=-1)),
+        "k_best": engine.Contribution(k, cell, poses),
         "rho_worst": engine.Contribution(rho, cell),
         "rho_best": engine.Contribution(rho, cell),
     }
@@ -224,12 +227,16 @@ def scan_poses(platform: StewartPlatform, failures: int, grid: JointGrid, binned
                progress: bool, centre=None) -> dict:  # fmt: skip
     """The engine's per-cell carry over ``grid``: Extremes for k and rho, worst and best (-inf: unreachable).
 
+    The payload of ``k_worst`` is the pose (6) and the C(n, k) reduced sigma_6 there; of ``k_best``, the pose.
+
     ``centre`` (3, 3): the orientation a tilt cone is about, whose grid's last three coordinates are then
     tilt-and-torsion angles; None: they are roll, pitch, yaw.
     """
     cells = tuple(grid.resolution[a] for a in binned)
     spec = {
-        "k_worst": engine.Min(cells, np.dtype(dtype), payload=(6,)),
+        "k_worst": engine.Min(
+            cells, np.dtype(dtype), payload=(6 + len(measures.failure_sets(platform.n_struts, failures)),)
+        ),
         "k_best": engine.Max(cells, np.dtype(dtype), payload=(6,)),
         "rho_worst": engine.Min(cells, np.dtype(dtype)),
         "rho_best": engine.Max(cells, np.dtype(dtype)),
@@ -388,7 +395,6 @@ def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, p
     worst, best = carry["k_worst"], carry["k_best"]
     reachable = np.isfinite(worst.value) & (worst.value > -np.inf)
     some = best.value > -np.inf  # the best over the set is -inf only where no pose of it is reachable
-    cells = reachable.shape
 
     def poses(payload):
         payload = payload.astype(np.float64)
@@ -398,15 +404,10 @@ def _compute(gsp, failures, workspace, grid, binned, edges, dtype, chunk_size, p
         r = tilt_matrix(payload[..., 3], payload[..., 4], payload[..., 5], centre)
         return np.concatenate([payload[..., :3], rpy_of(r)], axis=-1)
 
-    worst_pose = np.where(reachable[..., None], poses(worst.payload), np.nan)
+    worst_pose = np.where(reachable[..., None], poses(worst.payload[..., :6]), np.nan)
     best_pose = np.where(some[..., None], poses(best.payload), np.nan)
-    # The sigmas at each cell's worst pose, by the measures' kernel on J = M^T (k_worst is their minimum
-    # exactly).  The batch is padded to a multiple of PAD_POSES, so that maps of similar sizes share
-    # its compiled program.
-    flat = np.where(reachable[..., None], worst_pose, pose_vector(gsp.home)).reshape(-1, 6)
-    padded = np.concatenate([flat, np.broadcast_to(flat[:1], (-len(flat) % PAD_POSES, 6))])
-    sigmas = gsp.reduced_sigmas(padded, failures, dtype=dtype)[: len(flat)].astype(np.float64)
-    sigmas = sigmas.reshape(cells + (-1,))
+    # The sigmas the kernel computed at each cell's worst pose: k_worst is their minimum exactly.
+    sigmas = worst.payload[..., 6:].astype(np.float64)
     sigmas[~reachable] = np.nan
     k_worst = np.where(reachable, sigmas.min(axis=-1), np.nan)
 
