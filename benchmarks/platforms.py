@@ -13,9 +13,9 @@ ftws against one numpy thread) and by CPU seconds (``time.process_time``, every 
 the work per pose, which other load on the machine barely changes).
 
 The default grid is 32^3 cells x 9 orientations (294,912 poses): the call's fixed costs (dispatch, the
-host's merge of the per-device carries, the sigmas at each cell's worst pose, writing the result) are then
-a small part of its time, so the rate measures the kernel.  At 16^3 (``--cells 16``, 36,864 poses, about
-0.1 s on two cores) they are not.  ``--quick`` is 8^3.  Writes ``OUT/benchmarks-platforms.md`` and ``.json``.
+host's merge of the per-device carries, the result's per-cell arrays) are then a small part of its time, so
+the rate measures the kernel.  At 16^3 (``--cells 16``, 36,864 poses, about 0.1 s on two quiet cores) they
+are not.  ``--quick`` is 8^3.  Writes ``OUT/benchmarks-platforms.md`` and ``.json``.
 """
 
 from __future__ import annotations
