@@ -281,3 +281,29 @@ def test_the_queue_gives_each_start_the_result_of_its_own_sqp_loop():
     np.testing.assert_allclose(c[:count, 0], np.sum(p * p, axis=-1), rtol=1e-12)
     found = inside[:count]
     np.testing.assert_allclose(k[:count][found], numpy_k(jac[found], 1), rtol=1e-10)
+
+
+def test_the_sqp_program_evaluates_the_sigma_kernel_in_one_place(monkeypatch):
+    """The optimizer's program holds the sigma kernel once (its compile time grows with every copy): tracing
+    the queue of SQP runs calls the kernel once, though each step needs it at the gradients' stencil, the
+    correction's point, the trial points and a new start's point."""
+    import jax.numpy as jnp
+
+    from ftws.kernel import measures
+    from ftws.maps.refine.model import JointSpace
+
+    calls = []
+    kernel = measures.reduced_sigma_min_single
+    monkeypatch.setattr(measures, "reduced_sigma_min_single", lambda *a: calls.append(a) or kernel(*a))
+    robot = ftws.Planar([1.0, 0.8, 0.5])
+    space = JointSpace.of(grid_for(robot, 8))
+    with measures.precision(np.float64):
+        scale = jnp.asarray(float(robot.reach()))
+
+        def parts(a, b):
+            interval = sqp.DistanceInterval(robot, space, a, b, scale)
+            return sqp.sqp_parts(robot, interval, scale, grid=space, failures=1, iterations=sqp.ITERATIONS)
+
+        bounds = jnp.ones(6)
+        jax.make_jaxpr(lambda x0: sqp.queued(parts, x0, bounds, bounds, jnp.int32(6), 4))(jnp.zeros((6, 2)))
+    assert len(calls) == 1

@@ -35,12 +35,24 @@ The constraint on the tip is a parameter of the SQP (:class:`Constraint`,
 Runs in float64 over fixed-size queues of starts (:func:`queued`), so that
 one compilation serves every call for an arm: a fixed number of lanes run
 at once, each taking the next start of the queue when its own stops.
+
+The program holds the sigma kernel (values and derivatives) once.  An SQP
+step needs it at points that depend on each other: the gradients' stencil
+around x, then the second-order correction's point x + dx beside the plain
+trial point, then the corrected trial point.  So one step is a few passes
+of one loop, every pass evaluating the kernel at POINTS points per lane
+(:func:`queued`), and what a pass does with the values (store stencil
+gradients, solve the QP, accept a trial point, take a new start) depends on
+the pass alone, a branch taken by all lanes together.  Held four times (the
+gradients, the correction, the trials, the start), the kernel made the
+program's compile several times as long.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import NamedTuple, Protocol
 
 import jax
@@ -48,29 +60,54 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel import measures
-from ftws.maps.refine.model import JointSpace, sigmas, sigmas_and_gradients, squared_distance
+from ftws.maps.refine.model import JointSpace, sigmas_and_gradients, squared_distance
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
 ITERATIONS = 60  # SQP steps per start
 QP_ITERATIONS = 20  # interior-point steps per QP
 STALL = 6  # rejected steps in a row that end a start
-HESSIAN_STEP = 1e-5  # radians, central differences of the gradients
+HESSIAN_STEP = 1e-5  # radians, forward differences of the gradients
 LANES = 128  # starts the SQP runs at once, each lane taking the next start of the queue when its own stops
 QUEUE = 4096  # starts per compiled call (a fixed shape: one compilation serves every call for an arm)
+POINTS: int | None = 2  # points per lane at which each pass of the SQP's loop evaluates the kernel (see queued)
+
+
+class Evaluation(NamedTuple):
+    """The kernel at one point of the moving joints: all any pass of the SQP reads there."""
+
+    sig: jax.Array  # (C,) sigma_F by the grid's kernel
+    grad: jax.Array  # (C, n_q) d sigma_F / dx
+    c: jax.Array  # (m,) the constraint's values
+    dc: jax.Array  # (m, n_q) their Jacobian
+    k: jax.Array  # () K, -inf where the point is not feasible
+    inside: jax.Array  # () bool, the point is feasible (the constraint and the joint limits)
 
 
 class SQPState(NamedTuple):
-    """The SQP's loop state for one start (a pytree, so ``lax.while_loop`` carries it)."""
+    """The SQP's state for one start (a pytree, so the loop carries it)."""
 
     x: jax.Array  # (n_q,) the gridded angles, radians
-    k: jax.Array  # () K at x (-inf while infeasible)
+    at: Evaluation  # the kernel at x (carried: a step's QP and the end point need no evaluation of their own)
     delta: jax.Array  # () the prox step Delta, per length^2
     y_sig: jax.Array  # (C,) the multipliers of the rows sigma_F >= t
     y_con: jax.Array  # (m,) the multipliers of the constraint on the tip
     iteration: jax.Array  # () int32, steps taken
     stall: jax.Array  # () int32, rejected steps in a row
-    c: jax.Array  # (m,) the constraint's values at x (carried: the end point needs no evaluation of its own)
-    inside: jax.Array  # () bool, x is feasible
+
+
+class Step(NamedTuple):
+    """What one SQP step has computed so far, between the passes that evaluate the kernel for it."""
+
+    grads: jax.Array  # (S, C, n_q) the gradients at the stencil's points
+    hess: jax.Array  # (n_q + 1, n_q + 1) the QP's curvature
+    convex: jax.Array  # () bool, the Lagrangian's curvature plus I / Delta was positive definite
+    dx: jax.Array  # (n_q,) the plain step
+    y: jax.Array  # (rows,) the plain QP's inequality multipliers
+    nu: jax.Array  # () its equality multiplier
+    z_soc: jax.Array  # (n_q,) the corrected step
+    plain: jax.Array  # (n_q,) the plain trial point
+    at_plain: Evaluation  # the kernel there
+    soc: jax.Array  # (n_q,) the corrected trial point
 
 
 def _bounds(grid, dtype):
@@ -160,26 +197,39 @@ class DistanceInterval:
         return (c[0] >= self.lo[0] - self.tol) & (c[0] <= self.hi[0] + self.tol)
 
 
-def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
-    """The SQP of :func:`maximize_subject_to` in pieces: ``start(x0) -> state``, ``step(state) -> state``
-    and ``going(state) -> bool``, so that a loop may run it per start (a while loop) or over a queue of
-    starts (:func:`queued`)."""
+class SQP(NamedTuple):
+    """The SQP for one start's constraint, per lane, in the pieces the passes of :func:`queued` call."""
+
+    evaluate: Callable  # x (n_q,) -> Evaluation: the one place the program reads the sigma kernel
+    into: Callable  # (x, steps) -> x: the constraint's Gauss-Newton pull, then the joint limits
+    begin: Callable  # (x, at) -> SQPState: a start at a pulled x, at its evaluation
+    stencil: np.ndarray  # (S, n_q) the gradients' points around x, as offsets (radians)
+    model: Callable  # (state, grads (S, C, n_q)) -> (hess, convex): the QP's curvature
+    solve: Callable  # (state, hess, plain, at_dx, dx) -> (z, y, nu): the plain QP, or the corrected one
+    accept: Callable  # (state, step, at_soc) -> SQPState: the better trial point, if it raises K
+    going: Callable  # state -> bool: the start has not stopped
+    sets: int  # C, the failure sets
+    m: int  # the constraint's functions
+
+
+def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iterations: int) -> SQP:
+    """The SQP of :func:`maximize_subject_to` for one start's ``constraint``, in pieces (:class:`SQP`), so that
+    one loop (:func:`queued`) may run the steps of many starts through one evaluation of the kernel."""
     lower, upper, bounded = _bounds(grid, scale.dtype)
     dtype = lower.dtype
     n_q = lower.shape[0]
     m = constraint.lo.shape[0]
+    sets = math.comb(robot.n_joints, failures)
 
     def into(x, steps):
-        """The constraint's Gauss-Newton pull, then the joint limits."""
         x = constraint.pull(x, steps)
         return jnp.where(bounded, jnp.clip(x, lower, upper), x)
 
-    def k_of(x):
-        c = constraint.values(x)
-        inside = constraint.contains(c)
-        inside &= jnp.all(~bounded | ((x >= lower) & (x <= upper)))
-        sig = sigmas(robot, grid, x, failures)
-        return jnp.where(inside, jnp.min(sig), -jnp.inf), c, inside
+    def evaluate(x):
+        sig, grad = sigmas_and_gradients(robot, grid, x, failures)
+        c, dc = constraint.linearize(x)
+        inside = constraint.contains(c) & jnp.all(~bounded | ((x >= lower) & (x <= upper)))
+        return Evaluation(sig, grad, c, dc, jnp.where(inside, jnp.min(sig), -jnp.inf), inside)
 
     eye = jnp.eye(n_q, dtype=dtype)
     zero_col = jnp.zeros((n_q, 1), dtype)
@@ -188,107 +238,87 @@ def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iter
     f = jnp.concatenate([jnp.zeros(n_q, dtype), -jnp.ones(1, dtype)])
     pinned = constraint.pinned
     lo, hi = constraint.lo, constraint.hi
+    # Forward differences of the exact gradients, from the gradient at x that the state carries: forward
+    # mode through the sigma kernel would cost several times the compile time, and the curvature only
+    # shapes the step (acceptance uses K itself).  Central differences took twice the kernel's passes
+    # (measured: the UR5's refinement ran 1.6x as long) for the same maxima to within 3e-5 of K.
+    stencil = np.eye(n_q) * HESSIAN_STEP
 
-    def step(state: SQPState) -> SQPState:
-        x, k, delta, y_sig, y_con = state.x, state.k, state.delta, state.y_sig, state.y_con
-        c, dc = constraint.linearize(x)
+    def model(state: SQPState, grads):
         # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, lo <= c <= hi.
-        # Central differences of the exact gradients: forward mode through the
-        # sigma kernel would cost several times the compile time, and the
-        # curvature only shapes the step (acceptance uses K itself).
-        offsets = jnp.concatenate([jnp.zeros((1, n_q), dtype), eye, -eye]) * HESSIAN_STEP
-        sig_all, grad_all = jax.vmap(lambda xi: sigmas_and_gradients(robot, grid, xi, failures))(x + offsets)
-        sig, grad = sig_all[0], grad_all[0]
-        n_sets = sig.shape[0]
-        h_sig = jnp.moveaxis((grad_all[1 : n_q + 1] - grad_all[n_q + 1 :]) / (2 * HESSIAN_STEP), 0, -1)
+        h_sig = jnp.moveaxis((grads[:n_q] - state.at.grad) / HESSIAN_STEP, 0, -1)
         h_sig = jnp.where(jnp.isfinite(h_sig), 0.5 * (h_sig + jnp.swapaxes(h_sig, 1, 2)), 0.0)
-        h_x = -jnp.einsum("f,fij->ij", y_sig, h_sig) + constraint.curvature(x, y_con)
+        h_x = -jnp.einsum("f,fij->ij", state.y_sig, h_sig) + constraint.curvature(state.x, state.y_con)
         # Where the Lagrangian is not convex enough the step is not trusted:
         # Delta shrinks (as on a rejected step) until I / Delta makes it so.
-        curvature = h_x + eye / delta
+        curvature = h_x + eye / state.delta
         convex = cholesky(curvature)[1] > 0
-        hess = jnp.zeros((n_q + 1, n_q + 1), dtype).at[:n_q, :n_q].set(jnp.where(convex, curvature, eye / delta))
+        hess = jnp.zeros((n_q + 1, n_q + 1), dtype)
+        return hess.at[:n_q, :n_q].set(jnp.where(convex, curvature, eye / state.delta)), convex
+
+    def solve(state: SQPState, hess, plain, at_dx: Evaluation, dx):
+        # The plain step (``plain``), or the second-order correction: along a curved ridge where pieces
+        # tie the linear model loses the tie at second order and K drops; re-solving with the values at
+        # x + dx (minus their linear part) bends the step.  The plain QP reads the values at x itself.
+        x, at = state.x, state.at
+        n_sets = at.sig.shape[0]
         # Rows over z = (dx, t):  t - g_F dx <= sigma_F;  c + dc dx <= hi;  -(c + dc dx) <= -lo;  the joint
         # limits.  Pinned, the two rows of c give way to the equality c + dc dx = lo.
-        c_rows = jnp.concatenate([dc, jnp.zeros((m, 1), dtype)], axis=1)
+        c_rows = jnp.concatenate([at.dc, jnp.zeros((m, 1), dtype)], axis=1)
         rows = jnp.concatenate(
             [
-                jnp.concatenate([-grad, jnp.ones((n_sets, 1), dtype)], axis=1),
+                jnp.concatenate([-at.grad, jnp.ones((n_sets, 1), dtype)], axis=1),
                 jnp.where(pinned, 0.0, jnp.concatenate([c_rows, -c_rows])),
                 jnp.where(both[:, None], limit_rows, 0.0),
             ]
         )
-        limits_rhs = jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0)
+        c_at = jnp.where(plain, at.c, at_dx.c)
+        lin = jnp.where(plain, 0.0, at.dc @ dx)
+        rhs = jnp.concatenate(
+            [
+                jnp.where(plain, at.sig, at_dx.sig - at.grad @ dx),
+                jnp.where(pinned, 1.0, jnp.concatenate([hi - c_at + lin, c_at - lin - lo])),
+                jnp.where(both, jnp.concatenate([upper - x, x - lower]), 1.0),
+            ]
+        )
+        eq = lo[0] - c_at[0] + lin[0]
+        return qp_interior_point(hess, f, rows, rhs, c_rows[0], eq, pinned, QP_ITERATIONS)
 
-        # The plain step, then the second-order correction: along a curved ridge where pieces tie the
-        # linear model loses the tie at second order and K drops; re-solving with the values at x + dx
-        # (minus their linear part) bends the step.  One loop of two solves, so that the program holds
-        # the QP and the sigma kernel of the correction once: the first pass reads the values at x
-        # itself (dx = 0), which makes its right-hand side the plain one.
-        def solve(i, carry):
-            dx, _, y_plain, nu_plain = carry
-            plain = i == 0
-            sig_at = jnp.where(plain, sig, sigmas(robot, grid, x + dx, failures))
-            c_at = jnp.where(plain, c, constraint.values(x + dx))
-            lin = jnp.where(plain, 0.0, dc @ dx)
-            rhs = jnp.concatenate(
-                [
-                    jnp.where(plain, sig, sig_at - grad @ dx),
-                    jnp.where(pinned, 1.0, jnp.concatenate([hi - c_at + lin, c_at - lin - lo])),
-                    limits_rhs,
-                ]
-            )
-            eq = lo[0] - c_at[0] + lin[0]
-            z, y, nu = qp_interior_point(hess, f, rows, rhs, c_rows[0], eq, pinned, QP_ITERATIONS)
-            # The plain step's dx and multipliers are kept; the correction's z is the second solve's.
-            return jnp.where(plain, z[:n_q], dx), z[:n_q], jnp.where(plain, y, y_plain), jnp.where(plain, nu, nu_plain)
-
-        zeros = jnp.zeros(n_q, dtype)
-        carry = (zeros, zeros, jnp.zeros(rows.shape[0], dtype), jnp.zeros((), dtype))
-        dx, z_soc, y, nu = jax.lax.fori_loop(0, 2, solve, carry)
-        trials = jax.vmap(lambda xi: into(xi, 2))(x + jnp.stack([dx, z_soc]))
-        (k_plain, k_soc), (c_plain, c_soc), (in_plain, in_soc) = jax.vmap(k_of)(trials)
-        use_soc = jnp.all(jnp.isfinite(z_soc)) & (k_soc > k_plain)
-        trial = jnp.where(use_soc, trials[1], trials[0])
-        k_trial = jnp.where(use_soc, k_soc, k_plain)
-        better = convex & jnp.all(jnp.isfinite(trial)) & (k_trial > k)
-        delta = jnp.where(better, jnp.minimum(3 * delta, 1e3 / scale), 0.25 * delta)
-        ok = jnp.all(jnp.isfinite(y)) & jnp.isfinite(nu)
-        y_sig = jnp.where(ok, y[:n_sets], y_sig)
+    def accept(state: SQPState, step: Step, at_soc: Evaluation) -> SQPState:
+        use_soc = jnp.all(jnp.isfinite(step.z_soc)) & (at_soc.k > step.at_plain.k)
+        trial = jnp.where(use_soc, step.soc, step.plain)
+        at_trial = _where(use_soc, at_soc, step.at_plain)
+        better = step.convex & jnp.all(jnp.isfinite(trial)) & (at_trial.k > state.at.k)
+        delta = jnp.where(better, jnp.minimum(3 * state.delta, 1e3 / scale), 0.25 * state.delta)
+        ok = jnp.all(jnp.isfinite(step.y)) & jnp.isfinite(step.nu)
         # The multiplier of c_i: its upper row's minus its lower row's, or the equality's when pinned.
-        y_con = jnp.where(ok, y[n_sets : n_sets + m] - y[n_sets + m : n_sets + 2 * m] + nu, y_con)
+        y_con = step.y[sets : sets + m] - step.y[sets + m : sets + 2 * m] + step.nu
         return SQPState(
-            x=jnp.where(better, trial, x),
-            k=jnp.where(better, k_trial, k),
+            x=jnp.where(better, trial, state.x),
+            at=_where(better, at_trial, state.at),
             delta=jnp.maximum(delta, 1e-14 / scale),
-            y_sig=y_sig,
-            y_con=y_con,
+            y_sig=jnp.where(ok, step.y[:sets], state.y_sig),
+            y_con=jnp.where(ok, y_con, state.y_con),
             iteration=state.iteration + 1,
             stall=jnp.where(better, 0, state.stall + 1),
-            c=jnp.where(better, jnp.where(use_soc, c_soc, c_plain), state.c),
-            inside=jnp.where(better, jnp.where(use_soc, in_soc, in_plain), state.inside),
         )
 
     def going(state: SQPState):
         # STALL rejections in a row shrink Delta by 4^STALL: converged.
         return (state.iteration < iterations) & (state.stall < STALL)
 
-    def start(x0):
-        x = into(jnp.asarray(x0, dtype), 8)
-        k, c, inside = k_of(x)
+    def begin(x, at: Evaluation) -> SQPState:
         return SQPState(
             x=x,
-            k=k,
+            at=at,
             delta=jnp.asarray(0.05, dtype) / scale,
-            y_sig=jnp.zeros(math.comb(robot.n_joints, failures), dtype),
+            y_sig=jnp.zeros(sets, dtype),
             y_con=jnp.zeros(m, dtype),
             iteration=jnp.zeros((), jnp.int32),
             stall=jnp.zeros((), jnp.int32),
-            c=c,
-            inside=inside,
         )
 
-    return start, step, going
+    return SQP(evaluate, into, begin, stencil, model, solve, accept, going, sets, m)
 
 
 def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failures: int, iterations: int):
@@ -300,72 +330,182 @@ def maximize_subject_to(robot, x0, constraint: Constraint, scale, *, grid, failu
     multipliers plus a prox term I / Delta, and Delta adapts (x3 after a
     step that raises K, /4 after one that does not or when that sum is not
     positive definite), as in Levenberg-Marquardt.  K never decreases; c
-    (m,) are the constraint's values at the returned x.
+    (m,) are the constraint's values at the returned x.  :func:`queued` with one lane and one start.
     """
-    start, step, going = sqp_parts(robot, constraint, scale, grid=grid, failures=failures, iterations=iterations)
-    final = jax.lax.while_loop(going, step, start(x0))
-    return final.x, final.k, final.c, final.inside
+    sqp = sqp_parts(robot, constraint, scale, grid=grid, failures=failures, iterations=iterations)
+    x0 = jnp.asarray(x0, scale.dtype)[None]
+    bounds = jnp.zeros(1, scale.dtype)
+    x, k, c, inside = queued(lambda lo, hi: sqp, x0, bounds, bounds, jnp.asarray(1, jnp.int32), 1)
+    return x[0], k[0], c[0], inside[0]
 
 
-def queued(parts, x0, lo, hi, count, lanes: int):
+class Queue(NamedTuple):
+    """The loop state of :func:`queued`: the lanes' starts, the step they are in, and the queue."""
+
+    state: SQPState  # (L, ...) each lane's start
+    step: Step  # (L, ...) its step so far
+    points: jax.Array  # (L, POINTS, n_q) where the next pass evaluates the kernel
+    phase: jax.Array  # () int32, the pass of the step: the stencil's, the QP's, the correction's, the trial's
+    position: jax.Array  # (L,) int32, the queue position of each lane's start
+    active: jax.Array  # (L,) bool, the lane runs a start
+    loading: jax.Array  # (L,) bool, the lane takes a new start in this pass
+    taken: jax.Array  # () int32, the starts taken from the queue
+    out: tuple  # (x, K, c, feasible) per queue position
+
+
+def queued(parts, x0, lo, hi, count, lanes: int, width: int | None = None):
     """The SQP over a queue of starts x0 (Q, n_q) with bounds lo, hi (Q, ...), ``lanes`` at a time:
     (x, K, c, feasible) per start, as :func:`maximize_subject_to` gives them one by one.
 
-    ``parts(lo, hi)`` gives (start, step, going) of :func:`sqp_parts` for one start's bounds.  Only the
-    first ``count`` starts run.  Each lane runs one start until it stops, then takes the next start of
-    the queue, so a start that converges early frees its lane at once and padding costs nothing: a
-    vmapped while loop over a fixed chunk would step every start as long as its slowest one.
+    ``parts(lo, hi)`` gives the :class:`SQP` of :func:`sqp_parts` for one start's bounds.  Only the first
+    ``count`` starts run.  Each lane runs one start until it stops, then takes the next start of the
+    queue, so a start that converges early frees its lane and padding costs nothing: a vmapped while
+    loop over a fixed chunk would step every start as long as its slowest one.
+
+    One SQP step is S / width + 2 passes of one loop, each evaluating the kernel at width points per
+    lane: the gradients' stencil (S points) in pairs, the last pair followed by the plain QP; the
+    correction's point x + dx beside the plain trial point, followed by the corrected QP; then the
+    corrected trial point, followed by the choice of the step, where a stopped start hands in its
+    result and a free lane's new start is evaluated in the same pass.  All lanes are in the same pass,
+    so what a pass does is one branch (``lax.switch``), and the kernel is in the program once.
     """
-    size = x0.shape[0]
+    size, n_q = x0.shape
+    dtype = x0.dtype
+    first = parts(lo[0], hi[0])
+    stencil = first.stencil
+    width = width or POINTS or stencil.shape[0]
+    passes = -(-stencil.shape[0] // width)  # the stencil's; then the correction's and the trial's
+    padded = np.concatenate([stencil, np.zeros((passes * width - stencil.shape[0], n_q))])
+    offsets = jnp.asarray(padded, dtype)
+    trial = passes + 1
 
-    def start_at(i):
-        return parts(lo[i], hi[i])[0](x0[i])
+    def sqp_of(i):
+        return parts(lo[i], hi[i])
 
-    def step_at(state, i):
-        return parts(lo[i], hi[i])[1](state)
+    # Every start pulled into its constraint once, before the loop.
+    starts = jax.vmap(lambda i: sqp_of(i).into(x0[i], 8))(jnp.arange(size))
 
-    going = jax.vmap(lambda state: parts(lo[0], hi[0])[2](state))
-    shapes = jax.eval_shape(jax.vmap(start_at), jnp.zeros(lanes, jnp.int32))
-    idle = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
-    out = (
-        jnp.zeros_like(x0),
-        jnp.zeros(size, shapes.k.dtype),
-        jnp.zeros((size,) + shapes.c.shape[1:], shapes.c.dtype),
-        jnp.zeros(size, bool),
-    )
+    def lanes_of(f, *args):
+        return jax.vmap(lambda i, *a: f(sqp_of(i), *a))(*args)
 
-    def body(carry):
-        state, index, active, taken, out = carry
-        # Free lanes take the next starts of the queue, in lane order.
-        free = ~active
-        new = taken + jnp.cumsum(free, dtype=jnp.int32) - 1
-        load = free & (new < count)
-        fresh = jax.vmap(start_at)(jnp.minimum(new, size - 1))
-        state = jax.tree_util.tree_map(lambda a, b: jnp.where(_lanes(load, a), a, b), fresh, state)
-        index = jnp.where(load, new, index)
-        active = active | load
-        taken = taken + jnp.sum(load, dtype=jnp.int32)
-        run = active & going(state)
-        stepped = jax.vmap(step_at)(state, index)
-        state = jax.tree_util.tree_map(lambda a, b: jnp.where(_lanes(run, a), a, b), stepped, state)
+    def gradients(q: Queue, ev: Evaluation) -> Queue:
+        grads = jax.lax.dynamic_update_slice_in_dim(q.step.grads, ev.grad, q.phase * width, axis=1)
+        near = jax.lax.dynamic_slice_in_dim(offsets, (q.phase + 1) * width, width)
+        return q._replace(step=q.step._replace(grads=grads), points=q.state.x[:, None] + near, phase=q.phase + 1)
+
+    def solve(q: Queue, ev: Evaluation) -> Queue:
+        plain = q.phase == passes - 1  # else the correction's pass
+        grads = jnp.where(plain, q.step.grads.at[:, (passes - 1) * width :].set(ev.grad), q.step.grads)
+
+        def lane(sqp, state, step, grads, at_dx):
+            hess, convex = jax.lax.cond(plain, lambda: sqp.model(state, grads), lambda: (step.hess, step.convex))
+            z, y, nu = sqp.solve(state, hess, plain, at_dx, step.dx)
+            return hess, convex, z[:n_q], y, nu, sqp.into(state.x + z[:n_q], 2)
+
+        at_dx = jax.tree_util.tree_map(lambda a: a[:, 0], ev)
+        hess, convex, z, y, nu, pulled = lanes_of(lane, q.position, q.state, q.step, grads, at_dx)
+        s = q.step
+        step = Step(
+            grads=grads,
+            hess=hess,
+            convex=convex,
+            dx=jnp.where(plain, z, s.dx),
+            y=jnp.where(plain, y, s.y),
+            nu=jnp.where(plain, nu, s.nu),
+            z_soc=jnp.where(plain, s.z_soc, z),
+            plain=jnp.where(plain, pulled, s.plain),
+            at_plain=_where(plain, s.at_plain, jax.tree_util.tree_map(lambda a: a[:, 1], ev)),
+            soc=jnp.where(plain, s.soc, pulled),
+        )
+        # After the correction, free lanes take the next starts of the queue, in lane order: the trial's
+        # pass evaluates them.
+        free = ~q.active
+        new = q.taken + jnp.cumsum(free, dtype=jnp.int32) - 1
+        load = ~plain & free & (new < count)
+        corrected = jnp.where(load[:, None], starts[jnp.minimum(new, size - 1)], pulled)
+        points = jnp.where(plain, _row([q.state.x + z, pulled], width), _row([corrected], width))
+        return q._replace(
+            step=step,
+            points=points,
+            phase=q.phase + 1,
+            position=jnp.where(load, new, q.position),
+            loading=load,
+            taken=q.taken + jnp.sum(load, dtype=jnp.int32),
+        )
+
+    def choose(q: Queue, ev: Evaluation) -> Queue:
+        def lane(sqp, state, step, at, x, loading):
+            return _where(loading, sqp.begin(x, at), sqp.accept(state, step, at))
+
+        at = jax.tree_util.tree_map(lambda a: a[:, 0], ev)
+        state = lanes_of(lane, q.position, q.state, q.step, at, q.points[:, 0], q.loading)
+        active = q.active | q.loading
+        state = _where(active, state, q.state)
         # Lanes whose start stopped hand in its result and are free again.
-        done = active & ~going(state)
-        slot = jnp.where(done, index, size)  # out of range: dropped
-        out = tuple(o.at[slot].set(v, mode="drop") for o, v in zip(out, (state.x, state.k, state.c, state.inside)))
-        return state, index, active & ~done, taken, out
+        done = active & ~jax.vmap(first.going)(state)
+        slot = jnp.where(done, q.position, size)  # out of range: dropped
+        values = (state.x, state.at.k, state.at.c, state.at.inside)
+        out = tuple(o.at[slot].set(v, mode="drop") for o, v in zip(q.out, values))
+        points = state.x[:, None] + offsets[None, :width]
+        return q._replace(
+            state=state,
+            points=points,
+            phase=jnp.zeros((), jnp.int32),
+            active=active & ~done,
+            loading=jnp.zeros(lanes, bool),
+            out=out,
+        )
 
-    def more(carry):
-        _, _, active, taken, _ = carry
-        return jnp.any(active) | (taken < count)
+    def body(q: Queue) -> Queue:
+        # The one evaluation of the kernel: width points per lane, under each lane's constraint.
+        ev = lanes_of(lambda sqp, p: jax.vmap(sqp.evaluate)(p), q.position, q.points)
+        branch = jnp.where(q.phase < passes - 1, 0, jnp.where(q.phase < trial, 1, 2))
+        return jax.lax.switch(branch, (gradients, solve, choose), q, ev)
 
-    lane = jnp.zeros(lanes, jnp.int32)
-    carry = (idle, lane, jnp.zeros(lanes, bool), jnp.zeros((), jnp.int32), out)
-    return jax.lax.while_loop(more, body, carry)[-1]
+    def more(q: Queue):
+        return jnp.any(q.active | q.loading) | (q.taken < count)
+
+    sets, m = first.sets, first.m
+
+    def zeros(*shape, kind=dtype):
+        return jnp.zeros((lanes,) + shape, kind)
+
+    at = Evaluation(zeros(sets), zeros(sets, n_q), zeros(m), zeros(m, n_q), zeros(), zeros(kind=bool))
+    idle = SQPState(zeros(n_q), at, zeros(), zeros(sets), zeros(m), zeros(kind=jnp.int32), zeros(kind=jnp.int32))
+    rows = sets + 2 * m + 2 * n_q
+    blank = Step(
+        zeros(passes * width, sets, n_q), zeros(n_q + 1, n_q + 1), zeros(kind=bool), zeros(n_q), zeros(rows),
+        zeros(), zeros(n_q), zeros(n_q), at, zeros(n_q),
+    )  # fmt: skip
+    out = (jnp.zeros_like(x0), jnp.zeros(size, dtype), jnp.zeros((size, m), dtype), jnp.zeros(size, bool))
+    lane = jnp.arange(lanes, dtype=jnp.int32)
+    index = jnp.minimum(lane, size - 1)
+    load = lane < count
+    # The first pass is a trial's: every lane that has a start evaluates it.
+    q = Queue(
+        state=idle,
+        step=blank,
+        points=_row([starts[index]], width),
+        phase=jnp.asarray(trial, jnp.int32),
+        position=index,
+        active=jnp.zeros(lanes, bool),
+        loading=load,
+        taken=jnp.sum(load, dtype=jnp.int32),
+        out=out,
+    )
+    return jax.lax.while_loop(more, body, q).out
 
 
-def _lanes(mask, a):
-    """``mask`` (L,) broadcast over the trailing axes of a (L, ...)."""
-    return mask.reshape(mask.shape + (1,) * (a.ndim - 1))
+def _row(points, width):
+    """Points (L, n_q) each, as the (L, width, n_q) points of a pass (the last repeated)."""
+    return jnp.stack(points + [points[-1]] * (width - len(points)), 1)
+
+
+def _where(mask, a, b):
+    """``a`` where ``mask`` else ``b``, leaf by leaf of two pytrees; ``mask`` () or (L,) over leading lanes."""
+    return jax.tree_util.tree_map(
+        lambda u, v: jnp.where(mask.reshape(mask.shape + (1,) * (u.ndim - mask.ndim)), u, v), a, b
+    )
 
 
 def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iterations: int, center=0.0):
