@@ -2,8 +2,9 @@
 
     python -m benchmarks.cold_start [--quick] [--case NAME ...]
 
-``--quick``: the UR5 position case only, on a 4-point-per-joint grid (the refinement's programs are the
-same, so its compile is the default grid's; a few minutes on 2 quiet cores).
+``--quick``: the UR5 position case only, on a 4-point-per-joint grid and 40 bins: the refinement compiles
+the same programs as at the default grid and bins (its queue and evaluation chunks have fixed shapes), so
+its compile is the default's, and it refines about a tenth of the starts.
 
 Each case runs in a new process with the persistent compile cache off (``FTWS_COMPILE_CACHE=0``), as a
 new user's first run on a new machine, in a notebook on a cluster node or in CI: ``max_k_curve`` with
@@ -44,7 +45,7 @@ import dataclasses, json, sys, time
 start = time.perf_counter()
 import numpy as np
 import ftws
-path, tip, task, resolution = {path!r}, {tip!r}, {task!r}, {resolution!r}
+path, tip, task, resolution, bins = {path!r}, {tip!r}, {task!r}, {resolution!r}, {bins!r}
 kw = {{}} if task == "position" else {{"task": "full", "length_scale": 0.5}}
 arm = ftws.load_urdf(path, tip_link=tip, **kw)
 imported = time.perf_counter() - start
@@ -53,7 +54,8 @@ rows = {{"import_s": imported}}
 # Other link offsets, the same structure (not arm.scaled(), which also scales the static length_scale).
 other = dataclasses.replace(arm, xyz=np.asarray(arm.xyz) * 1.1, name="second")
 for label, robot in (("first", arm), ("second", other)):
-    curve = ftws.max_k_curve(robot, 1, resolution=resolution, refine=True, progress=False)
+    options = {{}} if bins is None else {{"bins": bins}}
+    curve = ftws.max_k_curve(robot, 1, resolution=resolution, refine=True, progress=False, **options)
     rows[label] = {{k: curve.metadata.get(k) for k in keys}}
     rows[label]["grid"] = "x".join(map(str, curve.grid.resolution))
 print(json.dumps(rows))
@@ -70,9 +72,9 @@ def robot_file(relative: str) -> str:
     return str(found[0])
 
 
-def run_case(urdf: str, tip: str | None, task: str, resolution: int | None) -> dict:
+def run_case(urdf: str, tip: str | None, task: str, resolution: int | None, bins: int | None = None) -> dict:
     env = dict(os.environ, FTWS_COMPILE_CACHE="0")
-    code = CHILD.format(path=robot_file(urdf), tip=tip, task=task, resolution=resolution)
+    code = CHILD.format(path=robot_file(urdf), tip=tip, task=task, resolution=resolution, bins=bins)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -80,7 +82,7 @@ def run_case(urdf: str, tip: str | None, task: str, resolution: int | None) -> d
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--quick", action="store_true", help="UR5 position only, a 4-point-per-joint grid (the same programs compile)"
+        "--quick", action="store_true", help="UR5 position only, a 4-point grid and 40 bins (the same SQP compiles)"
     )
     parser.add_argument("--case", action="append", choices=sorted(CASES), help="only these cases (default all)")
     args = parser.parse_args(argv)
@@ -91,7 +93,7 @@ def main(argv=None) -> list[dict]:
     rows = []
     for name in args.case or (QUICK if args.quick else list(CASES)):
         urdf, tip, task = CASES[name]
-        out = run_case(urdf, tip, task, 4 if args.quick else None)
+        out = run_case(urdf, tip, task, *((4, 40) if args.quick else (None, None)))
         for label in ("first", "second"):
             r = out[label]
             stages = "  ".join(

@@ -45,7 +45,7 @@ of one loop, every pass evaluating the kernel at POINTS points per lane
 gradients, solve the QP, accept a trial point, take a new start) depends on
 the pass alone, a branch taken by all lanes together.  Held four times (the
 gradients, the correction, the trials, the start), the kernel made the
-program's compile several times as long.
+program's compile nearly twice as long.
 """
 
 from __future__ import annotations
@@ -362,8 +362,9 @@ def queued(parts, x0, lo, hi, count, lanes: int, width: int | None = None):
     queue, so a start that converges early frees its lane and padding costs nothing: a vmapped while
     loop over a fixed chunk would step every start as long as its slowest one.
 
-    One SQP step is S / width + 2 passes of one loop, each evaluating the kernel at width points per
-    lane: the gradients' stencil (S points) in pairs, the last pair followed by the plain QP; the
+    One SQP step is S / width + 2 passes of one loop, each evaluating the kernel at ``width`` points per
+    lane (default POINTS; the whole stencil where that is None): the gradients' stencil (S points),
+    ``width`` at a time, the last of them followed by the plain QP; the
     correction's point x + dx beside the plain trial point, followed by the corrected QP; then the
     corrected trial point, followed by the choice of the step, where a stopped start hands in its
     result and a free lane's new start is evaluated in the same pass.  All lanes are in the same pass,
