@@ -38,7 +38,7 @@ from benchmarks import baselines  # noqa: E402
 from benchmarks.cases import DH7_FULL  # noqa: E402
 from benchmarks.probe import max_rss_mib  # noqa: E402
 from benchmarks.run import environment  # noqa: E402  (the same machine description as the main suite)
-from ftws.kernel import measures  # noqa: E402
+from ftws.kernel import engine, measures  # noqa: E402
 from ftws.kernel.grid import grid_from_description  # noqa: E402
 from ftws.kinematics import forward as kinematics  # noqa: E402
 from ftws.maps import critical, locked, spatial  # noqa: E402
@@ -132,8 +132,6 @@ def kernel_single(name: str, grid):
         return lambda lam: locked.reach_terms_single(lengths, lam, radii, failed, member, based)
     if name.startswith("singular"):
         return lambda q: (critical.sigma_min_single(PK5, q), critical.section_coordinates_single(PK5, q))
-    if name.startswith("spatial"):
-        return lambda q: spatial.cells_single(PK5, q, grid, PK5.reach(), CELLS, 64)
     robot = _robot(name)
     return lambda q: (
         jnp.min(measures.reduced_sigma_min_single(kinematics.jacobian_single(robot, q), 1)),
@@ -144,11 +142,22 @@ def kernel_single(name: str, grid):
 def flops_per_config(name: str, grid) -> float:
     """XLA's flops (+ transcendentals) of the map's kernel, per configuration, in the form the map runs it.
 
-    The K maps and curves evaluate a grid block (outer joints along rows, the last joint along a row:
-    cos and sin once per grid line), the others a vmap over configurations.
+    The K maps, the curves and the cross-section evaluate a grid block (outer joints along rows, the
+    last joint along a row: cos and sin once per grid line), the others a vmap over configurations.
     """
     with measures.precision(DTYPE):
-        if name.startswith("max_k"):
+        if name.startswith("spatial"):
+            # The map's own block (the chunk layout of its scan), its digits an argument so that
+            # XLA cannot fold the block into constants.
+            layout = engine.Layout.of(grid, spatial.DEFAULT_CHUNK, True)
+            points = layout.points
+            values = [jnp.zeros(len(grid.joints), jnp.int32), jnp.asarray(PK5.reach(), DTYPE)]
+
+            def fn(digits, reach):
+                chunk = engine.Chunk(layout, digits, jnp.int32(0), jnp.int32(0))
+                return spatial.block_cells(PK5, reach, chunk, CELLS, 64)
+
+        elif name.startswith("max_k"):
             robot, rows, inner = _robot(name), 8, 4096
             values = [jnp.zeros((), DTYPE)] + [jnp.zeros((rows, 1), DTYPE)] * (robot.n_joints - 2)
             values.append(jnp.zeros((1, inner), DTYPE))
@@ -320,23 +329,28 @@ def numpy_map(name: str, grid, count: int, chunk: int = 1 << 13, dtype=DTYPE):
             _, p = baselines.numpy_jacobian_and_position(robot, q)
             t = (np.arange(spatial.CHORD_SAMPLES, dtype=dtype) / spatial.CHORD_SAMPLES)[None, :, None]
             chords = []
+            digits = np.rint((q[:, grid.joints] - np.asarray(grid.lower, dtype)) / np.asarray(grid.step, dtype))
             for axis in (-1, -2):
+                # The neighbouring grid point: the first again after the last of a full turn.
+                after = digits[:, axis].astype(np.int64) + 1
+                r = grid.resolution[axis]
+                after = after % r if grid.periodic[axis] else np.minimum(after, r - 1)
                 nxt = q.copy()
-                nxt[:, grid.joints[axis]] += grid.step[axis]
+                nxt[:, grid.joints[axis]] = grid.lower[axis] + after.astype(dtype) * dtype(grid.step[axis])
                 _, p2 = baselines.numpy_jacobian_and_position(robot, nxt)
                 chords.append((p[:, None] + t * (p2 - p)[:, None]).reshape(-1, 3))
             cells = _rho_z_cells(chords[0], reach, CELLS)
             reachable[cells] = True
             phi = np.arctan2(chords[0][:, 1], chords[0][:, 0])
-            k = np.clip(np.floor((phi + np.pi) * (64 / (2 * np.pi))).astype(np.int64), 0, 63)
+            # From the middle: floor((phi + pi) / w) would round phi just below 0 up a cell.
+            k = np.clip(np.floor(phi * (64 / (2 * np.pi))).astype(np.int64) + 32, 0, 63)
             base[(cells // CELLS[1] * 64 + k) * CELLS[1] + cells % CELLS[1]] = True
-            digits = np.rint((q[:, grid.joints] - np.asarray(grid.lower, dtype)) / np.asarray(grid.step, dtype))
             previous = _rho_z_cells(chords[1], reach, CELLS).reshape(-1, spatial.CHORD_SAMPLES)
             own = cells.reshape(-1, spatial.CHORD_SAMPLES)
             for j in range(len(grid.joints)):
                 slice_cells = previous if j == len(grid.joints) - 1 else own
                 lockset[((j * lock_grid + digits[:, j, None].astype(np.int64)) * n_cells + slice_cells).ravel()] = True
-    return reachable if name.startswith("spatial") else best
+    return (reachable, base, lockset) if name.startswith("spatial") else best
 
 
 def time_numpy(name: str, grid, count: int, budget: float) -> float:

@@ -17,7 +17,7 @@ import ftws
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchmarks import baselines, cases, maps, run  # noqa: E402
-from ftws.maps import locked  # noqa: E402
+from ftws.maps import locked, spatial  # noqa: E402
 
 RNG = np.random.default_rng(11)
 
@@ -94,7 +94,7 @@ def test_probe_runs_a_fresh_process_and_the_figure_draws(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 1000
 
 
-SMALL = {"locked": 64, "singular": 6, "spatial": 6, "max_k_map": 6, "max_k_voxels": 5, "max_k_curve": 4}
+SMALL = {"locked": 64, "singular": 6, "spatial": 7, "max_k_map": 6, "max_k_voxels": 5, "max_k_curve": 4}
 
 
 @pytest.mark.parametrize("case", maps.MAPS, ids=lambda c: c.name)
@@ -114,7 +114,15 @@ def test_each_map_pipeline_does_the_work_of_its_map(case):
             np.testing.assert_allclose(value, expected, rtol=1e-12, atol=1e-12)
         return
     if case.name.startswith("spatial"):
-        np.testing.assert_array_equal(got.reshape(result.reachable.shape), result.reachable)
+        # The raw cell sets (the result holds them dilated and intersected over the locks), equal
+        # cell for cell: at the odd resolution of SMALL no angle of the grid is 0 or +-pi/2, which
+        # would put tips exactly on the axis, on the planes x = 0 and y = 0 and at rational radii,
+        # i.e. on cell edges, where numpy's and XLA's roundings could pick different cells.
+        expected = spatial.occupancy(maps.PK5, grid, maps.CELLS, 64, np.float64, 1 << 15, False)[:3]
+        for value, want in zip(got, expected):
+            assert want.sum() > 1000
+            np.testing.assert_array_equal(value.reshape(want.shape), want)
+        np.testing.assert_array_equal(got[0].reshape(result.reachable.shape), result.reachable)  # dilation 0
         return
     expected = result.grid_sigma if case.name.startswith("singular") else result.max_k
     expected = np.asarray(expected).ravel()

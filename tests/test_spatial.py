@@ -326,3 +326,75 @@ def test_limited_cross_section_matches_brute_force():
 def test_a_limited_first_joint_is_refused_by_spatial_ftws():
     with pytest.raises(ValueError, match=r"joint 1 limited to \[-1, 1\] rad"):
         ftws.spatial_ftws(vertical_3r([(-1.0, 1.0), None, None, None]), progress=False)
+
+
+# ------------------------------------------------------ the streamed cell sets
+def numpy_occupancy(arm, grid, bins, phi_bins):
+    """The three cell sets of the grid pass by brute force: every grid point, its chords to the next
+    grid point along the last and the previous gridded joint (the first again after the last of a
+    full turn, the point itself at the end of a closed range), numpy DH tips, boolean marks."""
+    reach, samples = arm.reach(), ftws.maps.spatial.CHORD_SAMPLES
+    digits = np.stack(np.meshgrid(*[np.arange(r) for r in grid.resolution], indexing="ij"), -1).reshape(
+        -1, len(grid.joints)
+    )
+
+    def tips(d):
+        q = np.tile(np.asarray(grid.fixed), (d.shape[0], 1))
+        q[:, list(grid.joints)] = np.asarray(grid.lower) + d * np.asarray(grid.step)
+        return dh_tip(arm, q)
+
+    def chord(axis):
+        after = digits.copy()
+        r = grid.resolution[axis]
+        after[:, axis] = (after[:, axis] + 1) % r if grid.periodic[axis] else np.minimum(after[:, axis] + 1, r - 1)
+        p, other = tips(digits), tips(after)
+        return p[:, None] + (np.arange(samples) / samples)[None, :, None] * (other - p)[:, None]  # (N, S, 3)
+
+    def cell(x, lo, hi, b):
+        return np.clip(np.floor((x - lo) * (b / (hi - lo))).astype(int), 0, b - 1)
+
+    def cells(points):
+        return cell(np.hypot(points[..., 0], points[..., 1]), 0, reach, bins[0]), cell(
+            points[..., 2], -reach, reach, bins[1]
+        )
+
+    own, previous = chord(-1), chord(-2) if len(grid.joints) > 1 else None
+    i, k = cells(own)
+    reachable = np.zeros(bins, bool)
+    reachable[i, k] = True
+    base = np.zeros((bins[0], phi_bins, bins[1]), bool)
+    # phi's cell as floor(phi / w) from the middle: floor((phi + pi) / w) would round points just
+    # below phi = 0 (tips a rounding error off the plane y = 0) up into the cell above.
+    phi = np.arctan2(own[..., 1], own[..., 0])
+    base[i, np.clip(np.floor(phi * (phi_bins / (2 * np.pi))).astype(int) + phi_bins // 2, 0, phi_bins - 1), k] = True
+    locked = np.zeros((len(grid.joints), max(grid.resolution)) + bins, bool)
+    for j in range(len(grid.joints)):
+        ij, kj = cells(previous) if j == len(grid.joints) - 1 else (i, k)
+        locked[j, digits[:, j, None], ij, kj] = True
+    return reachable, base, locked
+
+
+@pytest.mark.parametrize(
+    "arm, resolution, chunk_sizes, phi_matters",
+    [
+        # A full turn per joint; chunks of no whole line, of whole lines of the last joint, the whole grid.
+        (pk_arm(), 5, (3, 10, 625), True),
+        # Closed ranges (the last grid point's chord is the point itself); the arm lies in the plane
+        # y = 0, where phi is rounding noise, so its (rho, phi, z) cells are not compared.
+        (vertical_3r(LIMITS_4), 4, (3, 16), False),
+    ],
+)
+def test_cell_sets_match_numpy_chords_in_every_chunk_layout(arm, resolution, chunk_sizes, phi_matters):
+    """The block kernel's neighbours (shifted tips within a block, the kinematics again across rows and
+    blocks) give the brute force's cell sets exactly, whatever the chunk layout (float64)."""
+    grid = ftws.joint_grid(arm, resolution)
+    # Cell edges at no integer (nor z = 0): the grid folds links back (angle -pi) onto integer radii and heights.
+    bins, phi_bins = (19, 41), 16
+    want = numpy_occupancy(arm, grid, bins, phi_bins)
+    assert want[0].sum() > 50 and want[2].sum() > 200
+    for chunk_size in chunk_sizes:
+        got = ftws.maps.spatial.occupancy(arm, grid, bins, phi_bins, np.float64, chunk_size, False)[:3]
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[2], want[2])
+        if phi_matters:
+            np.testing.assert_array_equal(got[1], want[1])

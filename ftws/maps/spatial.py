@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.io.provenance import provenance
-from ftws.kernel import engine, measures
+from ftws.kernel import engine, fusion, measures
 from ftws.kernel.grid import JointGrid
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.chain import SPATIAL_ROBOTS
@@ -49,19 +49,6 @@ DEFAULT_CHUNK = CHUNK_SIZE
 
 
 # ------------------------------------------------------------ the kernel
-def section_bounds3(reach: float):
-    return ((0.0, reach), (-math.pi, math.pi), (-reach, reach))
-
-
-def grid_digits(grid: JointGrid, q):
-    """The grid digit of each gridded joint of a grid point q (n,): (len(grid.joints),)."""
-    out = []
-    for i, joint in enumerate(grid.joints):
-        d = jnp.round((q[joint] - grid.lower[i]) / grid.step[i]).astype(jnp.int32)
-        out.append(jnp.clip(d, 0, grid.resolution[i] - 1))
-    return jnp.stack(out)
-
-
 # Cells are marked along the chord from a grid point to its neighbour, not at the point
 # alone: where the section is reached by few configurations (next to the axis, where a
 # cell is a thin ring), the chords, a family of curves, leave fewer cells unmarked than
@@ -69,69 +56,156 @@ def grid_digits(grid: JointGrid, q):
 CHORD_SAMPLES = 3
 
 
-def _chord(robot, q, p, grid, digits, axis):
-    """Points p + t (p' - p), t = 0, 1/S, ..., p' the tip one grid step further along gridded ``axis``."""
-    if axis < 0:
-        return p[None, :]
+def tip_block(robot, values, shape):
+    """The tip's coordinates (x, y, z), each of ``shape``, on per-joint value arrays broadcastable to it."""
+
+    def tip(*values):
+        _, p = kinematics.jacobian_columns(robot, list(values))  # the columns are dead code: XLA drops them
+        return jnp.stack([jnp.broadcast_to(c, shape) for c in p])
+
+    # Computed once and kept: fused into each of its readers (the chord samples, the neighbours'
+    # shifts), XLA would run the whole chain again for each.
+    return list(fusion.computed_once(tip, *values))
+
+
+def _next_value(grid: JointGrid, axis: int, value, dtype):
+    """The next grid value of gridded ``axis`` after ``value`` (an array of its grid values): the first one
+    again after the last of a full turn, the last one itself at the end of a closed range."""
+    digit = jnp.round((value - grid.lower[axis]) / grid.step[axis]).astype(jnp.int32)
+    after = digit + 1
+    after = after % grid.resolution[axis] if grid.periodic[axis] else jnp.minimum(after, grid.resolution[axis] - 1)
+    # The grid's own formula (JointGrid.block_values), so the value is the neighbour's bit for bit.
+    return grid.lower[axis] + after.astype(dtype) * jnp.asarray(grid.step[axis], dtype)
+
+
+def neighbour_tips(robot, chunk, values, tip, axis: int, dtype):
+    """The tips one grid step further along gridded ``axis``, shaped as ``tip`` (``chunk.shape``).
+
+    Along an inner joint of the block the neighbour is another point of the same block: its tip is
+    ``tip`` shifted by one along that joint's axis (a full turn wraps round, a closed range keeps
+    its last point), so the kinematics run once per point.  Along an outer joint it is in the next
+    row, or in another block: the kinematics run again at the next grid value.
+    """
+    grid, layout = chunk.grid, chunk.layout
+    outer = len(grid.joints) - layout.inner_axes
+    if layout.blocks and axis >= outer:
+        inner = grid.resolution[outer:]
+        k = 1 + axis - outer  # the joint's axis in (rows, *inner)
+        r = grid.resolution[axis]
+        wrap = slice(0, 1) if grid.periodic[axis] else slice(r - 1, r)
+
+        def shifted(x):
+            x = jnp.broadcast_to(x, chunk.shape).reshape((chunk.shape[0],) + inner)
+            head = (slice(None),) * k
+            x = jnp.concatenate([x[head + (slice(1, r),)], x[head + (wrap,)]], axis=k)
+            return x.reshape(chunk.shape)
+
+        return [shifted(c) for c in tip]
+    moved = list(values)
     joint = grid.joints[axis]
-    last = digits[axis] >= grid.resolution[axis] - 1
-    step = jnp.where(grid.periodic[axis] | ~last, grid.step[axis], 0.0).astype(q.dtype)
-    other = kinematics.position_single(robot, q.at[joint].add(step))
-    t = jnp.arange(CHORD_SAMPLES, dtype=q.dtype)[:, None] / CHORD_SAMPLES
-    return p[None, :] + t * (other - p)[None, :]
+    moved[joint] = _next_value(grid, axis, values[joint], dtype)
+    return tip_block(robot, moved, chunk.shape)
 
 
-def cells_single(robot, q, grid, reach, bins, phi_bins):
-    """Cells along the chords of one grid point: ((rho, z) cells along the last gridded joint,
-    (rho, phi, z) cells along it, (rho, z) cells along the one before), each (S,), and the digits."""
-    digits = grid_digits(grid, q)
-    p = kinematics.position_single(robot, q)
+# Up to this many phi cells the cell is found by counting the cell edges below the point (phi_bins / 2
+# multiply-adds); at 64 cells arctan2, which XLA's CPU code computes with many branches, cost more
+# than all the rest of the kernel (docs/performance.md).
+COUNTED_PHI_BINS = 64
+
+
+def phi_cell(x, y, phi_bins: int):
+    """The cell of phi = arctan2(y, x) among ``phi_bins`` equal cells of [-pi, pi), as arrays of x, y (int32).
+
+    For an even ``phi_bins`` up to :data:`COUNTED_PHI_BINS`: by half-plane tests against each cell
+    edge's direction, which agree with the floor of arctan2 except for points within rounding of an
+    edge (arctan2's choices at +-0 and the origin are kept).  Otherwise by arctan2.
+    """
+    if phi_bins % 2 or phi_bins > COUNTED_PHI_BINS:
+        return cell_index((jnp.arctan2(y, x),), ((-math.pi, math.pi),), (phi_bins,))
+    half, width = phi_bins // 2, 2 * math.pi / phi_bins
+    # arctan2's lower half, phi in [-pi, 0): there the point turned by pi (an exact negation) lies in
+    # the upper half, among the same edge directions.
+    lower = (y < 0) | (jnp.signbit(y) & jnp.signbit(x))
+    xs, ys = jnp.where(lower, -x, x), jnp.where(lower, -y, y)
+    count = jnp.zeros(jnp.shape(x), jnp.int32)
+    for i in range(1, half):
+        # phi >= i w (both in [0, pi]) iff the point is on the left of (or on) the edge's direction.
+        count = count + (math.cos(i * width) * ys - math.sin(i * width) * xs >= 0).astype(jnp.int32)
+    cell = jnp.where(lower, count, half + count)
+    origin = (x == 0) & (y == 0)  # arctan2(+-0, +0) = +-0, (+0, -0) = pi, (-0, -0) = -pi
+    at_origin = jnp.where(jnp.signbit(x), jnp.where(jnp.signbit(y), 0, phi_bins - 1), half)
+    return jnp.where(origin, at_origin, cell)
+
+
+def _chord_points(tip, other):
+    """The S chord samples p + t (p' - p), t = 0, 1/S, ..., each a list of 3 coordinate arrays."""
+    points = [tip]
+    for s in range(1, CHORD_SAMPLES):
+        t = s / CHORD_SAMPLES
+        points.append([p + t * (q - p) for p, q in zip(tip, other)])
+    return points
+
+
+def block_cells(robot, reach, chunk, bins, phi_bins):
+    """Cells along the chords of every point of a grid block, each (*chunk.shape, S): the (rho, z) cells
+    along the last gridded joint, the (rho, phi, z) cells along it, the (rho, z) cells along the one
+    before (the point itself for a one-joint grid), and the grid digit of each gridded joint
+    (a list of arrays broadcastable to ``chunk.shape``)."""
+    grid = chunk.grid
+    dtype = reach.dtype
+    values = chunk.block(dtype)
+    tip = tip_block(robot, values, chunk.shape)
     last = len(grid.joints) - 1
 
-    def cells(points):
-        rho, z = jnp.hypot(points[:, 0], points[:, 1]), points[:, 2]
-        phi = jnp.arctan2(points[:, 1], points[:, 0])
-        cell2 = jax.vmap(lambda a, b: cell_index((a, b), ((0.0, reach), (-reach, reach)), bins))(rho, z)
-        cell3 = jax.vmap(lambda a, b, c: cell_index((a, b, c), section_bounds3(reach), (bins[0], phi_bins, bins[1])))(
-            rho, phi, z
-        )
-        return cell2, cell3
+    def cells(points, with_phi):
+        cell2, cell3 = [], []
+        for x, y, z in points:
+            i_rho = cell_index((jnp.hypot(x, y),), ((0.0, reach),), bins[:1])
+            i_z = cell_index((z,), ((-reach, reach),), bins[1:])
+            cell2.append(i_rho * bins[1] + i_z)
+            if with_phi:
+                cell3.append((i_rho * phi_bins + phi_cell(x, y, phi_bins)) * bins[1] + i_z)
+        return jnp.stack(cell2, axis=-1), (jnp.stack(cell3, axis=-1) if with_phi else None)
 
-    along_last = _chord(robot, q, p, grid, digits, last)
-    along_previous = _chord(robot, q, p, grid, digits, last - 1)
-    if along_previous.shape[0] != along_last.shape[0]:
-        along_previous = jnp.broadcast_to(along_previous, along_last.shape)
-    cell2, cell3 = cells(along_last)
-    cell2_previous, _ = cells(along_previous)
-    return cell2, cell3, cell2_previous, digits
+    cell2, cell3 = cells(_chord_points(tip, neighbour_tips(robot, chunk, values, tip, last, dtype)), True)
+    if last >= 1:
+        previous, _ = cells(_chord_points(tip, neighbour_tips(robot, chunk, values, tip, last - 1, dtype)), False)
+    else:
+        previous = jnp.broadcast_to(cell2[..., :1], cell2.shape)
+    digits = []
+    for i, joint in enumerate(grid.joints):
+        d = jnp.round((values[joint] - grid.lower[i]) / grid.step[i]).astype(jnp.int32)
+        digits.append(jnp.clip(d, 0, grid.resolution[i] - 1))
+    return cell2, cell3, previous, digits
 
 
 def _occupancy_kernel(replicated, chunk, *, bins, phi_bins):
-    """The cells hit along the chords of every point of a chunk (a kernel of :func:`ftws.kernel.engine.scan`).
+    """The cells hit along the chords of every point of a grid block (a kernel of :func:`ftws.kernel.engine.scan`).
 
-    Three cell sets, each an OR over the grid: the intact arm's (rho, z) cells,
-    the (rho, phi, z) cells of joint 1 locked at 0, and per gridded joint and
-    grid value of it the (rho, z) cells with that joint locked there.
+    Two cell sets, each an OR over the grid: the (rho, phi, z) cells of joint 1
+    locked at 0, and per gridded joint and grid value of it the (rho, z) cells
+    with that joint locked there (the intact arm's cells are their union over
+    the lock values of any joint but the last: :func:`occupancy`).
     """
     robot, reach = replicated
-    grid = chunk.grid
     n_cells = bins[0] * bins[1]
-    n_grid = len(grid.joints)
-    q = chunk.points(reach.dtype)
-    cell2, cell3, cell2_previous, lock_digits = jax.vmap(
-        lambda qi: cells_single(robot, qi, grid, reach, bins, phi_bins)
-    )(q)  # (chunk, S) x 3, (chunk, J)
+    cell2, cell3, previous, digits = block_cells(robot, reach, chunk, bins, phi_bins)
+    stride = max(chunk.grid.resolution)
+    n_grid = len(digits)
     # A slice with joint j locked must not move joint j: the last joint's slice takes the
     # chords along the joint before it.
-    is_last = (jnp.arange(n_grid) == n_grid - 1)[None, :, None]
-    slice_cells = jnp.where(is_last, cell2_previous[:, None, :], cell2[:, None, :])  # (chunk, J, S)
-    joint_index = jnp.arange(n_grid, dtype=jnp.int32)[None, :, None]
-    locked = (joint_index * max(grid.resolution) + lock_digits[:, :, None]) * n_cells + slice_cells
-    return {
-        "reachable": engine.Contribution(bins=cell2),
-        "base": engine.Contribution(bins=cell3),
-        "locked": engine.Contribution(bins=locked),
-    }
+    locked = jnp.stack(
+        [
+            (j * stride + jnp.broadcast_to(d, chunk.shape)[..., None]) * n_cells
+            + (previous if j == n_grid - 1 else cell2)
+            for j, d in enumerate(digits)
+        ],
+        axis=-2,
+    )  # (*shape, J, S)
+    out = {"base": engine.Contribution(bins=cell3), "locked": engine.Contribution(bins=locked)}
+    if n_grid == 1:
+        out["reachable"] = engine.Contribution(bins=cell2)
+    return out
 
 
 # ---------------------------------------------------------- dilation
@@ -301,12 +375,13 @@ def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
     set is the union of the workers' sets, so it does not depend on how.
     """
     chunk_size = int(min(chunk_size, grid.size))
-    n_cells = bins[0] * bins[1]
+    n_grid = len(grid.joints)
     folds = {
-        "reachable": engine.Or((n_cells,)),
         "base": engine.Or((bins[0], phi_bins, bins[1])),
-        "locked": engine.Or((len(grid.joints), max(grid.resolution)) + tuple(bins)),
+        "locked": engine.Or((n_grid, max(grid.resolution)) + tuple(bins)),
     }
+    if n_grid == 1:
+        folds["reachable"] = engine.Or((bins[0] * bins[1],))
     with measures.precision(dtype):
         cells = engine.scan(
             _occupancy_kernel,
@@ -315,12 +390,16 @@ def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
             chunk_size,
             (robot, np.asarray(robot.reach(), dtype)),
             statics=dict(bins=bins, phi_bins=phi_bins),
-            cost=CHORD_SAMPLES * (len(grid.joints) + 2),
+            blocks=True,
+            cost=CHORD_SAMPLES * (n_grid + 1),
             progress=progress,
             desc="cross-section",
             name="occupancy_step",
         )
-    reachable, base, locked = cells["reachable"].reshape(bins), cells["base"], cells["locked"]
+    base, locked = cells["base"], cells["locked"]
+    # Every slice but the last joint's takes the chords along the last joint, as the intact arm's
+    # cells do: their union over the lock values of the first gridded joint is the intact arm's set.
+    reachable = cells["reachable"].reshape(bins) if n_grid == 1 else locked[0, : grid.resolution[0]].any(axis=0)
     return reachable, base, locked, chunk_size
 
 
