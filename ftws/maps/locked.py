@@ -52,7 +52,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.io.provenance import provenance
-from ftws.kernel import engine, measures
+from ftws.kernel import engine, fusion, measures
 from ftws.kernel.grid import JointGrid
 from ftws.kinematics.robots import Planar
 from ftws.maps.critical import critical_radii, signed_sums
@@ -110,9 +110,13 @@ def _segments(lengths, locks, failed, member) -> list[list]:
         before = np.sum(fs[None, :] <= np.arange(n)[:, None], axis=1)  # (n,): the locks turning link l
         row = []
         for links in (np.flatnonzero(r) for r in rows):
+            if links.size <= 1:
+                # A one-link segment is the link: its length needs no sine, cosine or square root.
+                row.append(lengths[links[0]] if links.size else jnp.zeros((), locks.dtype))
+                continue
             x = sum((lengths[i] * cos[before[i]] for i in links), jnp.zeros((), locks.dtype))
             y = sum((lengths[i] * sin[before[i]] for i in links), jnp.zeros((), locks.dtype))
-            row.append(jnp.sqrt(x * x + y * y) if links.size else x)
+            row.append(jnp.sqrt(x * x + y * y))
         out.append(row)
     return out
 
@@ -172,9 +176,18 @@ def _lock_kernel(replicated, chunk):
     failed, member = segment_structure(n, k)
     based = based_sets(n, k)
     locks = chunk.points(radii.dtype)  # (chunk, k)
-    outer, inner, bucket, near, far = jax.vmap(
-        lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based)
-    )(locks)
+
+    def terms(locks):
+        out = jax.vmap(lambda lam: reach_terms_single(lengths, lam, radii, failed, member, based))(locks)
+        # A term of one-link segments only is the same at every lock; inside shard_map it must
+        # still vary over the devices' chunks as the locks do, for the loop of computed_once.
+        zero = 0 * locks[:, :1]
+        return tuple(x + zero.astype(x.dtype) for x in out)
+
+    # Computed once and kept: the engine folds outer and inner by reductions fused with the kernel,
+    # and XLA then ran the whole kernel (sines, square roots) again inside each reduction's loop,
+    # one lock at a time.
+    outer, inner, bucket, near, far = fusion.computed_once(terms, locks)
     assert bucket.shape == chunk.shape + (based.size,), bucket.shape
     bins = bucket + (radii.shape[0] + 1) * jnp.arange(based.size, dtype=jnp.int32)  # flat (set, bucket)
     at = lambda point: chunk.points_at(point, radii.dtype)
