@@ -149,7 +149,7 @@ def flops_per_config(name: str, grid) -> float:
         if name.startswith("spatial"):
             # The map's own block (the chunk layout of its scan), its digits an argument so that
             # XLA cannot fold the block into constants.
-            layout = engine.Layout.of(grid, spatial.DEFAULT_CHUNK, True)
+            layout = engine.Layout.of(grid, engine.chunk_size_used(spatial.DEFAULT_CHUNK, spatial.CPU_CHUNK), True)
             points = layout.points
             values = [jnp.zeros(len(grid.joints), jnp.int32), jnp.asarray(PK5.reach(), DTYPE)]
 

@@ -46,6 +46,9 @@ from ftws.results.spatial import SpatialFTWS
 from ftws.validation import check_result_size
 
 DEFAULT_CHUNK = CHUNK_SIZE
+# The most points a CPU chunk holds here: 2**14-point blocks ran about 20% faster than the default
+# 2**15 (one CPU device, interleaved; docs/performance.md), the block's intermediates staying in cache.
+CPU_CHUNK = 1 << 14
 
 
 # ------------------------------------------------------------ the kernel
@@ -374,7 +377,6 @@ def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
     Split across every device and process (:mod:`ftws.kernel.engine`); a cell
     set is the union of the workers' sets, so it does not depend on how.
     """
-    chunk_size = int(min(chunk_size, grid.size))
     n_grid = len(grid.joints)
     folds = {
         "base": engine.Or((bins[0], phi_bins, bins[1])),
@@ -395,12 +397,13 @@ def occupancy(robot, grid, bins, phi_bins, dtype, chunk_size, progress):
             progress=progress,
             desc="cross-section",
             name="occupancy_step",
+            cpu_chunk=CPU_CHUNK,
         )
     base, locked = cells["base"], cells["locked"]
     # Every slice but the last joint's takes the chords along the last joint, as the intact arm's
     # cells do: their union over the lock values of the first gridded joint is the intact arm's set.
     reachable = cells["reachable"].reshape(bins) if n_grid == 1 else locked[0, : grid.resolution[0]].any(axis=0)
-    return reachable, base, locked, chunk_size
+    return reachable, base, locked, int(min(engine.chunk_size_used(chunk_size, CPU_CHUNK), grid.size))
 
 
 def _compute(robot, grid, bins, phi_bins, dilation, critical, critical_resolution, dtype, chunk_size, progress, name):
