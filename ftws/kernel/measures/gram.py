@@ -199,19 +199,33 @@ def _det_sq(columns):
         det = norm_sq if det is None else det * norm_sq
         if s == m - 1:
             break
-        # The reflection I - 2 v v^T / v^T v with v = x + sign(x_0) |x| e_0 (no cancellation in v_0);
-        # v^T v = 2 |x| (|x| + |x_0|).
-        alpha = jnp.sqrt(norm_sq)
-        x0 = x[0]
-        v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
-        half_vv = alpha * (alpha + jnp.abs(x0))
-        inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
-        for c in range(s + 1, m):
-            y = cols[c][s:]
-            beta = (v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv
+        # The coefficients of the reflection in each later column, then the reflected columns, each
+        # computed once: fused, XLA recomputed every coefficient (a dot product) inside each entry it
+        # updates and every reflected entry inside the next step's readers (the 7-DOF determinants
+        # took twice as long, the 8-DOF's 2.2 times, measured).
+        betas = fusion.computed_once(_reflection_coefficients, x, [cols[c][s:] for c in range(s + 1, m)])
+        for c, beta in zip(range(s + 1, m), betas):
             # Row s of the reflected column is R's row s: not needed for the determinant, dropped.
-            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], y[1:])]
+            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
+        det, tail = fusion.computed_once(lambda *state: state, det, [cols[c][s + 1 :] for c in range(s + 1, m)])
+        for c, entries in zip(range(s + 1, m), tail):
+            cols[c][s + 1 :] = entries
     return det
+
+
+def _reflection_coefficients(x, ys):
+    """beta = v^T y / (v^T v / 2) for each column y of ``ys``: the Householder reflection that takes x to
+    a multiple of e_0 maps y to y - beta v (rows below the first: y_i - beta x_i).
+
+    v = x + sign(x_0) |x| e_0 (no cancellation in v_0), so v^T v / 2 = |x| (|x| + |x_0|); a zero x
+    reflects nothing (beta 0).
+    """
+    alpha = jnp.sqrt(_sum(xi * xi for xi in x))
+    x0 = x[0]
+    v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
+    half_vv = alpha * (alpha + jnp.abs(x0))
+    inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
+    return [(v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv for y in ys]
 
 
 def _pick(x, index):
@@ -252,9 +266,6 @@ def _sigma_min_gram(cols, k: int, dtype):
             return _det_sq([tuple(entry[r][j] for r in range(m)) for j in range(m)])
         return _det_sq([tuple(row) for row in entry])  # (C, *batch)
 
-    # Each stage below computed once (see ftws.kernel.fusion), not fused into the next and recomputed.
-    det = fusion.computed_once(determinants, jac)
-
     # One Gram per prefix P (the set without its last joint), diagonalized once: the one-sided
     # Jacobi on the rows of J_P (J without P's columns) leaves V^T J_P, whose squared row norms are
     # the eigenvalues of G_P = J_P J_P^T and whose column l is w = V^T c_l for the set P + {l}.
@@ -276,13 +287,30 @@ def _sigma_min_gram(cols, k: int, dtype):
 
     if not k:
         mu, (index,) = _smallest_of(lam, list(range(m)))
-        others = functools.reduce(
-            operator.mul, [jnp.where(index == i, 1, jnp.maximum(x, 0)) for i, x in enumerate(lam)]
-        )
     else:
         _, mu = _secular_smallest_root(lam, w, steps)
-        others = fusion.computed_once(_others_product, lam, w, mu)
     mu = jnp.maximum(mu, 0)
-    refined = jnp.where(others > 0, det / jnp.where(others > 0, others, 1), 0)
-    sigma = jnp.sqrt(jnp.where(mu < DETERMINANT_BELOW * scale, refined, mu)) * unit
+    near_singular = mu < DETERMINANT_BELOW * scale
+
+    def refined(jac, lam, w, mu, near_singular):
+        """mu, with det / (product of the other eigenvalues) where the set is near singular."""
+        # Each stage computed once (see ftws.kernel.fusion), not fused into the next and recomputed.
+        det = fusion.computed_once(determinants, jac)
+        if not k:
+            others = functools.reduce(
+                operator.mul, [jnp.where(index == i, 1, jnp.maximum(x, 0)) for i, x in enumerate(lam)]
+            )
+        else:
+            others = fusion.computed_once(_others_product, lam, w, mu)
+        quotient = jnp.where(others > 0, det / jnp.where(others > 0, others, 1), 0)
+        return jnp.where(near_singular, quotient, mu)
+
+    # The refinement is half the kernel, and on a platform's workspace whole chunks need none of it:
+    # skipped there.  Bit for bit the same per configuration either way (a configuration that needs
+    # it runs it in every chunk it can be in; one that does not gets mu in both branches), so results
+    # do not depend on the chunking or the devices.  Under vmap the cond becomes a select of both.
+    squared = jax.lax.cond(
+        jnp.any(near_singular), refined, lambda jac, lam, w, mu, near_singular: mu, jac, lam, w, mu, near_singular
+    )
+    sigma = jnp.sqrt(squared) * unit
     return list(sigma)
