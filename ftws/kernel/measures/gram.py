@@ -4,7 +4,7 @@ No closed form: each reduced Gram ^F G = G_P - c_l c_l^T, where P = F minus its 
 a rank-one downdate of a Gram G_P shared by every set with that prefix (the intact Gram for
 k = 1).  Each G_P is diagonalized once, without forming it, by a one-sided Jacobi on the rows of
 J_P; each set's smallest eigenvalue is then the smallest root of the secular equation; and where
-that root is small, the determinant (from a Householder QR of the reduced Jacobian, relatively
+that root is small, the determinant (from one Householder QR of J^T and its null space, relatively
 accurate) divided by the product of the other eigenvalues restores its relative accuracy.
 Everything is elementwise over the batch: no LAPACK, so it runs on every device.
 """
@@ -203,7 +203,7 @@ def _det_sq(columns):
         # computed once: fused, XLA recomputed every coefficient (a dot product) inside each entry it
         # updates and every reflected entry inside the next step's readers (the 7-DOF determinants
         # took twice as long, the 8-DOF's 2.2 times, measured).
-        betas = fusion.computed_once(_reflection_coefficients, x, [cols[c][s:] for c in range(s + 1, m)])
+        _, _, betas = fusion.computed_once(_reflection, x, [cols[c][s:] for c in range(s + 1, m)])
         for c, beta in zip(range(s + 1, m), betas):
             # Row s of the reflected column is R's row s: not needed for the determinant, dropped.
             cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
@@ -213,19 +213,59 @@ def _det_sq(columns):
     return det
 
 
-def _reflection_coefficients(x, ys):
-    """beta = v^T y / (v^T v / 2) for each column y of ``ys``: the Householder reflection that takes x to
-    a multiple of e_0 maps y to y - beta v (rows below the first: y_i - beta x_i).
+def _reflection(x, ys):
+    """(v_0, 1 / (v^T v / 2), [beta for each y of ``ys``]) of the Householder reflection that takes x to a
+    multiple of e_0: it maps y to y - beta v, where v = x except v_0.
 
-    v = x + sign(x_0) |x| e_0 (no cancellation in v_0), so v^T v / 2 = |x| (|x| + |x_0|); a zero x
-    reflects nothing (beta 0).
+    v_0 = x_0 + sign(x_0) |x| (no cancellation), so v^T v / 2 = |x| (|x| + |x_0|); a zero x reflects
+    nothing (beta 0).
     """
     alpha = jnp.sqrt(_sum(xi * xi for xi in x))
     x0 = x[0]
     v0 = x0 + jnp.where(x0 >= 0, alpha, -alpha)
     half_vv = alpha * (alpha + jnp.abs(x0))
     inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
-    return [(v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv for y in ys]
+    return v0, inv, [(v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv for y in ys]
+
+
+def _gram_det_and_null_space(columns):
+    """(det(M^T M), N) for the L x m matrix M (L >= m) with these m columns (each a tuple of L arrays):
+    N, L rows of L - m arrays, an orthonormal basis of the null space of M^T.
+
+    One Householder QR M = Q R: det(M^T M) = prod_s R_ss^2 as in :func:`_det_sq`, and N is Q's last
+    L - m columns, H_0 ... H_{m-1} applied (last first) to the trailing unit vectors.  Each step's
+    reflection and result computed once, as there.
+    """
+    cols = [list(c) for c in columns]
+    m, size = len(cols), len(cols[0])
+    det, reflections = None, []
+    for s in range(m):
+        x = cols[s][s:]
+        norm_sq = _sum(xi * xi for xi in x)
+        det = norm_sq if det is None else det * norm_sq
+        v0, inv, betas = fusion.computed_once(_reflection, x, [cols[c][s:] for c in range(s + 1, m)])
+        reflections.append((v0, x[1:], inv))
+        if s == m - 1:
+            break
+        for c, beta in zip(range(s + 1, m), betas):
+            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
+        det, tail = fusion.computed_once(lambda *state: state, det, [cols[c][s + 1 :] for c in range(s + 1, m)])
+        for c, entries in zip(range(s + 1, m), tail):
+            cols[c][s + 1 :] = entries
+    one, zero = jnp.ones_like(det), jnp.zeros_like(det)
+    basis = [[one if i == m + j else zero for i in range(size)] for j in range(size - m)]
+    for s in reversed(range(m)):
+
+        def reflect(basis, reflection, s=s):
+            v0, x, inv = reflection
+            out = []
+            for e in basis:
+                beta = (v0 * e[s] + _sum(xi * ei for xi, ei in zip(x, e[s + 1 :]))) * inv
+                out.append(e[:s] + [e[s] - beta * v0] + [ei - beta * xi for xi, ei in zip(x, e[s + 1 :])])
+            return out
+
+        basis = fusion.computed_once(reflect, basis, reflections[s])
+    return det, [[e[i] for e in basis] for i in range(size)]
 
 
 def _pick(x, index):
@@ -256,15 +296,22 @@ def _sigma_min_gram(cols, k: int, dtype):
     jac = jac / unit
     sets = failure_sets(n, k)
 
-    # det(^F J ^F J^T) = prod_s R_ss^2 for the QR of (^F J)^T, (n - k) x m: one Householder QR per set.
-    # (The Binet-Cauchy sum of the C(n - k, m) squared maximal minors ^F J keeps is the same number;
-    # for n - k > m the QR takes fewer operations: 8-DOF k = 1, 8 QRs of 7 x 6 against 28 minors.)
+    # det(^F G) = det(G) det(N_F N_F^T), N (n x (n - m)) an orthonormal basis of J's null space and
+    # N_F its rows F (the complementary minors of an orthogonal matrix [Q_1 N]: the rows F of N and
+    # the other rows of Q_1): one QR of J^T for every set, then a k x k Gram per set, for k = 1 the
+    # squared norm of row l of N.  A QR per set did C(n, k) times the work, and with XLA
+    # recomputing inside the steps (see _det_sq) the single QR had lost to it.
     def determinants(jac):
-        kept_by_set = [[c for c in range(n) if c not in f] for f in sets]
-        entry = [[_pick(jac[r], [kept[j] for kept in kept_by_set]) for j in range(n - k)] for r in range(m)]
-        if n - k == m:  # square: det(^F J)^2 from the QR of ^F J itself (measured 8% faster than of its transpose)
-            return _det_sq([tuple(entry[r][j] for r in range(m)) for j in range(m)])
-        return _det_sq([tuple(row) for row in entry])  # (C, *batch)
+        det_g, null = _gram_det_and_null_space([tuple(jac[r, c] for c in range(n)) for r in range(m)])
+        if not k:
+            return det_g[None]
+        if n - m < k:  # fewer than m columns kept: every set singular
+            return jnp.zeros((len(sets),) + det_g.shape, det_g.dtype)
+        if k == 1:
+            return det_g * jnp.stack([_sum(x * x for x in null[joint]) for (joint,) in sets])
+        # det(N_F N_F^T) by the QR of N_F^T ((n - m) x k), stacked over the sets.
+        columns = [jnp.stack([row[j] for row in null]) for j in range(n - m)]  # (n, *batch) each
+        return det_g * _det_sq([tuple(_pick(col, [f[a] for f in sets]) for col in columns) for a in range(k)])
 
     # One Gram per prefix P (the set without its last joint), diagonalized once: the one-sided
     # Jacobi on the rows of J_P (J without P's columns) leaves V^T J_P, whose squared row norms are
