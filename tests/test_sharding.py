@@ -5,8 +5,14 @@ through ``ftws.kernel.engine``.  A JAX process fixes its devices at start-up, so
 subprocesses, all at once: one CPU device (``FTWS_CPU_DEVICES=1``), 2 forced host devices
 (``XLA_FLAGS``, the user's choice, which ftws leaves alone), and 2 processes joined by
 ``jax.distributed`` on 127.0.0.1; the test session itself runs with ftws's default (one CPU
-device per core).  The engine's folds are checked against brute force over the materialized
-grid, and the merge of per-worker carries against a brute-force lexicographic choice.
+device per core).  Every kernel runs on the two devices; the two joined processes run one map of
+each kind (a planar curve, the locked-joint FTWS, the singular image, the spatial cross-section),
+which between them take every fold the engine merges across processes.  Slabs and merges do not
+depend on the kernel, and a joined process compiles every program itself (its programs are not
+those of a one-process run, so the session's compile cache does not serve them): the spatial
+5-joint curve was most of each one's compiling.  The engine's folds are checked against brute
+force over the materialized grid, and the merge of per-worker carries against a brute-force
+lexicographic choice.
 """
 
 import math
@@ -39,6 +45,7 @@ CURVES = [
     ),
 ]
 CURVE_FIELDS = ("max_k", "argmax_q", "argmax_distance", "sigmas")
+PROCESS_CURVES = 1  # the curves the two joined processes compute: the first (see the docstring)
 # 24^2 = 576 locks in chunks of 37: 16 chunks, the last one partial.
 LOCKED = dict(lock_resolution=24, radii=64, chunk_size=37)
 LOCKED_FIELDS = ("margin", "binding_locks", "raw_annuli", "annuli")
@@ -57,7 +64,7 @@ RUNNER = textwrap.dedent("""
                                    process_id=int(sys.argv[4]), initialization_timeout=60)
     import ftws
     out = {"devices": len(jax.devices()), "processes": jax.process_count()}
-    for name, robot, failures, resolution, chunk in CURVES:
+    for name, robot, failures, resolution, chunk in CURVES[:PROCESS_CURVES] if len(sys.argv) > 2 else CURVES:
         c = ftws.max_k_curve(eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk,
                              dtype=np.float64, progress=False)
         for field in CURVE_FIELDS:
@@ -81,6 +88,7 @@ RUNNER = textwrap.dedent("""
 CONSTANTS = dict(
     CURVES=CURVES,
     CURVE_FIELDS=CURVE_FIELDS,
+    PROCESS_CURVES=PROCESS_CURVES,
     LOCKED=LOCKED,
     LOCKED_FIELDS=LOCKED_FIELDS,
     SINGULAR=SINGULAR,
@@ -184,7 +192,9 @@ def test_the_reference_run_is_one_device_and_nontrivial(runs):
     assert one["spatial/ftws"].any() and not one["spatial/ftws"].all()
 
 
-ALL_FIELDS = len(CURVES) * len(CURVE_FIELDS) + len(LOCKED_FIELDS + SINGULAR_FIELDS + SPATIAL_FIELDS)
+MAP_FIELDS = len(LOCKED_FIELDS + SINGULAR_FIELDS + SPATIAL_FIELDS)
+ALL_FIELDS = len(CURVES) * len(CURVE_FIELDS) + MAP_FIELDS
+PROCESS_FIELDS = PROCESS_CURVES * len(CURVE_FIELDS) + MAP_FIELDS
 
 
 def test_two_devices_give_the_one_device_maps(runs):
@@ -198,7 +208,7 @@ def test_two_processes_give_the_one_device_maps(runs):
     for label in ("process0", "process1"):
         saved = runs[label]
         assert saved["processes"] == 2 and saved["planar3/meta_processes"] == 2 and saved["devices"] == 2
-        assert len([k for k in saved if "/" in k and "/meta_" not in k]) == ALL_FIELDS
+        assert len([k for k in saved if "/" in k and "/meta_" not in k]) == PROCESS_FIELDS
         assert_bit_identical(saved, runs["one_device"], label)
 
 
