@@ -1,5 +1,6 @@
 """The (rho, z) max-K map against the planar max-K curve, brute force over the grid, and across devices."""
 
+import functools
 import itertools
 import os
 import subprocess
@@ -59,12 +60,33 @@ ARMS = {
 }
 
 
+# One grid, cell grid and chunk size for every test of an arm (so its grid program is compiled once in this
+# file), and each map computed once for the tests that only read it.
+def map_options(arm):
+    _, _, resolution, cells = ARMS[arm]
+    return dict(resolution=resolution, bins=cells, dtype=F64, chunk_size=500, progress=False)
+
+
+@functools.cache
+def arm_map(arm):
+    robot, failures, _, _ = ARMS[arm]
+    return ftws.max_k_map(robot, failures, **map_options(arm))
+
+
+# pk1996-5dof's map as tests/test_voxels.py and tests/test_cli_map.py compute it (one program for the three).
+PK = dict(resolution=6, bins=(8, 14), dtype=F64, progress=False)
+
+
+@pytest.fixture(scope="module")
+def pk_map():
+    """pk1996-5dof's map, read by the plot tests."""
+    return ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, **PK)
+
+
 @pytest.mark.parametrize("arm", sorted(ARMS))
 def test_each_cell_holds_the_brute_force_maximum_and_its_configuration(arm):
-    robot, failures, resolution, cells = ARMS[arm]
-    result = ftws.max_k_map(
-        robot, failures, resolution=resolution, bins=cells, dtype=F64, chunk_size=500, progress=False
-    )
+    robot, failures, _, cells = ARMS[arm]
+    result = arm_map(arm)
     expected, edge = brute_force_map(robot, failures, result.grid, cells)
     assert edge.min() > 1e-9  # no grid point on a cell edge: the binning is unambiguous
     assert result.max_k.shape == cells and result.argmax_q.shape == cells + (robot.n_joints,)
@@ -108,9 +130,7 @@ def test_the_map_folded_onto_the_distance_bounds_the_max_k_curve_bin_by_bin():
     # crosses, every map cell is at most the best curve bin its distance range crosses, and the overall
     # maxima are one and the same configuration's K.
     robot, failures, resolution, cells = ARMS["dh4"]
-    result = ftws.max_k_map(
-        robot, failures, resolution=resolution, bins=cells, dtype=F64, chunk_size=500, progress=False
-    )
+    result = arm_map("dh4")
     curve = ftws.max_k_curve(robot, failures, resolution=resolution, bins=10, dtype=F64, progress=False)
     assert curve.grid.describe() == result.grid.describe()
     near, far = cell_distance_ranges(result)
@@ -130,14 +150,10 @@ def test_the_map_folded_onto_the_distance_bounds_the_max_k_curve_bin_by_bin():
 
 
 def test_save_and_load_round_trip_with_named_axes(tmp_path):
-    robot, failures, resolution, cells = ARMS["dh4"]
-    result = ftws.max_k_map(
-        robot, failures, resolution=8, bins=cells, dtype=F64, progress=False, cache=tmp_path / "m.h5"
-    )
+    robot, failures, _, cells = ARMS["dh4"]
+    result = ftws.max_k_map(robot, failures, **map_options("dh4"), cache=tmp_path / "m.h5")
     assert result.metadata["cache"] == "miss"
-    again = ftws.max_k_map(
-        robot, failures, resolution=8, bins=cells, dtype=F64, progress=False, cache=tmp_path / "m.h5"
-    )
+    again = ftws.max_k_map(robot, failures, **map_options("dh4"), cache=tmp_path / "m.h5")
     assert again.metadata["cache"] == "hit"
     path = ftws.save(result, tmp_path / "copy.h5")
     loaded = ftws.load(path)
@@ -181,7 +197,13 @@ def test_two_cpu_devices_give_the_one_device_map_bit_for_bit(tmp_path):
         )
         for count in (1, 2)
     }
-    logs = {count: p.communicate(timeout=300)[0].decode(errors="replace") for count, p in procs.items()}
+    try:
+        logs = {count: p.communicate(timeout=300)[0].decode(errors="replace") for count, p in procs.items()}
+    finally:  # a process left running past the timeout would fail the next test with a ResourceWarning
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
     for count, p in procs.items():
         assert p.returncode == 0, logs[count][-3000:]
     one, two = (dict(np.load(tmp_path / f"{count}.npz")) for count in (1, 2))
@@ -216,8 +238,8 @@ def test_bad_input_is_an_error_naming_it():
         ftws.max_k_map(arm, 1, resolution=8, chunk_size=0)
 
 
-def test_the_plot_writes_a_png_of_the_map_with_the_tau_contour(tmp_path):
-    result = ftws.max_k_map(ftws.catalog["pk1996-5dof"], 1, resolution=8, bins=(12, 20), dtype=F64, progress=False)
+def test_the_plot_writes_a_png_of_the_map_with_the_tau_contour(tmp_path, pk_map):
+    result = pk_map
     tau = 0.8 * np.nanmax(result.max_k)
     fig = ftws.plot_max_k_map(result, tmp_path / "map.png", threshold=tau)
     image = matplotlib.image.imread(tmp_path / "map.png")
@@ -297,7 +319,7 @@ def test_refined_cells_are_local_maxima_by_a_dense_local_numpy_grid(refined):
             lo, hi = LIMITED.limits[joint]
             ok &= (lo <= q[:, joint]) & (q[:, joint] <= hi)
         assert ok.sum() > 10, (i, j)
-        dense = numpy_k(LIMITED, q[ok], 1).max()
+        dense = numpy_k(LIMITED, q, 1)[ok].max()  # K over the whole mesh: one shape, one program for every spot
         assert dense <= refined.max_k[i, j] + 1e-4, (i, j, dense, refined.max_k[i, j])
         assert dense >= refined.max_k[i, j] - 0.05, (i, j, dense, refined.max_k[i, j])
 
@@ -312,8 +334,7 @@ def test_refined_map_round_trips_with_its_grid_check_and_summary(refined, tmp_pa
 
 
 def test_map_file_opens_in_xarray_with_named_dimensions_and_units(tmp_path):
-    robot, failures, _, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, resolution=8, bins=cells, dtype=F64, progress=False)
+    result = arm_map("dh4")
     path = ftws.save(result, tmp_path / "m.h5")
     with xarray.open_dataset(path, engine="h5netcdf") as ds:
         assert ds["max_k"].dims == ("rho", "z")
@@ -328,8 +349,8 @@ def test_map_file_opens_in_xarray_with_named_dimensions_and_units(tmp_path):
 
 
 def test_regions_weigh_cells_by_the_rings_they_sweep():
-    robot, failures, _, cells = ARMS["dh4"]
-    result = ftws.max_k_map(robot, failures, resolution=8, bins=cells, dtype=F64, progress=False)
+    robot = ARMS["dh4"][0]
+    result = arm_map("dh4")
     # A cell [rho_lo, rho_hi] x [z_lo, z_hi] sweeps a ring of volume pi (rho_hi^2 - rho_lo^2) (z_hi - z_lo).
     ring = np.pi * np.outer(np.diff(result.rho_edges**2), np.diff(result.z_edges))
     tau = float(np.nanmedian(result.max_k))
@@ -343,10 +364,10 @@ def test_regions_weigh_cells_by_the_rings_they_sweep():
     assert "of the reachable volume" in rows["W(0.9 max K)"]
 
 
-def test_the_plot_overlays_the_spatial_ftws_boundary_and_the_critical_values(tmp_path):
+def test_the_plot_overlays_the_spatial_ftws_boundary_and_the_critical_values(tmp_path, pk_map):
     arm = ftws.catalog["pk1996-5dof"]
-    result = ftws.max_k_map(arm, 1, resolution=8, bins=(12, 20), dtype=F64, progress=False)
-    section = ftws.spatial_ftws(arm, resolution=8, bins=(12, 20), dtype=F64, progress=False)
+    result = pk_map
+    section = ftws.spatial_ftws(arm, **PK)
     fig = ftws.plot_max_k_map(result, tmp_path / "o.png", section=section, critical=section)
     ax = fig.axes[0]
     labels = [line.get_label() for line in ax.get_lines()]
