@@ -144,14 +144,14 @@ def test_branch_kept_against_connected_superlevel_sets_of_a_grid(path_3r4):
     assert path.follow_kept_area_fraction == pytest.approx(best, abs=slack)
 
 
-def test_isolated_maximum_is_a_piece_of_zero_area():
+def test_isolated_maximum_is_a_piece_of_zero_area(path_3r4):
     """Ben-Gharbia et al. 2014: the smallest 3R design peaks at K_opt at its design point; larger rtol widen it."""
     curve = ftws.max_k_curve("bg2014-3r-1", resolution=48, bins=BINS, refine=True, progress=False)
     regions = ftws.ft_regions(curve)
     measured = _paths.measure_pieces(curve, regions)
     assert regions.pieces == 1 and not measured.positive[0] and measured.area_fractions[0] == 0
     # An interior annulus of a design well above K_opt is measured to within a bin.
-    curve4 = ftws.max_k_curve("bg2014-3r-4", resolution=48, bins=BINS, refine=True, progress=False)
+    curve4, _ = path_3r4  # the refined curve of bg2014-3r-4, computed once for the module
     regions4 = ftws.ft_regions(curve4)
     m4 = _paths.measure_pieces(curve4, regions4)
     width = regions4.bin_width
@@ -159,8 +159,8 @@ def test_isolated_maximum_is_a_piece_of_zero_area():
     assert m4.area_fractions[0] == pytest.approx(regions4.area_fraction, abs=4 * width / regions4.reach)
 
 
-def test_empty_region_gives_an_empty_crossing():
-    curve = ftws.max_k_curve("bg2014-3r-4", resolution=48, bins=BINS, refine=True, progress=False)
+def test_empty_region_gives_an_empty_crossing(path_3r4):
+    curve, _ = path_3r4
     path = ftws.radial_path(curve, threshold=10.0)
     assert path.annulus is None and path.bins.size == 0 and path.joint_motion_deg == 0
     with pytest.raises(ValueError, match="piece"):
