@@ -117,7 +117,8 @@ def test_float32_curve_keeps_to_the_limits_and_prints_each_joint_in_its_unit(arm
     """j2 slides over [-0.1, 0.4], end points that float32 rounds outward (float32(-0.1) < -0.1)."""
     arm = load(arm_file, tip_link="tip")
     assert float(np.float32(-0.1)) < -0.1 and float(np.float32(0.4)) > 0.4
-    curve = ftws.max_k_curve(arm, failures=1, resolution=5, bins=6, dtype=np.float32, refine=False, progress=False)
+    # The grid and bins of the CLI's float32 runs below (one program for the three).
+    curve = ftws.max_k_curve(arm, failures=1, resolution=3, bins=8, dtype=np.float32, refine=False, progress=False)
     q = curve.argmax_q[np.isfinite(curve.max_k)]
     assert np.isin(q[:, 1], [-0.1, 0.4]).any()  # the end points are hit, and land exactly on the limits
     assert q[:, 0].min() >= -2 and q[:, 0].max() <= 2 and q[:, 1].min() >= -0.1 and q[:, 1].max() <= 0.4
@@ -314,7 +315,7 @@ def test_cli_prints_a_robot_file_s_urdf_warning_in_its_one_line_format(arm_file,
     doc = tmp_path / "demo.json"
     doc.write_text(json.dumps({"urdf": "demo.urdf", "tip": "tip"}))
     out = tmp_path / "c.h5"
-    args = ["curve", str(doc), "-r", "3", "-b", "4", "-o", str(out), "--no-plot", "--no-refine", "-q"]
+    args = ["curve", str(doc), "-r", "3", "-b", "8", "-o", str(out), "--no-plot", "--no-refine", "-q"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a warning that escaped the CLI's format would fail here
         assert main(args) == 0
