@@ -11,7 +11,8 @@ from ftws.cli import main as cli
 from ftws.maps import max_k_map as map_module
 
 ARM = "pk1996-5dof"
-SMALL = ["-r", "6", "--dtype", "float64"]
+# pk1996-5dof's grid and cells as tests/test_max_k_map.py and tests/test_voxels.py have them: one program.
+SMALL = ["-r", "6", "--dtype", "float64", "--bins", "8,14"]
 
 
 def run(capsys, *argv):
@@ -29,11 +30,11 @@ def assert_one_line_error(code, out, err, expected_code, *fragments):
 
 def test_map_writes_h5_and_png_and_caches(capsys, tmp_path):
     h5 = tmp_path / "m.h5"
-    code, out, err = run(capsys, "map", ARM, *SMALL, "--bins", "6,10", "-o", str(h5))
+    code, out, err = run(capsys, "map", ARM, *SMALL, "-o", str(h5))
     assert code == 0, err
     assert "computed" in out and str(h5) in out
     result = ftws.load(h5)
-    assert isinstance(result, ftws.MaxKMap) and result.bins == (6, 10) and result.dtype == "float64"
+    assert isinstance(result, ftws.MaxKMap) and result.bins == (8, 14) and result.dtype == "float64"
     assert result.grid.resolution == (6, 6, 6, 6) and result.name == ARM
     assert_real_png(h5.with_suffix(".png"))
     # The summary's numbers are the file's: the best K and W(0.9 max K)'s volume.
@@ -43,7 +44,7 @@ def test_map_writes_h5_and_png_and_caches(capsys, tmp_path):
     match = re.search(r"W\(0\.9 max K\):.*volume (\S+) \((\S+)% of the reachable volume\)", out)
     assert float(match[1]) == pytest.approx(region.volume, rel=1e-3)
     assert float(match[2]) == pytest.approx(100 * region.fraction, rel=1e-2)
-    code, out, err = run(capsys, "map", ARM, *SMALL, "--bins", "6,10", "-o", str(h5))
+    code, out, err = run(capsys, "map", ARM, *SMALL, "-o", str(h5))
     assert code == 0 and "loaded from cache" in out
 
 
