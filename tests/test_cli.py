@@ -16,7 +16,9 @@ from ftws.cli import curve as cli_curve
 from ftws.cli import main as cli
 
 ROBOT = "bg2014-3r-1"
-SMALL = ["--resolution", "24", "--bins", "20", "--dtype", "float64"]
+# The grid and bins of the refined planar 3R curves of tests/test_paths.py, test_study.py and test_regions.py:
+# the CLI's refined runs (and `python -m ftws`'s, through the session's compile cache) reuse their programs.
+SMALL = ["--resolution", "48", "--bins", "40", "--dtype", "float64"]
 
 
 def run(capsys, *argv):
@@ -27,7 +29,7 @@ def run(capsys, *argv):
 
 @pytest.fixture(scope="module")
 def result_file(tmp_path_factory):
-    curve = ftws.max_k_curve(ftws.catalog[ROBOT], resolution=24, bins=20, dtype=np.float64, progress=False)
+    curve = ftws.max_k_curve(ftws.catalog[ROBOT], resolution=48, bins=40, dtype=np.float64, progress=False)
     return ftws.save(curve, tmp_path_factory.mktemp("cli") / "c.h5"), curve
 
 
@@ -46,8 +48,8 @@ def test_curve_writes_h5_and_png_and_caches(capsys, tmp_path, compute_calls):
     assert code == 0, err
     assert len(compute_calls) == 1 and "computed" in out and str(h5) in out
     curve = ftws.load(h5)
-    assert curve.name == ROBOT and curve.failures == 1 and curve.bins == 20 and curve.dtype == "float64"
-    assert curve.grid.resolution == (24, 24)
+    assert curve.name == ROBOT and curve.failures == 1 and curve.bins == 40 and curve.dtype == "float64"
+    assert curve.grid.resolution == (48, 48)
     assert curve.robot.describe() == ftws.catalog[ROBOT].robot.describe()
     assert_real_png(h5.with_suffix(".png"))
     # the summary's numbers are the file's
@@ -68,7 +70,7 @@ def test_curve_writes_h5_and_png_and_caches(capsys, tmp_path, compute_calls):
     # other inputs, same file: refused, the file is kept
     before = h5.read_bytes()
     code, out, err = run(
-        capsys, "curve", ROBOT, "--resolution", "24", "--bins", "21", "--dtype", "float64", "-o", str(h5)
+        capsys, "curve", ROBOT, "--resolution", "48", "--bins", "41", "--dtype", "float64", "-o", str(h5)
     )
     assert_one_line_error(code, out, err, 1, str(h5), "bins", "--force")
     assert h5.read_bytes() == before and len(compute_calls) == 2
@@ -113,7 +115,7 @@ def test_info_shows_kind_inputs_provenance_and_summary(capsys, result_file):
     code, out, err = run(capsys, "info", str(path))
     assert code == 0, err
     assert "max_k_curve" in out and ROBOT in out
-    assert re.search(r"failures:\s+1\b", out) and re.search(r"bins:\s+20\b", out)
+    assert re.search(r"failures:\s+1\b", out) and re.search(r"bins:\s+40\b", out)
     assert f"ftws_version:    {ftws.__version__}" in out and "jax_version:" in out and "devices:" in out
     best = int(np.nanargmax(curve.max_k))
     assert f"{curve.max_k[best]:.6g} at |p| = {curve.argmax_distance[best]:.6g}" in out
@@ -376,7 +378,7 @@ def test_python_m_ftws_curve(tmp_path):
     assert "Traceback" not in proc.stderr
     h5 = tmp_path / "results" / f"{ROBOT}-k1.h5"
     assert f"results/{ROBOT}-k1.h5" in proc.stdout
-    assert ftws.load(h5).grid.resolution == (24, 24)
+    assert ftws.load(h5).grid.resolution == (48, 48)
     assert_real_png(h5.with_suffix(".png"))
 
 

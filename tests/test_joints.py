@@ -12,6 +12,7 @@ from ftws.kernel.grid import FREE_FIRST
 from ftws.kernel.joints import ON_AXIS, ZERO_COLUMN, idle_joints
 from ftws.results.summaries import curve_summary as summary
 
+PANDA_BINS = 400  # benchmarks/maps.py's BINS
 IIWA_D = [0.36, 0, 0.42, 0, 0.4, 0, 0.126]
 IIWA_ALPHA = [-math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, 0]
 
@@ -41,8 +42,9 @@ def test_the_panda_flange_is_on_joint_7s_axis():
 
 def test_panda_curve_is_the_same_without_joint_7_on_the_grid():
     panda = ftws.catalog["franka-panda"].robot
-    # The grid and bins of the next test: the dropped curve's program is compiled once for both.
-    common = dict(failures=1, resolution=4, bins=8, dtype=np.float64, progress=False)
+    # The grid and bins of the next test and of the benchmark's panda map (tests/test_benchmarks.py runs
+    # benchmarks.maps.run_map at resolution 4, 400 bins): the dropped curve's program is compiled once for all.
+    common = dict(failures=1, resolution=4, bins=PANDA_BINS, dtype=np.float64, progress=False)
     dropped = ftws.max_k_curve(panda, **common)
     gridded = ftws.max_k_curve(panda, drop_idle=False, **common)
     assert dropped.grid.joints == (1, 2, 3, 4, 5) and gridded.grid.joints == (1, 2, 3, 4, 5, 6)
@@ -60,7 +62,7 @@ def test_panda_curve_is_the_same_without_joint_7_on_the_grid():
 def test_dropped_joints_are_in_the_summary_and_the_file(tmp_path):
     panda = ftws.catalog["franka-panda"].robot
     path = tmp_path / "panda.h5"
-    curve = ftws.max_k_curve(panda, 1, resolution=4, bins=8, dtype=np.float64, progress=False, cache=path)
+    curve = ftws.max_k_curve(panda, 1, resolution=4, bins=PANDA_BINS, dtype=np.float64, progress=False, cache=path)
     loaded = ftws.load(path)
     assert loaded.metadata["dropped_joints"] == curve.metadata["dropped_joints"]
     lines = dict(summary(loaded))
