@@ -12,6 +12,7 @@ from ftws.kernel.measures.closed_forms import _sigma_min_m2, _sigma_min_m3
 from ftws.kernel.measures.combinatorics import _masked, keep_masks
 from ftws.kernel.measures.gram import _sigma_min_gram
 from ftws.kernel.measures.minors import _maximal_minors_sq
+from ftws.kernel.measures.scaling import power_of_two_unit
 from ftws.kinematics import forward as kinematics
 
 
@@ -45,12 +46,11 @@ def jacobian_columns_once(robot, values, dtype):
         if robot.task_dim != 3:
             return jac, tip, ()
         largest = functools.reduce(jnp.maximum, [jnp.abs(jac[r, c]) for r in range(3) for c in range(jac.shape[1])])
-        _, exponent = jnp.frexp(largest)
-        return jac * jnp.ldexp(jnp.ones_like(largest), -exponent), tip, exponent
+        inverse, unit = power_of_two_unit(largest)
+        return jac * inverse, tip, unit
 
-    jac, p, exponent = fusion.computed_once(columns_and_tip, *values)
-    unit = None if robot.task_dim != 3 else jnp.ldexp(jnp.ones(exponent.shape, jac.dtype), exponent)
-    return columns_of(jac), p, unit
+    jac, p, unit = fusion.computed_once(columns_and_tip, *values)
+    return columns_of(jac), p, (None if robot.task_dim != 3 else unit)
 
 
 def columns_of(jac):

@@ -21,6 +21,7 @@ import numpy as np
 from ftws.kernel import fusion
 from ftws.kernel.measures.closed_forms import _sum
 from ftws.kernel.measures.combinatorics import failure_sets
+from ftws.kernel.measures.scaling import power_of_two_unit
 
 # Sweeps of the Jacobi, measured (tests/test_measures_m6.py): the off-diagonal mass of a 6 x 6 Gram
 # falls below eps ||G|| after 5 sweeps in float32 and 6 in float64 (quadratic convergence); 4 sweeps
@@ -291,9 +292,8 @@ def _sigma_min_gram(cols, k: int, dtype):
     # Each Jacobian scaled by a power of two (exact) to entries below 1: the minors and the
     # products of eigenvalues reach length^(2m), which would leave float32's range for arms of
     # reach outside ~0.03 .. 30; scaled, the range is that of the squares, as for an SVD.
-    _, exponent = jnp.frexp(jnp.max(jnp.abs(jac), axis=(0, 1)))
-    unit = jnp.ldexp(jnp.ones_like(jac[0, 0]), exponent)
-    jac = jac / unit
+    inverse, unit = power_of_two_unit(jnp.max(jnp.abs(jac), axis=(0, 1)))
+    jac = jac * inverse
     sets = failure_sets(n, k)
 
     # det(^F G) = det(G) det(N_F N_F^T), N (n x (n - m)) an orthonormal basis of J's null space and

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import jax.numpy as jnp
 import numpy as np
 
 from ftws.kinematics.robots import has_prismatic, unit_scale
@@ -29,6 +30,20 @@ def _safe_exponent(dtype, m: int, measure: str) -> int:
     ``reach ** _largest_power`` takes at most the other half.
     """
     return (np.finfo(dtype).maxexp // 2) // _largest_power(m, measure)
+
+
+def power_of_two_unit(largest):
+    """(1 / u, u): u the power of two just above ``largest`` (a Jacobian's largest |entry|, any batch shape).
+
+    Every kernel that scales its Jacobians (the m = 3 closed form at the kinematics stage, the m >= 4
+    kernel at its own first stage) divides each by this u, so that its entries lie in [1/2, 1) in
+    magnitude, and multiplies the sigmas back by u: exact, since a power of two changes only the
+    exponent, and min and max commute with it.  Products of m squared entries (the minors, the
+    determinants) then stay inside the dtype's range whatever the arm's length unit.
+    """
+    _, exponent = jnp.frexp(largest)
+    one = jnp.ones_like(largest)
+    return jnp.ldexp(one, -exponent), jnp.ldexp(one, exponent)
 
 
 def representable_range(dtype) -> tuple[float, float]:
