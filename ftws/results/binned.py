@@ -15,7 +15,7 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kinematics import forward as kinematics
 from ftws.kinematics.robots import DH
-from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout
+from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout, index_scale
 
 # The one validator of the request module; it moves to the bottom validation module with the api work.
 from ftws.validation import finite_number
@@ -221,30 +221,20 @@ def tip_xyz(robot, q) -> np.ndarray:
 def _failure_scales() -> tuple[Array, ...]:
     """The scales of the joint, failure-set and failure axes of a map's arrays."""
     return (
-        Array(
+        index_scale(
             "joint",
             "joint number (1-based), the last axis of argmax_q, (n,)",
-            ("n",),
-            value=lambda result: np.arange(1, result.robot.n_joints + 1),
-            field=None,
-            scale=True,
+            "n",
+            lambda result: result.robot.n_joints,
+            start=1,
         ),
-        Array(
+        index_scale(
             "failure_set",
             "index of a failure set in failure_sets (itertools.combinations order), (C,)",
-            ("C",),
-            value=lambda result: np.arange(len(result.failure_sets)),
-            field=None,
-            scale=True,
+            "C",
+            lambda result: len(result.failure_sets),
         ),
-        Array(
-            "failure",
-            "position of a joint within a failure set, (k,)",
-            ("k",),
-            value=lambda result: np.arange(result.failures),
-            field=None,
-            scale=True,
-        ),
+        index_scale("failure", "position of a joint within a failure set, (k,)", "k", lambda result: result.failures),
     )
 
 

@@ -93,6 +93,19 @@ class Array:
     dims: tuple[str, ...] | None = None
 
 
+def index_scale(name: str, description: str, symbol: str, count: Callable[[Any], int], start: int = 0) -> Array:
+    """A dimension scale that numbers axis ``symbol``: start, start + 1, ..., ``count(result)`` values,
+    written for readers only (the failure sets, the joints, a pose's coordinates)."""
+    return Array(
+        name,
+        description,
+        (symbol,),
+        value=lambda result: np.arange(start, start + count(result)),
+        field=None,
+        scale=True,
+    )
+
+
 def _canonical(value):
     return json.loads(to_json(value))
 

@@ -22,7 +22,7 @@ from ftws.kernel import measures
 from ftws.kernel.grid import JointGrid, grid_from_description
 from ftws.kernel.measures import failure_label
 from ftws.platforms.model import AXES, RANK_RHO, StewartPlatform, as_pose, tilt_matrix
-from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout, Machine
+from ftws.results.fields import DTYPE, FAILURES, NAME, Array, Input, Layout, Machine, index_scale
 
 WORKSPACES = ("position", "orientation", "total-orientation")
 UNITS = ("length unit of the platform",) * 3 + ("rad",) * 3
@@ -277,30 +277,11 @@ def _arrays(inputs: dict) -> tuple[Array, ...]:
     worst = "NaN where not reachable"
     scales = tuple(array for i, axis in enumerate(inputs["binned"]) for array in _axis_arrays(i, int(axis)))
     return scales + (
-        Array(
-            "coordinate",
-            "pose coordinate: x, y, z, roll, pitch, yaw, (6,)",
-            ("6",),
-            value=lambda result: np.arange(6),
-            field=None,
-            scale=True,
-        ),  # fmt: skip
-        Array(
-            "failure_set",
-            "index of a failure set in failure_sets, (C,)",
-            ("C",),
-            value=lambda result: np.arange(len(result.failure_sets)),
-            field=None,
-            scale=True,
-        ),  # fmt: skip
-        Array(
-            "failure",
-            "position of a strut within a failure set, (k,)",
-            ("k",),
-            value=lambda result: np.arange(result.failures),
-            field=None,
-            scale=True,
-        ),  # fmt: skip
+        index_scale("coordinate", "pose coordinate: x, y, z, roll, pitch, yaw, (6,)", "6", lambda result: 6),
+        index_scale(
+            "failure_set", "index of a failure set in failure_sets, (C,)", "C", lambda result: len(result.failure_sets)
+        ),
+        index_scale("failure", "position of a strut within a failure set, (k,)", "k", lambda result: result.failures),
         Array("reachable", f"every pose of the cell's set within the strokes, ({shape})", cells, dims=dims),
         Array("reachable_any", f"some pose of the cell's set within the strokes, ({shape})", cells, dims=dims),
         Array(
