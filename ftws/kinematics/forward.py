@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ftws.kinematics.batches import in_buckets
 from ftws.kinematics.chain import ROBOTS, Chain
 from ftws.kinematics.robots import DH, Planar
 
@@ -368,19 +369,32 @@ def working_dtype(dtype) -> np.dtype:
 
 
 def _evaluate(single, robot, q, dtype):
-    """``single`` over q of shape (..., n), in ``dtype`` (see :func:`position`)."""
+    """``single`` over q of shape (..., n), in ``dtype`` (see :func:`position`).
+
+    Concrete q runs in the canonical batch sizes of :func:`~ftws.kinematics.batches.in_buckets`, so that
+    the eager operations compile for a few shapes, not for every batch size; padding changes no row's
+    value (the operations are elementwise over configurations).  Under a trace (jit, grad, vmap) q is
+    lifted as it is: the caller's program fixes its shape, and a host loop cannot run on a tracer.
+    """
     lifted = batched(single)
+
+    def rows(flat):
+        return lifted(robot, flat)
+
     if dtype is None:
-        return lifted(robot, as_joint_values(robot, q))
+        q = as_joint_values(robot, q)
+        if isinstance(q, jax.core.Tracer):
+            return lifted(robot, q)
+        return jnp.asarray(in_buckets(rows, q))
     dtype = working_dtype(dtype)
     # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
     # float32 by the next JAX operation on it.
     if dtype == np.float32:
         # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
         # when x64 mode is on.
-        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
+        return in_buckets(rows, as_joint_values(robot, q).astype(dtype))
     with jax.enable_x64(True):
-        return np.asarray(lifted(robot, as_joint_values(robot, q).astype(dtype)))
+        return in_buckets(rows, as_joint_values(robot, q).astype(dtype))
 
 
 def position(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch d"]:

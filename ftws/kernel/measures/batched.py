@@ -19,6 +19,7 @@ from ftws.kernel.measures.policy import _host_chunk, _in_chunks, kernel_dtype, p
 from ftws.kernel.measures.scaling import check_representable, unit_robot
 from ftws.kernel.measures.traces import structure_only, traced
 from ftws.kinematics import forward as kinematics
+from ftws.kinematics.batches import in_buckets
 from ftws.kinematics.robots import check_failures
 from ftws.validation import failure_count, real_array
 
@@ -131,7 +132,8 @@ def _robot_measure(robot, q, failures, measure, dtype):
     with precision(dtype):
         q = _as_q(robot, q, dtype)
         finite, q = _finite_rows(q, 1)
-        out = np.asarray(_robot_core(structure_only(unit), q, failures, measure))
+        robot = structure_only(unit)
+        out = in_buckets(lambda rows: _robot_core(robot, rows, failures, measure), q)
     if measure == "k":
         out = out.min(axis=-1)
     if scale != 1.0:
@@ -157,7 +159,8 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     _, exponent = np.frexp(np.where(largest > 0, largest, 1))
     scale = np.ldexp(np.ones_like(largest), exponent - 1)  # entries in [1, 2): 2^exponent can overflow
     with precision(dtype):
-        out = np.asarray(_jacobian_core((jac / scale[..., None, None]).astype(dtype), failures, measure))
+        scaled = (jac / scale[..., None, None]).astype(dtype)
+        out = in_buckets(lambda rows: _jacobian_core(rows, failures, measure), scaled, event_dims=2)
     if measure == "k":
         out = out.min(axis=-1)
     if measure != "rho":
