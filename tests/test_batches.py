@@ -5,6 +5,7 @@ batch, share the 8-row bucket and trace once.  The values are those of an unpadd
 kernel, bit for bit, and match numpy SVD; the kinematics' eager operations see only canonical shapes.
 """
 
+import jax
 import numpy as np
 import pytest
 from helpers import numpy_planar_jacobian, numpy_reduced_sigmas
@@ -128,3 +129,12 @@ def test_in_buckets_pads_to_powers_of_two_and_slices_back(monkeypatch, rows, cal
     np.testing.assert_array_equal(out, x.sum(axis=-1))
     out = batches.in_buckets(lambda block: block.sum(axis=(-2, -1)), x.reshape((1, rows, 2, 3)), event_dims=2)
     np.testing.assert_array_equal(out, x.sum(axis=(-2, -1))[None])
+
+
+def test_traced_kinematics_run_on_the_traced_shape():
+    """Under jit, vmap and jacfwd q is a tracer: no padding, no host loop, and the same values."""
+    q = configurations((5,))
+    expected = numpy_planar_jacobian(LENGTHS, q)
+    np.testing.assert_allclose(jax.jit(lambda x: ftws.jacobian(ARM, x))(q), expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(jax.vmap(lambda x: ftws.jacobian(ARM, x))(q), expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(jax.jacfwd(lambda x: ftws.position(ARM, x))(q[0]), expected[0], rtol=1e-12, atol=1e-15)
