@@ -4,11 +4,16 @@ A jitted core, and each eager JAX operation, compiles once per input shape, and 
 (a 7-DOF arm's fault tolerance: about 4 CPU s).  An eager entry point called with many batch sizes, a
 loop over varying sizes or a test suite, would compile for each.  :func:`in_buckets` runs a batch of N
 rows at a canonical size instead: the next power of two, at least :data:`MIN_BUCKET` rows, padded with
-copies of a real row and the padding's results dropped; a batch above :data:`MAX_BUCKET` runs as pieces
-of that size (one program, called again) and one padded remainder.  So an arm structure compiles at
-most log2(MAX_BUCKET / MIN_BUCKET) + 1 shapes per entry point, and one call holds at most
-MAX_BUCKET rows of the kernel's state.  Each row's result is the same as in an unpadded call: the
-kernels compute row by row.
+copies of a real row and the padding's results dropped; a batch above a ceiling (:data:`MAX_BUCKET` for
+the jitted measures, :data:`MAX_EAGER_BUCKET` for the eager kinematics) runs as pieces of that size (one
+program, called again) and one padded remainder.  So an arm structure compiles at most
+log2(ceiling / MIN_BUCKET) + 1 shapes per entry point, and one call holds at most a ceiling's rows of a
+kernel's state.
+
+A row's value is the one its kernel gives it in a batch of its bucket's size, bit for bit.  XLA compiles
+each shape on its own and may round a row's last bit differently at another size (it did before the
+buckets: a 1-row call and the same row among 8), so a bucket also makes a row's value depend on fewer
+batch sizes.
 
 It sits in the lowest layer that runs kernels on batches (the kinematics), so that the measures of
 :mod:`ftws.kernel.measures` use it too.
@@ -22,42 +27,55 @@ import numpy as np
 
 # Below 8 rows a compile buys nothing: 1 to 8 rows cost the same to run.
 MIN_BUCKET = 8
-# Pieces of 2^16 rows run at the rate of one long call (a 10^6-row call measured no slower than in one
-# piece) while a piece's state stays small: one 2^16-row float64 Jacobian of a 7-joint arm is 22 MB.
+# The pieces of a jitted core: 2^16 rows run at the rate of one long call (a 10^6-row fault_tolerance of a
+# 7-joint arm took the same CPU time as in one piece) while a piece's state stays small (a 6 x 7 float64
+# Jacobian per row: 22 MB).
 MAX_BUCKET = 1 << 16
+# The pieces of the eager kinematics, larger: each eager call pays a fixed cost per operation (about
+# 0.1 s for a 7-joint arm's Jacobian, whatever the rows), which pieces of 2^16 rows multiplied 16-fold on
+# 10^6 rows; their memory is the result's own, one array per operation.
+MAX_EAGER_BUCKET = 1 << 20
 
 
 def bucket_size(rows: int) -> int:
-    """The canonical number of rows that ``rows`` (at most :data:`MAX_BUCKET`) run in: the next power of
-    two, at least :data:`MIN_BUCKET`."""
+    """The canonical number of rows that ``rows`` (at most the ceiling) run in: the next power of two, at
+    least :data:`MIN_BUCKET`."""
     return max(MIN_BUCKET, 1 << max(rows - 1, 0).bit_length())
 
 
-def in_buckets(fn: Callable, x, event_dims: int = 1) -> np.ndarray:
+def _padded(rows, event):
+    """``rows`` (N, *event) padded to :func:`bucket_size` (N) with copies of the first (zeros if N = 0)."""
+    size = bucket_size(len(rows))
+    if size == len(rows):
+        return rows
+    filler = rows[:1] if len(rows) else np.zeros((1,) + event, rows.dtype)
+    return np.concatenate([rows, np.broadcast_to(filler, (size - len(rows),) + event)])
+
+
+def in_buckets(fn: Callable, x, event_dims: int = 1, ceiling: int | None = None) -> np.ndarray:
     """``fn`` over the rows of ``x`` (*batch, *event), called only on canonical batch sizes: (*batch, *out).
 
     ``fn`` maps (B, *event) rows to (B, *out) results row by row (row i of its result depends only on
     row i of its input); ``event_dims`` is the number of trailing axes of one row (1 for q (..., n), 2 for
-    a Jacobian (..., m, n)).  The flat batch runs as pieces of :data:`MAX_BUCKET` rows and a remainder
-    padded to :func:`bucket_size` with copies of its first row (zeros for an empty batch, so that its
-    result keeps the shape (*batch, *out)); the padding's results are dropped.  Returns a numpy array.
+    a Jacobian (..., m, n)).  The flat batch runs as pieces of ``ceiling`` rows (a power of two, default
+    :data:`MAX_BUCKET`) and a remainder padded to :func:`bucket_size` with copies of its first row (zeros
+    for an empty batch, so that its result keeps the shape (*batch, *out)); the padding's results are
+    dropped.  Returns a numpy array.
     """
+    ceiling = ceiling or MAX_BUCKET
     x = np.asarray(x)
     event = x.shape[x.ndim - event_dims :]
     lead = x.shape[: x.ndim - event_dims]
     flat = x.reshape((-1,) + event)
     rows = flat.shape[0]
-    out = None
-    for start in range(0, max(rows, 1), MAX_BUCKET):
-        piece = flat[start : start + MAX_BUCKET]
-        size = bucket_size(len(piece))
-        if size > len(piece):
-            filler = piece[:1] if len(piece) else np.zeros((1,) + event, x.dtype)
-            piece = np.concatenate([piece, np.broadcast_to(filler, (size - len(piece),) + event)])
-        result = np.asarray(fn(piece))
-        if out is None:
-            # Filled piece by piece: a list of pieces joined at the end would hold the result twice.
-            out = np.empty((rows,) + result.shape[1:], result.dtype)
-        out[start : start + MAX_BUCKET] = result[: min(MAX_BUCKET, rows - start)]
-    assert out is not None  # the loop runs at least once
+    if rows <= ceiling:
+        out = np.asarray(fn(_padded(flat, event)))[:rows]
+    else:
+        first = np.asarray(fn(flat[:ceiling]))
+        # Filled piece by piece: a list of pieces joined at the end would hold the result twice.
+        out = np.empty((rows,) + first.shape[1:], first.dtype)
+        out[:ceiling] = first
+        for start in range(ceiling, rows, ceiling):
+            piece = flat[start : start + ceiling]
+            out[start : start + len(piece)] = np.asarray(fn(_padded(piece, event)))[: len(piece)]
     return out.reshape(lead + out.shape[1:])

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ftws.kinematics.batches import in_buckets
+from ftws.kinematics.batches import MAX_EAGER_BUCKET, in_buckets
 from ftws.kinematics.chain import ROBOTS, Chain
 from ftws.kinematics.robots import DH, Planar
 
@@ -379,22 +379,23 @@ def _evaluate(single, robot, q, dtype):
     lifted = batched(single)
 
     def rows(flat):
-        return lifted(robot, flat)
+        # A JAX array once: a numpy one would be copied to the device by every operation that reads it.
+        return lifted(robot, jnp.asarray(flat))
 
     if dtype is None:
         q = as_joint_values(robot, q)
         if isinstance(q, jax.core.Tracer):
             return lifted(robot, q)
-        return jnp.asarray(in_buckets(rows, q))
+        return jnp.asarray(in_buckets(rows, q, ceiling=MAX_EAGER_BUCKET))
     dtype = working_dtype(dtype)
     # A numpy array, as the measures return: a float64 JAX array outside x64 mode would be cut back to
     # float32 by the next JAX operation on it.
     if dtype == np.float32:
         # The robot's numbers follow q's dtype in the kernels, so float32 q is a float32 computation even
         # when x64 mode is on.
-        return in_buckets(rows, as_joint_values(robot, q).astype(dtype))
+        return in_buckets(rows, as_joint_values(robot, q).astype(dtype), ceiling=MAX_EAGER_BUCKET)
     with jax.enable_x64(True):
-        return in_buckets(rows, as_joint_values(robot, q).astype(dtype))
+        return in_buckets(rows, as_joint_values(robot, q).astype(dtype), ceiling=MAX_EAGER_BUCKET)
 
 
 def position(robot, q: Float[ArrayLike, "*batch n"], *, dtype=None) -> Float[Array | np.ndarray, "*batch d"]:
