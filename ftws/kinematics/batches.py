@@ -25,10 +25,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-# Below 8 rows a compile buys nothing: 1 to 8 rows cost the same to run.
+# Fewer would add compiled shapes for batches whose run time is the call's overhead anyway.
 MIN_BUCKET = 8
 # The pieces of a jitted core: 2^16 rows run at the rate of one long call (a 10^6-row fault_tolerance of a
-# 7-joint arm took the same CPU time as in one piece) while a piece's state stays small (a 6 x 7 float64
+# 7-joint arm took about the same CPU time as in one piece, 33 s) while a piece's state stays small (a 6 x 7 float64
 # Jacobian per row: 22 MB).
 MAX_BUCKET = 1 << 16
 # The pieces of the eager kinematics, larger: each eager call pays a fixed cost per operation (about

@@ -372,8 +372,8 @@ def _evaluate(single, robot, q, dtype):
     """``single`` over q of shape (..., n), in ``dtype`` (see :func:`position`).
 
     Concrete q runs in the canonical batch sizes of :func:`~ftws.kinematics.batches.in_buckets`, so that
-    the eager operations compile for a few shapes, not for every batch size; padding changes no row's
-    value (the operations are elementwise over configurations).  Under a trace (jit, grad, vmap) q is
+    the eager operations compile for a few shapes, not for every batch size; padding changed no row's
+    value, bit for bit (tests/test_batches.py).  Under a trace (jit, grad, vmap) q is
     lifted as it is: the caller's program fixes its shape, and a host loop cannot run on a tracer.
     """
     lifted = batched(single)
