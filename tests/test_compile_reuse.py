@@ -13,10 +13,13 @@ from ftws.kernel import measures
 
 FIRST = ftws.DH(d=[0.3, 0.0, 0.1, 0.2], a=[0.0, 0.5, 0.4, 0.1], alpha=[np.pi / 2, 0.0, np.pi / 2, 0.0], name="first")
 SECOND = ftws.DH(d=[0.2, 0.1, 0.0, 0.3], a=[0.1, 0.7, 0.2, 0.3], alpha=[np.pi / 2, 0.3, -np.pi / 2, 0.5], name="second")
+# Limited joints 2-4 (joint 1 does not move |p|): the refined curves and the direct maximize_k calls below then
+# run one refinement program, compiled once for this file (the SQP program is most of its compiling).
+WIDE = [None, (-2.0, 2.0), (-2.5, 2.5), (-3.0, 3.0)]
 
 
 def curve(arm):
-    return ftws.max_k_curve(arm, 1, resolution=5, bins=4, dtype=np.float64, refine=True, progress=False)
+    return ftws.max_k_curve(arm, 1, resolution=5, bins=4, ranges=WIDE, dtype=np.float64, refine=True, progress=False)
 
 
 def test_a_second_arm_of_the_same_structure_traces_nothing():
@@ -52,7 +55,7 @@ def test_other_joint_limits_share_the_refinement_program():
     are its structure.  Each result stays within its own limits, and its K is the arm's K there."""
     from ftws.maps.refine.sqp import maximize_k
 
-    wide = ftws.joint_grid(FIRST, 4, [None, (-2.0, 2.0), (-2.5, 2.5), (-3.0, 3.0)])
+    wide = ftws.joint_grid(FIRST, 4, WIDE)
     narrow = ftws.joint_grid(FIRST, 4, [None, (-0.5, 0.4), (-1.0, 1.5), (-0.2, 0.3)])
     q0 = np.zeros((3, 4))
     q0[:, 1:] = [[0.1, 0.2, 0.0], [0.3, -0.5, 0.1], [-0.2, 1.0, 0.2]]
