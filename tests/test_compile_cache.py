@@ -17,7 +17,7 @@ jax.monitoring.register_event_listener(lambda event, **kw: hits.append(event))
 import numpy as np
 import ftws
 from ftws.kernel import compile_cache
-robot = ftws.DH(d=[0.3, 0, 0.4, 0], a=[0, 0.4, 0, 0.3], alpha=[np.pi / 2, 0, np.pi / 2, 0])
+robot = ftws.Planar([1.0, 0.8, 0.5])  # the cheapest grid step to compile: two of these processes compile it
 curve = ftws.max_k_curve(robot, failures=1, resolution=12, bins=10, progress=False)
 print(json.dumps({"choice": compile_cache.CHOICE, "hits": hits.count("/jax/compilation_cache/cache_hits"),
                   "max_k": np.nan_to_num(curve.max_k).tolist(), "provenance": curve.metadata["compile_cache"]}))
