@@ -12,7 +12,7 @@ from ftws.kernel.grid import FREE_FIRST
 from ftws.kernel.joints import ON_AXIS, ZERO_COLUMN, idle_joints
 from ftws.results.summaries import curve_summary as summary
 
-PANDA_BINS = 400  # benchmarks/maps.py's BINS
+PANDA_BINS = 400  # benchmarks/maps.py's BINS (for the full-pose arm too)
 IIWA_D = [0.36, 0, 0.42, 0, 0.4, 0, 0.126]
 IIWA_ALPHA = [-math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, 0]
 
@@ -110,14 +110,18 @@ def test_idle_joints_respect_the_ranges():
 
 
 def test_warns_when_the_arm_is_not_fault_tolerant():
-    full = iiwa(task="full", length_scale=0.5)
+    # The iiwa with its flange 5 cm off joint 7's axis (a_7): joint 7 stays on the grid, which is then that
+    # of the benchmark's 7-DOF full-pose map (tests/test_benchmarks.py: resolution 3, 400 bins), so that one
+    # 7-joint full-pose curve program, among the longest to compile, serves both.  The wrist centre is where
+    # it was: joints 5-7 still intersect.
+    full = ftws.DH(a=[0] * 6 + [0.05], d=IIWA_D, alpha=IIWA_ALPHA, task="full", length_scale=0.5)
     # Independent: without the elbow (joint 4) the 6 x 6 Jacobian is singular at random configurations,
     # since the shoulder and the wrist centres stay a fixed distance apart.
     q = np.random.default_rng(5).uniform(-math.pi, math.pi, (64, 7))
     sigmas = numpy_reduced_sigmas(np.asarray(ftws.jacobian(full, q), dtype=np.float64), 1)
     assert sigmas[:, 3].max() < 1e-12 and np.median(sigmas[:, [1, 5]]) > 1e-3
     with pytest.warns(UserWarning, match=r"not 1-fault tolerant for the full task \(with F = \{4\} locked"):
-        curve = ftws.max_k_curve(full, 1, resolution=5, bins=12, dtype=np.float64, progress=False)
+        curve = ftws.max_k_curve(full, 1, resolution=3, bins=PANDA_BINS, dtype=np.float64, progress=False)
     assert np.nanmax(curve.max_k) < 1e-9
     assert "not tolerant" in dict(summary(curve))
 
