@@ -56,29 +56,38 @@ def pytest_unconfigure(config):
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
 
-# The files that take longest (pytest --durations of a CI run), longest first: xdist hands whole files
-# to the workers in collection order (``--dist loadfile --no-loadscope-reorder``), so a long file
-# starts early instead of running alone at the end while the other worker idles.  Every other file
-# follows in its usual order.  A guess at order only: a file missing here runs all the same.
+# The files that take longest (pytest --durations of a CI run, summed per file), longest first: xdist hands
+# whole files to the workers in collection order (``--dist loadfile --no-loadscope-reorder``), so a long file
+# starts early instead of running alone at the end while the other worker idles.  A file that compiles a
+# program another file reuses comes well before it (test_benchmarks before test_joints: the panda and 7-DOF
+# full-pose curves; test_max_k_map before test_voxels and test_cli_map), so that the second finds it in the
+# session's cache instead of compiling it at the same time.  Every other file follows in its usual order.
+# A guess at order only: a file missing here runs all the same.
 LONGEST_FIRST = (
     "test_sharding.py",
-    "test_compile_reuse.py",
-    "test_max_k_map.py",
     "test_measures.py",
+    "test_max_k_map.py",
     "test_benchmarks.py",
-    "test_voxels.py",
-    "test_joints.py",
-    "test_examples.py",
-    "test_compile_cache.py",
-    "test_robustness.py",
-    "test_urdf.py",
-    "test_task.py",
+    "test_compile_reuse.py",
     "test_view.py",
-    "test_cli_map.py",
-    "test_limits.py",
+    "test_examples.py",
+    "test_joints.py",
+    "test_compile_cache.py",
+    "test_platform_maps.py",
+    "test_spatial.py",
+    "test_task.py",
+    "test_voxels.py",
+    "test_paths.py",
+    "test_urdf.py",
+    "test_robustness.py",
     "test_measures_m6.py",
+    "test_default_dtype.py",
     "test_optimal.py",
+    "test_refine.py",
+    "test_cli_map.py",
     "test_cli.py",
+    "test_guarantees.py",
+    "test_limits.py",
     "test_chain.py",
 )
 
