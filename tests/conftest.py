@@ -9,6 +9,13 @@ and workers (the suite is compile-bound), and still no test depends on what an e
 the user's cache folder.  ``FTWS_COMPILE_CACHE`` set in the environment wins (``0``: off);
 tests/test_compile_cache.py sets its own in its own processes.
 
+XLA compiles at its default optimization level, as for users and the benchmarks.  A lower level (the
+same HLO, less LLVM optimization of the machine code) was measured for the session and rejected:
+``--xla_backend_optimization_level=0`` halves a 7-joint full-pose kernel's compile (16 -> 7.8 CPU s) but
+its code runs 36 times slower (32768 configurations: 0.26 -> 9.3 CPU s), and the refinement's SQP loops
+with it (tests/test_compile_reuse.py: 60 CPU s, more than 337 at level 0 when it was stopped); level 1
+saves a fifth of that compile and 5% of the SQP program's for 10% more run time, and moves last bits.
+
 Hypothesis runs the profile ``ci`` when the environment has ``CI=true`` (``.ci/run`` sets it):
 derandomized, so that a landing is never failed by an old bug that a new random example happened to
 hit.  Elsewhere the profile ``dev`` explores new examples on every run; a bug it finds becomes an
