@@ -169,15 +169,21 @@ def test_save_and_load_round_trip_with_named_axes(tmp_path):
             assert f[name].attrs["description"] and f[name].attrs["units"]
 
 
+# The dh4 arm's map as arm_map computes it (6 chunks of 500 points): on a 2-core machine the session has
+# two CPU devices, and the 2-device process loads that program from the session's cache.
 RUNNER = textwrap.dedent("""
     import sys, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import ftws
-    m = ftws.max_k_map(
-        ftws.catalog["pk1996-5dof"], 1, resolution=8, bins=(12, 20), dtype=np.float64, chunk_size=100, progress=False
-    )
+    robot = ftws.DH(d={d}, a={a}, alpha={alpha}, offset={offset})
+    m = ftws.max_k_map(robot, {failures}, resolution={resolution}, bins={bins}, dtype=np.float64,
+                       chunk_size={chunk_size}, progress=False)
     np.savez(sys.argv[1], devices=len(jax.devices()), max_k=m.max_k, argmax_q=m.argmax_q, sigmas=m.sigmas)
-""")
+""").format(
+    **{name: np.asarray(getattr(ARMS["dh4"][0], name)).tolist() for name in ("d", "a", "alpha", "offset")},
+    failures=ARMS["dh4"][1],
+    **{key: map_options("dh4")[key] for key in ("resolution", "bins", "chunk_size")},
+)
 
 
 def test_two_cpu_devices_give_the_one_device_map_bit_for_bit(tmp_path):
