@@ -308,6 +308,12 @@ def jacobian_single(robot, q: Float[Array, " n"]) -> Float[Array, "m n"]:
     return jac
 
 
+def position_and_jacobian_single(robot, q: Float[Array, " n"]) -> tuple[Float[Array, " d"], Float[Array, "m n"]]:
+    """:func:`position_single` and :func:`jacobian_single` from one pass through the kinematics."""
+    columns, p = jacobian_columns(robot, _split(q))
+    return jnp.stack([jnp.asarray(c, q.dtype) for c in p]), stack_columns(columns, q.dtype)
+
+
 def distance_single(robot, q: Float[Array, " n"]) -> Float[Array, ""]:
     """:func:`distance` of one configuration q of shape (n,)."""
     return jnp.linalg.norm(position_single(robot, q))

@@ -42,12 +42,16 @@ MARGIN = 1e-7
 ROUNDS = 20  # at most this many rounds of restarts from neighbouring cells
 
 
-def tip_coordinates(robot, grid, x, coordinates: str):
-    """The constrained coordinates of the tip at gridded angles x (n_q,): (rho^2, z) or (x, y, z)."""
-    p = kinematics.position_single(robot, full_q(grid, x))
+def coordinates_of_tip(p, coordinates: str):
+    """The constrained coordinates of a tip p (3,): (rho^2, z) or (x, y, z)."""
     if coordinates == "rho2_z":
         return jnp.stack([p[0] * p[0] + p[1] * p[1], p[2]])
     return p
+
+
+def tip_coordinates(robot, grid, x, coordinates: str):
+    """The constrained coordinates of the tip at gridded angles x (n_q,) (:func:`coordinates_of_tip`)."""
+    return coordinates_of_tip(kinematics.position_single(robot, full_q(grid, x)), coordinates)
 
 
 class TipBox:
@@ -61,18 +65,16 @@ class TipBox:
 
     def __init__(self, robot, grid, lo, hi, scale, coordinates: str):
         self.coordinates = functools.partial(tip_coordinates, robot, grid, coordinates=coordinates)
+        self.of_tip = functools.partial(coordinates_of_tip, coordinates=coordinates)
         self.box_lo, self.box_hi, self.scale = lo, hi, scale
         margin = MARGIN * (hi - lo)
         self.lo, self.hi = lo + margin, hi - margin
 
-    def values(self, x):
-        return self.coordinates(x)
+    def at_tip(self, p, dp):
+        return self.of_tip(p), jax.jacfwd(self.of_tip)(p) @ dp
 
     def linearize(self, x):
         return self.coordinates(x), jax.jacfwd(self.coordinates)(x)  # (m,), (m, n_q)
-
-    def curvature(self, x, y):
-        return jnp.einsum("i,ijk->jk", y, jax.hessian(self.coordinates)(x))
 
     def pull(self, x, steps):
         """Gauss-Newton towards the box, each step the least-norm dx with dc dx = the residual.

@@ -81,25 +81,40 @@ def _min_eigenprojector(gram):
     return u[:, :, None] * u[:, None, :]
 
 
-def sigmas_and_gradients(robot, grid, x, failures: int):
-    """sigma_F (C,) by the grid's kernel and d sigma_F / dx (C, n_q) at gridded angles x (n_q,)."""
-    n = robot.n_joints
+def kinematics_and_derivatives(robot, grid, x):
+    """p (d,), J (m, n) and their derivatives dp/dx (d, n_q), dJ/dx (m, n, n_q) at gridded angles x (n_q,).
 
-    def jac_of(x):
-        return kinematics.jacobian_single(robot, full_q(grid, x))
+    One forward-mode pass through the kinematics, which give the tip and the Jacobian's columns
+    together: the tip's derivatives, which a constraint on the tip needs, come with the Jacobian's.
+    """
 
-    jac = jac_of(x)
-    djac = jax.jacfwd(jac_of)(x)  # (m, n, n_q)
+    def tip_and_jacobian(x):
+        return kinematics.position_and_jacobian_single(robot, full_q(grid, x))
+
+    basis = jnp.eye(x.shape[0], dtype=x.dtype)
+    (p, jac), (dp, djac) = jax.vmap(lambda t: jax.jvp(tip_and_jacobian, (x,), (t,)), out_axes=(None, -1))(basis)
+    return p, jac, dp, djac
+
+
+def sigma_gradients(jac, djac, failures: int):
+    """sigma_F (C,) by the grid's kernel and d sigma_F / dx (C, n_q), from J (m, n) and dJ/dx (m, n, n_q)."""
+    n = jac.shape[1]
     sig = measures.reduced_sigma_min_single(jac, failures)
-    keep = jnp.asarray(measures.keep_masks(n, failures, 1), x.dtype)  # (C, n)
+    keep = jnp.asarray(measures.keep_masks(n, failures, 1), jac.dtype)  # (C, n)
     gram = jnp.einsum("ac,fc,bc->fab", jac, keep, jac)
     proj = _min_eigenprojector(gram)
     # d lambda_F = tr(P_F dG_F) = 2 sum P_ab dJ_bc w_c J_ac; d sigma = d lambda / (2 sigma).
     dlam = 2 * jnp.einsum("fab,bcj,fc,ac->fj", proj, djac, keep, jac)
     floor = 1e-12 * (1 + jnp.max(sig))
     grad = dlam / (2 * jnp.maximum(sig, floor))[:, None]
-    assert grad.shape == (sig.shape[0], x.shape[0]), grad.shape
+    assert grad.shape == (sig.shape[0], djac.shape[2]), grad.shape
     return sig, grad
+
+
+def sigmas_and_gradients(robot, grid, x, failures: int):
+    """sigma_F (C,) by the grid's kernel and d sigma_F / dx (C, n_q) at gridded angles x (n_q,)."""
+    _, jac, _, djac = kinematics_and_derivatives(robot, grid, x)
+    return sigma_gradients(jac, djac, failures)
 
 
 def sigmas(robot, grid, x, failures: int):

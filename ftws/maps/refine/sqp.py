@@ -60,7 +60,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ftws.kernel import measures
-from ftws.maps.refine.model import JointSpace, sigmas_and_gradients, squared_distance
+from ftws.maps.refine.model import JointSpace, kinematics_and_derivatives, sigma_gradients, squared_distance
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
 ITERATIONS = 60  # SQP steps per start
@@ -99,6 +99,7 @@ class Step(NamedTuple):
     """What one SQP step has computed so far, between the passes that evaluate the kernel for it."""
 
     grads: jax.Array  # (S, C, n_q) the gradients at the stencil's points
+    dcs: jax.Array  # (S, m, n_q) the constraint's Jacobians there
     hess: jax.Array  # (n_q + 1, n_q + 1) the QP's curvature
     convex: jax.Array  # () bool, the Lagrangian's curvature plus I / Delta was positive definite
     dx: jax.Array  # (n_q,) the plain step
@@ -118,10 +119,11 @@ def _bounds(grid, dtype):
 
 
 class Constraint(Protocol):
-    """Where the SQP keeps the tip: lo <= c(x) <= hi for m smooth functions c of the moving joints.
+    """Where the SQP keeps the tip: lo <= c(p(x)) <= hi for m smooth functions c of the tip p.
 
     The SQP (:func:`maximize_subject_to`) linearizes c in its QP rows, adds
-    the multipliers' curvature sum_i y_i Hess c_i to the Lagrangian, pulls
+    the multipliers' curvature sum_i y_i Hess c_i to the Lagrangian (by
+    forward differences of the Jacobians, as for the sigmas), pulls
     trial points back by the constraint's own Gauss-Newton step and accepts
     only points the constraint contains.  ``lo`` and ``hi`` (m,) are what
     the rows aim at, which may lie a little inside the feasible set; with
@@ -137,16 +139,9 @@ class Constraint(Protocol):
     @property
     def pinned(self) -> jax.Array | bool: ...
 
-    def values(self, x: jax.Array) -> jax.Array:
-        """c(x) (m,)."""
-        ...
-
-    def linearize(self, x: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """c(x) (m,) and its Jacobian (m, n_q)."""
-        ...
-
-    def curvature(self, x: jax.Array, y: jax.Array) -> jax.Array:
-        """sum_i y_i Hess c_i(x) (n_q, n_q) for multipliers y (m,)."""
+    def at_tip(self, p: jax.Array, dp: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """c (m,) and its Jacobian (m, n_q) from the tip p (d,) and dp/dx (d, n_q), which the SQP's
+        evaluation of the kernel computes with the Jacobian's derivatives (one pass through the kinematics)."""
         ...
 
     def pull(self, x: jax.Array, steps: int) -> jax.Array:
@@ -169,19 +164,14 @@ class DistanceInterval:
 
     def __init__(self, robot, grid, lo2, hi2, scale, center=0.0):
         self.squared_distance = functools.partial(squared_distance, robot, grid, center)
+        self.center = center
         self.lo, self.hi, self.scale = lo2[None], hi2[None], scale
         self.tol = 64 * jnp.finfo(jnp.result_type(lo2)).eps * scale * scale
         self.pinned = hi2 - lo2 <= self.tol
 
-    def values(self, x):
-        return self.squared_distance(x)[None]
-
-    def linearize(self, x):
-        s, ds = jax.value_and_grad(self.squared_distance)(x)
-        return s[None], ds[None]
-
-    def curvature(self, x, y):
-        return y[0] * jax.hessian(self.squared_distance)(x)
+    def at_tip(self, p, dp):
+        r = p - self.center
+        return jnp.dot(r, r)[None], 2 * (r @ dp)[None]
 
     def pull(self, x, steps):
         lo2, hi2 = self.lo[0], self.hi[0]
@@ -204,7 +194,7 @@ class SQP(NamedTuple):
     into: Callable  # (x, steps) -> x: the constraint's Gauss-Newton pull, then the joint limits
     begin: Callable  # (x, at) -> SQPState: a start at a pulled x, at its evaluation
     stencil: np.ndarray  # (S, n_q) the gradients' points around x, as offsets (radians)
-    model: Callable  # (state, grads (S, C, n_q)) -> (hess, convex): the QP's curvature
+    model: Callable  # (state, grads (S, C, n_q), dcs (S, m, n_q)) -> (hess, convex): the QP's curvature
     solve: Callable  # (state, hess, plain, at_dx, dx) -> (z, y, nu): the plain QP, or the corrected one
     accept: Callable  # (state, step, at_soc) -> SQPState: the better trial point, if it raises K
     going: Callable  # state -> bool: the start has not stopped
@@ -226,8 +216,9 @@ def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iter
         return jnp.where(bounded, jnp.clip(x, lower, upper), x)
 
     def evaluate(x):
-        sig, grad = sigmas_and_gradients(robot, grid, x, failures)
-        c, dc = constraint.linearize(x)
+        p, jac, dp, djac = kinematics_and_derivatives(robot, grid, x)
+        sig, grad = sigma_gradients(jac, djac, failures)
+        c, dc = constraint.at_tip(p, dp)
         inside = constraint.contains(c) & jnp.all(~bounded | ((x >= lower) & (x <= upper)))
         return Evaluation(sig, grad, c, dc, jnp.where(inside, jnp.min(sig), -jnp.inf), inside)
 
@@ -241,14 +232,22 @@ def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iter
     # Forward differences of the exact gradients, from the gradient at x that the state carries: forward
     # mode through the sigma kernel would cost several times the compile time, and the curvature only
     # shapes the step (acceptance uses K itself).  Central differences took twice the kernel's passes
-    # (measured: the UR5's refinement ran 1.6x as long) for the same maxima to within 3e-5 of K.
+    # (measured: the UR5's refinement ran 1.6x as long) for the same maxima to within 3e-5 of K.  The
+    # constraint's curvature comes from the same points' Jacobians: its own jax.hessian (forward over
+    # reverse through the kinematics) was a fifth of the program's compile time.
     stencil = np.eye(n_q) * HESSIAN_STEP
 
-    def model(state: SQPState, grads):
+    def differenced(jacobians, at):
+        """Symmetric forward-difference Hessians (..., n_q, n_q) from the Jacobians (S, ..., n_q) at the
+        stencil and ``at`` (..., n_q) at x; 0 where not finite."""
+        h = jnp.moveaxis((jacobians[:n_q] - at) / HESSIAN_STEP, 0, -1)
+        return jnp.where(jnp.isfinite(h), 0.5 * (h + jnp.swapaxes(h, -1, -2)), 0.0)
+
+    def model(state: SQPState, grads, dcs):
         # Curvature of the Lagrangian of  min -t  s.t.  t - sigma_F <= 0, lo <= c <= hi.
-        h_sig = jnp.moveaxis((grads[:n_q] - state.at.grad) / HESSIAN_STEP, 0, -1)
-        h_sig = jnp.where(jnp.isfinite(h_sig), 0.5 * (h_sig + jnp.swapaxes(h_sig, 1, 2)), 0.0)
-        h_x = -jnp.einsum("f,fij->ij", state.y_sig, h_sig) + constraint.curvature(state.x, state.y_con)
+        h_x = -jnp.einsum("f,fij->ij", state.y_sig, differenced(grads, state.at.grad)) + jnp.einsum(
+            "i,ijk->jk", state.y_con, differenced(dcs, state.at.dc)
+        )
         # Where the Lagrangian is not convex enough the step is not trusted:
         # Delta shrinks (as on a rejected step) until I / Delta makes it so.
         curvature = h_x + eye / state.delta
@@ -391,23 +390,27 @@ def queued(parts, x0, lo, hi, count, lanes: int, width: int | None = None):
 
     def gradients(q: Queue, ev: Evaluation) -> Queue:
         grads = jax.lax.dynamic_update_slice_in_dim(q.step.grads, ev.grad, q.phase * width, axis=1)
+        dcs = jax.lax.dynamic_update_slice_in_dim(q.step.dcs, ev.dc, q.phase * width, axis=1)
         near = jax.lax.dynamic_slice_in_dim(offsets, (q.phase + 1) * width, width)
-        return q._replace(step=q.step._replace(grads=grads), points=q.state.x[:, None] + near, phase=q.phase + 1)
+        step = q.step._replace(grads=grads, dcs=dcs)
+        return q._replace(step=step, points=q.state.x[:, None] + near, phase=q.phase + 1)
 
     def solve(q: Queue, ev: Evaluation) -> Queue:
         plain = q.phase == passes - 1  # else the correction's pass
         grads = jnp.where(plain, q.step.grads.at[:, (passes - 1) * width :].set(ev.grad), q.step.grads)
+        dcs = jnp.where(plain, q.step.dcs.at[:, (passes - 1) * width :].set(ev.dc), q.step.dcs)
 
-        def lane(sqp, state, step, grads, at_dx):
-            hess, convex = jax.lax.cond(plain, lambda: sqp.model(state, grads), lambda: (step.hess, step.convex))
+        def lane(sqp, state, step, grads, dcs, at_dx):
+            hess, convex = jax.lax.cond(plain, lambda: sqp.model(state, grads, dcs), lambda: (step.hess, step.convex))
             z, y, nu = sqp.solve(state, hess, plain, at_dx, step.dx)
             return hess, convex, z[:n_q], y, nu, sqp.into(state.x + z[:n_q], 2)
 
         at_dx = jax.tree_util.tree_map(lambda a: a[:, 0], ev)
-        hess, convex, z, y, nu, pulled = lanes_of(lane, q.position, q.state, q.step, grads, at_dx)
+        hess, convex, z, y, nu, pulled = lanes_of(lane, q.position, q.state, q.step, grads, dcs, at_dx)
         s = q.step
         step = Step(
             grads=grads,
+            dcs=dcs,
             hess=hess,
             convex=convex,
             dx=jnp.where(plain, z, s.dx),
@@ -475,8 +478,8 @@ def queued(parts, x0, lo, hi, count, lanes: int, width: int | None = None):
     idle = SQPState(zeros(n_q), at, zeros(), zeros(sets), zeros(m), zeros(kind=jnp.int32), zeros(kind=jnp.int32))
     rows = sets + 2 * m + 2 * n_q
     blank = Step(
-        zeros(passes * width, sets, n_q), zeros(n_q + 1, n_q + 1), zeros(kind=bool), zeros(n_q), zeros(rows),
-        zeros(), zeros(n_q), zeros(n_q), at, zeros(n_q),
+        zeros(passes * width, sets, n_q), zeros(passes * width, m, n_q), zeros(n_q + 1, n_q + 1), zeros(kind=bool),
+        zeros(n_q), zeros(rows), zeros(), zeros(n_q), zeros(n_q), at, zeros(n_q),
     )  # fmt: skip
     out = (jnp.zeros_like(x0), jnp.zeros(size, dtype), jnp.zeros((size, m), dtype), jnp.zeros(size, bool))
     lane = jnp.arange(lanes, dtype=jnp.int32)
