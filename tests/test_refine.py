@@ -8,6 +8,7 @@ of the 3R designs (Ben-Gharbia et al. 2014, Section V).
 import math
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import numpy_reduced_sigmas
@@ -70,7 +71,7 @@ def refined_3r():
     [
         (ftws.Planar([0.7, 1.1, 0.5]), 1, 0),
         (ftws.catalog["bg2014-4r-7"].robot, 2, 1),
-        (ftws.Planar([0.7, 1.1, 0.5, 0.9], task="pose", length_scale=0.8), 1, 2),  # m = 3: eigh path
+        (ftws.Planar([0.7, 1.1, 0.5, 0.9], task="pose", length_scale=0.8), 1, 2),  # m = 3: the cross products
         (ftws.catalog["pk1996-5dof"].robot, 1, 3),
     ],
 )
@@ -94,6 +95,25 @@ def test_sigma_gradients_match_finite_differences(robot, failures, seed):
         axis=1,
     )
     np.testing.assert_allclose(grad, fd, atol=1e-7 * (1 + np.abs(fd).max()))
+
+
+def test_min_eigenprojector_of_3x3_is_numpys_at_simple_double_and_triple_eigenvalues():
+    """The elementwise projector (no LAPACK) against numpy's eigh: the same projector where lambda_min is
+    simple; where it is double or triple, a projector P = u u^T on a unit vector of its eigenspace
+    (G P = lambda P, tr P = 1): an element of the subdifferential of lambda_min."""
+    rng = np.random.default_rng(7)
+    rot = np.linalg.qr(rng.normal(size=(6, 3, 3)))[0]
+    spectra = np.array(
+        [[0.2, 1.0, 3.0], [1e-9, 0.5, 2.0], [0.0, 0.0, 4.0], [0.7, 0.7, 2.0], [0.3, 2.0, 2.0], [1.5] * 3]
+    )
+    gram = np.einsum("cij,cj,ckj->cik", rot, spectra, rot)
+    lam = np.linalg.eigvalsh(gram)[:, 0]
+    proj = np.asarray(_refine.model._min_eigenprojector(jnp.asarray(gram), jnp.asarray(lam)))
+    np.testing.assert_allclose(np.trace(proj, axis1=1, axis2=2), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(gram @ proj, lam[:, None, None] * proj, atol=1e-10)
+    simple = spectra[:, 1] - spectra[:, 0] > 1e-6
+    u = np.linalg.eigh(gram)[1][:, :, 0]
+    np.testing.assert_allclose(proj[simple], np.einsum("ci,cj->cij", u, u)[simple], atol=1e-10)
 
 
 def test_gradient_is_finite_where_a_reduced_jacobian_is_isotropic():
@@ -240,11 +260,37 @@ def test_refining_no_starts_gives_empty_results_for_curves_and_cells():
     assert q.shape == (0, 5) and k.shape == (0,) and tip.shape == (0, 2)
 
 
+@pytest.mark.skipif(len(jax.local_devices()) < 2, reason="one local device")
+def test_the_sqp_on_several_devices_gives_the_one_device_maxima():
+    """Each device runs its own queue (no LAPACK for m <= 3): the same local maxima as one device, to
+    rounding (the programs XLA compiles for one and for several devices round differently); the full-pose
+    arm (LAPACK) stays on one CPU device."""
+    robot = ftws.Planar([1.0, 0.8, 0.6, 0.4])
+    grid = ftws.joint_grid(robot, 4)
+    rng = np.random.default_rng(11)
+    q0 = rng.uniform(-np.pi, np.pi, (37, 4))
+    lower = rng.uniform(0.5, 2.0, 37)
+    args = (robot, 1, q0, lower, lower + 0.05)
+    assert len(sqp.refine_devices(robot)) == len(jax.local_devices())
+    if jax.local_devices()[0].platform == "cpu":
+        full_pose = ftws.DH(d=[0.3] * 7, a=[0.2] * 7, alpha=[np.pi / 2] * 7, task="full", length_scale=1.0)
+        assert len(sqp.refine_devices(full_pose)) == 1
+    q1, k1, d1 = sqp.maximize_k(*args, grid=grid, devices=jax.local_devices()[:1])
+    q2, k2, d2 = sqp.maximize_k(*args, grid=grid)
+    assert np.isfinite(k1).sum() > 30
+    np.testing.assert_array_equal(np.isfinite(k1), np.isfinite(k2))
+    np.testing.assert_allclose(k2, k1, rtol=1e-8)
+    found = np.isfinite(k1)
+    np.testing.assert_allclose(d2[found], d1[found], rtol=1e-8)
+    # And each is the arm's K at its own configuration (numpy SVD).
+    jac = np.asarray(ftws.jacobian(robot, q2[found], dtype=np.float64))
+    np.testing.assert_allclose(k2[found], numpy_reduced_sigmas(jac, 1).min(axis=-1), rtol=1e-9)
+
+
 def test_the_queue_gives_each_start_the_result_of_its_own_sqp_loop():
     """The queued SQP (lanes that take the next start when theirs stops) against the plain loop, one
     while loop per start: the same x, K and |p|^2 for every start, whatever lane or queue position ran it,
     and the queue's padding never runs (only ``count`` starts are real)."""
-    import jax.numpy as jnp
 
     from ftws.kernel import measures
     from ftws.maps.refine.model import JointSpace

@@ -60,11 +60,12 @@ def full_q(grid, x):
     return q.at[jnp.asarray(grid.joints)].set(x)
 
 
-def _min_eigenprojector(gram):
-    """Projector on the eigenspace of the smallest eigenvalue of symmetric (m, m) matrices (C, m, m).
+def _min_eigenprojector(gram, lam):
+    """Projector on an eigenvector of the smallest eigenvalue ``lam`` (C,) of symmetric (m, m) matrices (C, m, m).
 
-    For m = 2 in closed form; at a double eigenvalue I / 2, the average of
-    the projectors, is an element of the subdifferential of lambda_min.
+    Elementwise for m = 2 and m = 3 (no LAPACK, so the optimizer may run on several CPU devices); at a
+    multiple eigenvalue any projector on a unit vector of its eigenspace (or their average, I / 2 for
+    m = 2) is an element of the subdifferential of lambda_min.  m >= 4: LAPACK's ``eigh``.
     """
     m = gram.shape[-1]
     if m == 2:
@@ -76,9 +77,33 @@ def _min_eigenprojector(gram):
         eye = jnp.eye(2, dtype=gram.dtype)
         proj = (lam_max[:, None, None] * eye - gram) / denom[:, None, None]
         return jnp.where(simple[:, None, None], proj, 0.5 * eye)
+    if m == 3:
+        u = jax.vmap(_null_vector_3)(gram - lam[:, None, None] * jnp.eye(3, dtype=gram.dtype))
+        return u[:, :, None] * u[:, None, :]
     _, vecs = jnp.linalg.eigh(gram)
     u = vecs[:, :, 0]
     return u[:, :, None] * u[:, None, :]
+
+
+def _null_vector_3(a):
+    """A unit vector u with a u ~ 0 for a symmetric (3, 3) ``a`` of rank at most 2 (to rounding).
+
+    Rank 2: the longest cross product of two rows (each row is orthogonal to the null space).  Rank 1,
+    all those products ~ 0: a vector orthogonal to the longest row, the longest of its cross products
+    with the coordinate axes.  Rank 0: e_1.
+    """
+    rows = [a[0], a[1], a[2]]
+    pairs = jnp.stack([jnp.cross(rows[0], rows[1]), jnp.cross(rows[0], rows[2]), jnp.cross(rows[1], rows[2])])
+    row_norms = jnp.sum(a * a, axis=1)
+    longest = a[jnp.argmax(row_norms)]
+    axes = jnp.cross(longest[None, :], jnp.eye(3, dtype=a.dtype))
+    pair_norms, axis_norms = jnp.sum(pairs * pairs, axis=1), jnp.sum(axes * axes, axis=1)
+    scale = jnp.max(row_norms)  # |a|^2 of the longest row: cross products of rows scale as its square
+    # A pair's cross product is a null vector when a has rank 2; below rounding of |a|^4 it is not.
+    rank2 = jnp.max(pair_norms) > (1e-20 if a.dtype == jnp.float64 else 1e-10) * scale * scale
+    v = jnp.where(rank2, pairs[jnp.argmax(pair_norms)], axes[jnp.argmax(axis_norms)])
+    v = jnp.where(scale > 0, v, jnp.eye(3, dtype=a.dtype)[0])
+    return v / jnp.sqrt(jnp.sum(v * v))
 
 
 def kinematics_and_derivatives(robot, grid, x):
@@ -102,7 +127,7 @@ def sigma_gradients(jac, djac, failures: int):
     sig = measures.reduced_sigma_min_single(jac, failures)
     keep = jnp.asarray(measures.keep_masks(n, failures, 1), jac.dtype)  # (C, n)
     gram = jnp.einsum("ac,fc,bc->fab", jac, keep, jac)
-    proj = _min_eigenprojector(gram)
+    proj = _min_eigenprojector(gram, sig * sig)
     # d lambda_F = tr(P_F dG_F) = 2 sum P_ab dJ_bc w_c J_ac; d sigma = d lambda / (2 sigma).
     dlam = 2 * jnp.einsum("fab,bcj,fc,ac->fj", proj, djac, keep, jac)
     floor = 1e-12 * (1 + jnp.max(sig))
