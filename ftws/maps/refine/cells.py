@@ -33,7 +33,7 @@ from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
 from ftws.maps.refine.model import full_q
 from ftws.maps.refine.qp import solve_spd
-from ftws.maps.refine.sqp import ITERATIONS, LANES, in_chunks, maximize_subject_to, queued, sqp_parts
+from ftws.maps.refine.sqp import ITERATIONS, LANES, across, in_chunks, maximize_subject_to, queued, sqp_parts
 
 COORDINATES = ("rho2_z", "xyz")
 # Gauss-Newton and the QP aim this fraction of the box's width inside it, so that rounding
@@ -42,12 +42,16 @@ MARGIN = 1e-7
 ROUNDS = 20  # at most this many rounds of restarts from neighbouring cells
 
 
-def tip_coordinates(robot, grid, x, coordinates: str):
-    """The constrained coordinates of the tip at gridded angles x (n_q,): (rho^2, z) or (x, y, z)."""
-    p = kinematics.position_single(robot, full_q(grid, x))
+def coordinates_of_tip(p, coordinates: str):
+    """The constrained coordinates of a tip p (3,): (rho^2, z) or (x, y, z)."""
     if coordinates == "rho2_z":
         return jnp.stack([p[0] * p[0] + p[1] * p[1], p[2]])
     return p
+
+
+def tip_coordinates(robot, grid, x, coordinates: str):
+    """The constrained coordinates of the tip at gridded angles x (n_q,) (:func:`coordinates_of_tip`)."""
+    return coordinates_of_tip(kinematics.position_single(robot, full_q(grid, x)), coordinates)
 
 
 class TipBox:
@@ -61,18 +65,16 @@ class TipBox:
 
     def __init__(self, robot, grid, lo, hi, scale, coordinates: str):
         self.coordinates = functools.partial(tip_coordinates, robot, grid, coordinates=coordinates)
+        self.of_tip = functools.partial(coordinates_of_tip, coordinates=coordinates)
         self.box_lo, self.box_hi, self.scale = lo, hi, scale
         margin = MARGIN * (hi - lo)
         self.lo, self.hi = lo + margin, hi - margin
 
-    def values(self, x):
-        return self.coordinates(x)
+    def at_tip(self, p, dp):
+        return self.of_tip(p), jax.jacfwd(self.of_tip)(p) @ dp
 
     def linearize(self, x):
         return self.coordinates(x), jax.jacfwd(self.coordinates)(x)  # (m,), (m, n_q)
-
-    def curvature(self, x, y):
-        return jnp.einsum("i,ijk->jk", y, jax.hessian(self.coordinates)(x))
 
     def pull(self, x, steps):
         """Gauss-Newton towards the box, each step the least-norm dx with dc dx = the residual.
@@ -102,15 +104,15 @@ def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coo
     return maximize_subject_to(robot, x0, box, scale, grid=grid, failures=failures, iterations=iterations)
 
 
-@functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations"))
-def _maximize(robot, x0, lo, hi, scale, count, *, grid, failures, coordinates, iterations):
+@functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations", "devices"))
+def _maximize(robot, x0, lo, hi, scale, counts, *, grid, failures, coordinates, iterations, devices):
     measures.traced("refine_cells")
 
     def parts(a, b):
         box = TipBox(robot, grid, a, b, scale, coordinates)
         return sqp_parts(robot, box, scale, grid=grid, failures=failures, iterations=iterations)
 
-    return queued(parts, x0, lo, hi, count, LANES)
+    return across(devices, lambda *block: queued(parts, *block, LANES), x0, lo, hi, counts)
 
 
 def maximize_in_boxes(robot, failures: int, q0, lower, upper, *, grid, coordinates: str, iterations: int = ITERATIONS):
