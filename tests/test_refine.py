@@ -260,33 +260,6 @@ def test_refining_no_starts_gives_empty_results_for_curves_and_cells():
     assert q.shape == (0, 5) and k.shape == (0,) and tip.shape == (0, 2)
 
 
-@pytest.mark.skipif(len(jax.local_devices()) < 2, reason="one local device")
-def test_the_sqp_on_several_devices_gives_the_one_device_maxima():
-    """Each device runs its own queue (no LAPACK for m <= 3): the same local maxima as one device, to
-    rounding (the programs XLA compiles for one and for several devices round differently); the full-pose
-    arm (LAPACK) stays on one CPU device."""
-    robot = ftws.Planar([1.0, 0.8, 0.6, 0.4])
-    grid = ftws.joint_grid(robot, 4)
-    rng = np.random.default_rng(11)
-    q0 = rng.uniform(-np.pi, np.pi, (37, 4))
-    lower = rng.uniform(0.5, 2.0, 37)
-    args = (robot, 1, q0, lower, lower + 0.05)
-    assert len(sqp.refine_devices(robot)) == len(jax.local_devices())
-    if jax.local_devices()[0].platform == "cpu":
-        full_pose = ftws.DH(d=[0.3] * 7, a=[0.2] * 7, alpha=[np.pi / 2] * 7, task="full", length_scale=1.0)
-        assert len(sqp.refine_devices(full_pose)) == 1
-    q1, k1, d1 = sqp.maximize_k(*args, grid=grid, devices=jax.local_devices()[:1])
-    q2, k2, d2 = sqp.maximize_k(*args, grid=grid)
-    assert np.isfinite(k1).sum() > 30
-    np.testing.assert_array_equal(np.isfinite(k1), np.isfinite(k2))
-    np.testing.assert_allclose(k2, k1, rtol=1e-8)
-    found = np.isfinite(k1)
-    np.testing.assert_allclose(d2[found], d1[found], rtol=1e-8)
-    # And each is the arm's K at its own configuration (numpy SVD).
-    jac = np.asarray(ftws.jacobian(robot, q2[found], dtype=np.float64))
-    np.testing.assert_allclose(k2[found], numpy_reduced_sigmas(jac, 1).min(axis=-1), rtol=1e-9)
-
-
 def test_the_queue_gives_each_start_the_result_of_its_own_sqp_loop():
     """The queued SQP (lanes that take the next start when theirs stops) against the plain loop, one
     while loop per start: the same x, K and |p|^2 for every start, whatever lane or queue position ran it,

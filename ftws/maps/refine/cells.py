@@ -33,7 +33,7 @@ from ftws.kernel import measures
 from ftws.kinematics import forward as kinematics
 from ftws.maps.refine.model import full_q
 from ftws.maps.refine.qp import solve_spd
-from ftws.maps.refine.sqp import ITERATIONS, LANES, across, in_chunks, maximize_subject_to, queued, sqp_parts
+from ftws.maps.refine.sqp import ITERATIONS, LANES, in_chunks, maximize_subject_to, queued, sqp_parts
 
 COORDINATES = ("rho2_z", "xyz")
 # Gauss-Newton and the QP aim this fraction of the box's width inside it, so that rounding
@@ -104,15 +104,15 @@ def maximize_in_box_single(robot, x0, lo, hi, scale, *, grid, failures: int, coo
     return maximize_subject_to(robot, x0, box, scale, grid=grid, failures=failures, iterations=iterations)
 
 
-@functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations", "devices"))
-def _maximize(robot, x0, lo, hi, scale, counts, *, grid, failures, coordinates, iterations, devices):
+@functools.partial(jax.jit, static_argnames=("failures", "coordinates", "iterations"))
+def _maximize(robot, x0, lo, hi, scale, count, *, grid, failures, coordinates, iterations):
     measures.traced("refine_cells")
 
     def parts(a, b):
         box = TipBox(robot, grid, a, b, scale, coordinates)
         return sqp_parts(robot, box, scale, grid=grid, failures=failures, iterations=iterations)
 
-    return across(devices, lambda *block: queued(parts, *block, LANES), x0, lo, hi, counts)
+    return queued(parts, x0, lo, hi, count, LANES)
 
 
 def maximize_in_boxes(robot, failures: int, q0, lower, upper, *, grid, coordinates: str, iterations: int = ITERATIONS):

@@ -63,7 +63,7 @@ def full_q(grid, x):
 def _min_eigenprojector(gram, lam):
     """Projector on an eigenvector of the smallest eigenvalue ``lam`` (C,) of symmetric (m, m) matrices (C, m, m).
 
-    Elementwise for m = 2 and m = 3 (no LAPACK, so the optimizer may run on several CPU devices); at a
+    Elementwise for m = 2 and m = 3 (no LAPACK call in the optimizer's loop); at a
     multiple eigenvalue any projector on a unit vector of its eigenspace (or their average, I / 2 for
     m = 2) is an element of the subdifferential of lambda_min.  m >= 4: LAPACK's ``eigh``.
     """

@@ -58,10 +58,8 @@ from typing import NamedTuple, Protocol
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, PartitionSpec
 
 from ftws.kernel import measures
-from ftws.kernel.engine import scan_devices
 from ftws.maps.refine.model import JointSpace, kinematics_and_derivatives, sigma_gradients, squared_distance
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
@@ -526,60 +524,25 @@ def maximize_single(robot, x0, lo2, hi2, scale, *, grid, failures: int, iteratio
     return x, k, c[0], inside
 
 
-@functools.partial(jax.jit, static_argnames=("failures", "iterations", "devices"))
-def _maximize(robot, x0, lo2, hi2, scale, counts, *, grid, failures, iterations, devices, center=0.0):
+@functools.partial(jax.jit, static_argnames=("failures", "iterations"))
+def _maximize(robot, x0, lo2, hi2, scale, count, *, grid, failures, iterations, center=0.0):
     measures.traced("refine")
 
     def parts(lo, hi):
         interval = DistanceInterval(robot, grid, lo, hi, scale, center)
         return sqp_parts(robot, interval, scale, grid=grid, failures=failures, iterations=iterations)
 
-    x, k, c, inside = across(devices, lambda *block: queued(parts, *block, LANES), x0, lo2, hi2, counts)
+    x, k, c, inside = queued(parts, x0, lo2, hi2, count, LANES)
     return x, k, c[:, 0], inside
 
 
-def across(devices, run, x0, lo, hi, counts):
-    """``run(x0, lo, hi, count)`` (:func:`queued` with its constraint) on each device's block of a queue.
-
-    The queue (D Q, ...) is D blocks of Q starts, one per device, of which block d's first ``counts[d]``
-    are real; each device runs its own queue of lanes (``jax.shard_map``), with no communication.  One
-    device: ``run`` itself.  A start's result is its own loop's whatever lane ran it; the program XLA
-    compiles for several devices rounds differently from the one-device program, by about 1e-10 of K
-    (measured on the UR5: K within 3e-10 relative, the maximizer within 5e-5 rad where K is flat).
-    """
-    if len(devices) == 1:
-        return run(x0, lo, hi, counts[0])
-    spec = PartitionSpec("starts")
-    return jax.shard_map(
-        lambda x0, lo, hi, count: run(x0, lo, hi, count[0]),
-        mesh=Mesh(np.asarray(devices), ("starts",)),
-        in_specs=(spec,) * 4,
-        out_specs=spec,
-        # The devices never communicate, so there is nothing for the varying-axes types to check, and
-        # the loop's branches mix per-device and replicated values (the constraint's closed-over data).
-        check_vma=False,
-    )(x0, lo, hi, counts)
-
-
-def refine_devices(robot) -> tuple:
-    """The local devices the SQP runs on: all of them, but one CPU device for an arm of m >= 4 rows.
-
-    The m >= 4 optimizer calls LAPACK (``eigh``, the gradients' eigenprojector), which XLA's CPU runtime
-    can deadlock on several CPU devices of one process (as :func:`ftws.kernel.engine.scan_devices` says);
-    m <= 3 is elementwise.
-    """
-    return scan_devices(jax.local_devices(), lapack=robot.task_dim > 3)
-
-
-def maximize_k(
-    robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS, center=None, devices=None
-):
+def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int = ITERATIONS, center=None):
     """Local maxima of K from configurations q0 (P, n) with lower <= |p - center| <= upper (P,), in float64.
 
     ``center``: the point distances are measured from ((2,) planar, (3,)
     spatial, length units; default None, the base origin).  Returns q (P, n),
     K (P,) (-inf where no feasible point was found) and |p - center| (P,).
-    The non-gridded joints keep the grid's fixed values.  ``devices``: default :func:`refine_devices`.
+    The non-gridded joints keep the grid's fixed values.
     """
     q0 = np.asarray(q0, np.float64)
     lower = np.asarray(lower, np.float64)
@@ -589,20 +552,19 @@ def maximize_k(
             f"expected q0 (P, {robot.n_joints}) and bounds (P,), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
     maximize = _maximize if center is None else functools.partial(_maximize, center=np.asarray(center, np.float64))
-    q, k, s = in_chunks(
-        maximize, robot, grid, q0, lower**2, upper**2, devices=devices, failures=failures, iterations=int(iterations)
-    )
+    q, k, s = in_chunks(maximize, robot, grid, q0, lower**2, upper**2, failures=failures, iterations=int(iterations))
     return q, k, np.sqrt(s)
 
 
-def in_chunks(maximize, robot, grid, q0, lower, upper, devices=None, **static):
+def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
     """A compiled ``maximize`` over fixed-size queues of starts: q (P, n), K (P,), c (P, ...), float64.
 
-    ``maximize(robot, x0, lower, upper, scale, counts, grid=..., devices=..., **static)`` takes a
-    queue of gridded starts and their bounds in one block per device (:func:`across`), of which the first
-    ``counts[d]`` of block d are real, and returns (x, K, c, feasible) (:func:`queued`); K is -inf where the
-    result is not feasible, and the joints the grid does not run over keep its fixed values.  The devices
-    are ``devices``, default :func:`refine_devices`.
+    ``maximize(robot, x0, lower, upper, scale, count, grid=..., **static)`` takes a
+    queue of gridded starts and their bounds, of which the first ``count`` are real, and returns (x, K, c,
+    feasible) (:func:`queued`); K is -inf where the result is not feasible, and the joints
+    the grid does not run over keep its fixed values.  It runs on one device: on several CPU devices
+    the queue ran no faster (measured, docs/performance.md), XLA already spreads one device's program
+    over the cores.
     """
     joints = list(grid.joints)
     count = q0.shape[0]
@@ -610,40 +572,26 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, devices=None, **static):
         q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
         return q, np.zeros(0), np.zeros((0,) + np.shape(lower)[1:])
     # Fixed-size queues: one compilation serves every call for this arm, and the padding is never run.
-    # With D devices a call's queue is D blocks, start i going to block i mod D, so that every device
-    # gets its share of the real starts however few there are.
-    devices = refine_devices(robot) if devices is None else tuple(devices)
-    per = -(-QUEUE // len(devices))  # starts per device and call
-    size = per * len(devices)
-    padded = -(-count // size) * size
+    padded = -(-count // QUEUE) * QUEUE
     pad = lambda a: np.concatenate([a, np.repeat(a[-1:], padded - count, axis=0)])  # noqa: E731
     x0, lo, hi = pad(q0[:, joints]), pad(lower), pad(upper)
-
-    def blocked(a):  # (size, ...) in queue order -> device-major blocks
-        return a.reshape((per, len(devices)) + a.shape[1:]).swapaxes(0, 1).reshape(a.shape)
-
-    def unblocked(a):
-        return a.reshape((len(devices), per) + a.shape[1:]).swapaxes(0, 1).reshape(a.shape)
-
     out = []
     with measures.precision(np.float64):
-        for i in range(0, padded, size):
-            part = slice(i, i + size)
-            real = min(size, count - i)
-            counts = (real - np.arange(len(devices)) + len(devices) - 1) // len(devices)  # ceil((real - d) / D)
-            result = maximize(
-                measures.structure_only(robot),  # another arm of the same structure reuses the program
-                jnp.asarray(blocked(x0[part])),
-                jnp.asarray(blocked(lo[part])),
-                jnp.asarray(blocked(hi[part])),
-                jnp.asarray(float(robot.reach())),
-                jnp.asarray(counts, jnp.int32),
-                grid=JointSpace.of(grid),
-                devices=devices,
-                **static,
+        for i in range(0, padded, QUEUE):
+            part = slice(i, i + QUEUE)
+            out.append(
+                maximize(
+                    measures.structure_only(robot),  # another arm of the same structure reuses the program
+                    jnp.asarray(x0[part]),
+                    jnp.asarray(lo[part]),
+                    jnp.asarray(hi[part]),
+                    jnp.asarray(float(robot.reach())),
+                    jnp.asarray(min(QUEUE, count - i), jnp.int32),
+                    grid=JointSpace.of(grid),
+                    **static,
+                )
             )
-            out.append([unblocked(np.asarray(r)) for r in result])
-    x, k, c, inside = (np.concatenate([o[j] for o in out])[:count] for j in range(4))
+    x, k, c, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
     q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
     q[:, joints] = x
     return q, np.where(inside, k, -np.inf), c
