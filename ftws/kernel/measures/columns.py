@@ -46,11 +46,14 @@ def jacobian_columns_once(robot, values, dtype):
         if robot.task_dim != 3:
             return jac, tip, ()
         largest = functools.reduce(jnp.maximum, [jnp.abs(jac[r, c]) for r in range(3) for c in range(jac.shape[1])])
-        inverse, unit = power_of_two_unit(largest)
-        return jac * inverse, tip, unit
+        inverse, _ = power_of_two_unit(largest)
+        # The loop hands out the largest entry and the unit is made from it after the loop, where XLA
+        # fuses it into the sigmas' product: handing out the unit itself made the 7-DOF positional
+        # curve 5x slower (2.6 against 0.5 CPU s for 10^6 points), with the same values.
+        return jac * inverse, tip, largest
 
-    jac, p, unit = fusion.computed_once(columns_and_tip, *values)
-    return columns_of(jac), p, (None if robot.task_dim != 3 else unit)
+    jac, p, largest = fusion.computed_once(columns_and_tip, *values)
+    return columns_of(jac), p, (None if robot.task_dim != 3 else power_of_two_unit(largest)[1])
 
 
 def columns_of(jac):
