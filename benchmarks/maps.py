@@ -372,10 +372,17 @@ def _rate(r):
 
 def markdown(results) -> str:
     env = results["environment"]
+    # A load average above the core count means other work shared the cores during the run.
+    load = results.get("load", "?")
+    try:
+        shared = float(load.split("/")[0]) > (env["cpu_count"] or 1)
+    except (AttributeError, ValueError):
+        shared = True
+    busy = "**shared with other work**: rates are noisy, ratios less so" if shared else "quiet"
     lines = [
-        f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores, **shared with other work**: rates are "
-        f"noisy, ratios less so; CPU seconds of each side, time.process_time; load average "
-        f"{results.get('load', '?')}), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
+        f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores, {busy}; "
+        f"CPU seconds of each side, time.process_time; load average "
+        f"{load}), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
         f"mode {'quick' if results['quick'] else 'full'}; float32; one CPU device; machine f32 FMA rate "
         f"{results['fma_flops'] / 1e9:.1f} GFLOP/s (one device).",
         "",
