@@ -116,3 +116,17 @@ def test_the_options_every_map_shares_are_checked_in_one_place(option, value, me
     for call in (ftws.max_k_curve, ftws.locked_joint_ftws):
         with pytest.raises((TypeError, ValueError), match=message):
             call(ARM, **{option: value})
+
+
+def test_chunk_size_none_is_each_maps_own_default():
+    # None is the default chunking (a wrapper passing its own optional chunk_size through), and the
+    # chunking never changes the values: the same curve as the explicit default and as a small chunk.
+    from ftws.maps.options import CHUNK_SIZE
+
+    given = dict(resolution=12, bins=20, dtype=np.float64, progress=False)
+    default = ftws.max_k_curve(ARM, 1, chunk_size=None, **given)
+    assert (
+        default.metadata["chunk_size"]
+        == ftws.max_k_curve(ARM, 1, chunk_size=CHUNK_SIZE, **given).metadata["chunk_size"]
+    )
+    np.testing.assert_array_equal(default.max_k, ftws.max_k_curve(ARM, 1, chunk_size=64, **given).max_k)

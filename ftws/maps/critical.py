@@ -204,7 +204,7 @@ def singular_image(
     iterations: int = 30,
     tol: float | None = None,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
 ) -> SingularImage:
     """The numerical image of the singular configurations, in the arm's cross-section.
@@ -236,7 +236,7 @@ def singular_image(
     planar = isinstance(robot, Planar)
     if resolution is None:
         resolution = 64 if planar else 40
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, default_chunk=CHUNK_SIZE)
     iterations = integer_at_least("iterations", iterations, 0)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)
     if bins is None:

@@ -48,7 +48,7 @@ def max_k_curve(
     drop_idle: bool = True,
     refine: bool = False,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
     k_opt: float | None = None,
     name: str | None = None,
@@ -125,7 +125,9 @@ def max_k_curve(
     robot, failures, dtype = request.robot, request.failures, request.dtype
     bins = positive_int("bins", bins)
     check_result_size("bins", bins, curve_bytes(robot.n_joints, failures, bins))
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
+    chunk_size = check_options(
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+    )
     drop_idle = bool(drop_idle)
     center = center_point(robot, center)
     every_joint = center is not None and not on_first_axis(robot, center)

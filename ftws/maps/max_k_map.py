@@ -48,7 +48,7 @@ def max_k_map(
     refine: bool = False,
     grid_check: bool = True,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
     name: str | None = None,
     k_opt: float | None = None,
@@ -117,7 +117,9 @@ def max_k_map(
         )
     cells = integers("bins", bins, 2, 1, "(B_rho, B_z)")
     check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, cells))
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
+    chunk_size = check_options(
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+    )
     if resolution is None:
         resolution = default_resolution(robot)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)

@@ -9,9 +9,10 @@ options that apply to it, under these names and with these defaults:
 * ``dtype`` (None): the floating-point precision, ``np.float32`` or
   ``np.float64``; None is float32, or float64 when JAX runs in x64 mode.
 * ``chunk_size`` (:data:`CHUNK_SIZE` = 2**15): grid points per compiled
-  step; it changes the memory a step needs, not the values.  None where a
-  map's chunks are not grid points (``locked_joint_ftws``,
-  ``task_fault_tolerance``): the map picks its own.
+  step; it changes the memory a step needs, not the values.  None is the
+  map's default: 2**15 for the grid maps, and where a map's chunks are not
+  grid points (``locked_joint_ftws``, ``task_fault_tolerance``) a size it
+  picks itself.
 * ``progress`` (True): a progress bar on stderr, shown only on runs that
   last more than a few seconds.
 * ``name`` (None): the result's label; default the catalog entry's or the
@@ -48,17 +49,25 @@ OVERWRITE = False
 
 
 @overload
-def check_options(*, chunk_size: int = ..., progress=..., cache=..., overwrite=...) -> int: ...
+def check_options(
+    *, chunk_size: int | None = ..., progress=..., cache=..., overwrite=..., default_chunk: int
+) -> int: ...
 @overload
-def check_options(*, chunk_size: None, progress=..., cache=..., overwrite=...) -> None: ...
-def check_options(*, chunk_size=CHUNK_SIZE, progress=PROGRESS, cache=None, overwrite=OVERWRITE):
-    """Check the shared options a map was given; returns ``chunk_size`` as an int (None stays None)."""
+def check_options(
+    *, chunk_size: int | None = ..., progress=..., cache=..., overwrite=..., default_chunk: None = ...
+) -> int | None: ...
+def check_options(*, chunk_size=CHUNK_SIZE, progress=PROGRESS, cache=None, overwrite=OVERWRITE, default_chunk=None):
+    """Check the shared options a map was given; returns ``chunk_size`` as an int.
+
+    None is the map's own choice: ``default_chunk`` (the grid maps pass :data:`CHUNK_SIZE`), or None
+    where the map sizes its chunks itself.
+    """
     for option, value in (("progress", progress), ("overwrite", overwrite)):
         if not isinstance(value, bool):
             raise InvalidType(option, value, "{name} must be True or False, got {value}")
     if cache is not None and not isinstance(cache, (str, os.PathLike)):
         raise InvalidType("cache", cache, "{name} must be a file path (str or os.PathLike) or None, got {value}")
-    return None if chunk_size is None else positive_int("chunk_size", chunk_size)
+    return default_chunk if chunk_size is None else positive_int("chunk_size", chunk_size)
 
 
 # ------------------------------------------------- result sizes (bytes, about)

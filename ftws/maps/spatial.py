@@ -256,7 +256,7 @@ def spatial_ftws(
     critical: bool = True,
     critical_resolution: int | None = None,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
     name: str | None = None,
     cache=None,
@@ -339,7 +339,9 @@ def spatial_ftws(
     resolution = integer_at_least("resolution", resolution, 2)
     phi_bins = integer_at_least("phi_bins", phi_bins, 4)
     dilation = integer_at_least("dilation", dilation, 0)
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
+    chunk_size = check_options(
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+    )
     if critical_resolution is not None:
         critical_resolution = positive_int("critical_resolution", critical_resolution)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)

@@ -93,7 +93,7 @@ def max_k_voxels(
     refine: bool = False,
     grid_check: bool = True,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
     name: str | None = None,
     k_opt: float | None = None,
@@ -133,7 +133,9 @@ def max_k_voxels(
         )
     voxels = integers("bins", bins, 3, 1, "(B_x, B_y, B_z)")
     check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, voxels))
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
+    chunk_size = check_options(
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+    )
     if resolution is None:
         resolution = default_voxel_resolution(robot)
     grid = full_grid(robot, resolution, chunk_size)

@@ -273,7 +273,7 @@ def platform_map(
     torsion=None,
     samples=None,
     dtype=None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = DEFAULT_CHUNK,
     progress: bool = True,
     name: str | None = None,
     cache=None,
@@ -361,7 +361,9 @@ def platform_map(
     samples = _counts("samples", (DEFAULT_CONE_SAMPLES if cone else DEFAULT_SAMPLES) if samples is None else samples)
     if cone and samples[0] < 2:
         raise ValueError(f"samples of a tilt cone must have S_tilt >= 2 (tilt 0 and alpha at least), got {samples!r}")
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite)
+    chunk_size = check_options(
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=DEFAULT_CHUNK
+    )
     dtype = dtype_of(dtype)
     grid, binned, edges = pose_grid(workspace, cells, box, orientation, position, orientations, samples, cone)
     if grid.size > MAX_POSES:
