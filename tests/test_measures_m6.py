@@ -99,6 +99,17 @@ def test_round_robin_meets_every_pair_once_per_sweep(size):
     assert order == list(range(size))
 
 
+@pytest.mark.parametrize("size", [4, 6, 8])
+def test_round_robin_pairs_are_the_rounds_of_the_shift(size):
+    """The Jacobi's pairs by name: each round pairs every row once, and a sweep meets every pair of rows once."""
+    rounds = gram._round_robin_pairs(size)
+    assert len(rounds) == size - 1
+    for pairs in rounds:
+        assert sorted(i for pair in pairs for i in pair) == list(range(size))
+    met = sorted(tuple(sorted(pair)) for pairs in rounds for pair in pairs)
+    assert met == list(itertools.combinations(range(size), 2))
+
+
 def test_computed_once_returns_the_function_value():
     """The stage wrapper changes how XLA compiles, never what it computes (NaN input included)."""
     import jax

@@ -53,32 +53,30 @@ def _round_robin_shift(size: int) -> np.ndarray:
     return np.asarray([layouts[0].index(x) for x in layouts[1]])
 
 
-def _jacobi_rows(x, sweeps: int):
-    """x (m, c, *batch) with its m rows rotated to be orthogonal: one-sided (Hestenes) Jacobi.
+def _round_robin_pairs(size: int) -> list[list[tuple[int, int]]]:
+    """The row pairs of each round of one round-robin sweep, as indices of the rows it starts with.
 
-    The rotations are those of the cyclic Jacobi on the Gram x x^T, each computed from the current
-    rows' dot products, so the result is V^T x with V the Gram's eigenvectors: its squared row norms
-    are the eigenvalues, its columns the eigenbasis coordinates of x's columns, and neither V nor the
-    Gram is formed.  Round-robin ordering: each round rotates the disjoint row pairs (0, 1), (2, 3), ...
-    at once and then permutes the rows, so a round is a few whole-array operations (one loop step), not
-    m / 2 rotations of per-entry arrays, which XLA fused into one computation per entry that redid the
-    rotations before it (twice as slow, measured).  A fixed number of sweeps, no data-dependent control
-    flow: elementwise over the batch.  Odd m is padded with a zero row, which no rotation moves.
+    Round r rotates the pairs at positions (0, 1), (2, 3), ... of the order reached after r shifts
+    (:func:`_round_robin_shift`); naming them by their starting rows leaves the rows in place.
     """
-    m = x.shape[0]
-    if m % 2:
-        x = jnp.concatenate([x, jnp.zeros_like(x[:1])])
-    size = x.shape[0]
-    half = size // 2
     shift = _round_robin_shift(size)
+    order, rounds = list(range(size)), []
+    for _ in range(size - 1):
+        rounds.append([(order[2 * i], order[2 * i + 1]) for i in range(size // 2)])
+        order = [order[i] for i in shift]
+    return rounds
 
-    def round_(_, x):
-        pairs = x.reshape((half, 2) + x.shape[1:])
-        first, second = pairs[:, 0], pairs[:, 1]
+
+def _rotate_pairs(rows, pairs):
+    """One round on ``rows`` (a list of (c, *batch) arrays): each of the disjoint ``pairs`` (p, q)
+    rotated to be orthogonal, by the rotation that zeroes their dot product."""
+    rows = list(rows)
+    for p, q in pairs:
+        first, second = rows[p], rows[q]
         # Dot products as unrolled sums: as a reduction XLA hands them to a library kernel (YNNPACK)
         # that took 30x as long on these short rows.
         app, aqq, apq = (
-            _sum(u[:, i] * v[:, i] for i in range(x.shape[1]))
+            _sum(u[i] * v[i] for i in range(first.shape[0]))
             for u, v in ((first, first), (second, second), (first, second))
         )
         # tan of the rotation angle, the smaller root of t^2 + 2 theta t - 1 = 0 (theta =
@@ -86,14 +84,40 @@ def _jacobi_rows(x, sweeps: int):
         d = aqq - app
         den = jnp.abs(d) + jnp.sqrt(d * d + 4 * apq * apq)
         t = jnp.where(den > 0, 2 * apq * jnp.where(d >= 0, 1, -1) / jnp.where(den > 0, den, 1), 0)
-        c = jax.lax.rsqrt(1 + t * t)[:, None]
-        s = t[:, None] * c
-        rotated = jnp.stack([c * first - s * second, s * first + c * second], axis=1)
-        # A gather (static slices stacked were slower); in bounds by construction.
-        return rotated.reshape(x.shape)[jnp.asarray(shift.tolist())]
+        c = jax.lax.rsqrt(1 + t * t)
+        s = t * c
+        rows[p], rows[q] = c * first - s * second, s * first + c * second
+    return rows
 
-    # A loop over rounds: one round compiled, not sweeps x (size - 1) copies of it.
-    return jax.lax.fori_loop(0, sweeps * (size - 1), round_, x)[:m]
+
+def _jacobi_rows(x, sweeps: int):
+    """x (m, c, *batch) with its m rows rotated to be orthogonal: one-sided (Hestenes) Jacobi.
+
+    The rotations are those of the cyclic Jacobi on the Gram x x^T, each computed from the current
+    rows' dot products, so the result is V^T x with V the Gram's eigenvectors: its squared row norms
+    are the eigenvalues, its columns the eigenbasis coordinates of x's columns, and neither V nor the
+    Gram is formed.  Round-robin ordering (:func:`_round_robin_pairs`): each round rotates m / 2
+    disjoint row pairs.  The rows are a list of arrays and one loop step is a whole sweep, its rounds
+    written out with their pairs by name, so no row moves: permuting a stacked (m, c, *batch) array
+    after every round (a round a loop step, the permutation a gather) took 1.4x the CPU time end to
+    end (7-DOF full pose, docs/performance.md), with the same values.  Rotating per-entry arrays, XLA
+    fused each entry into one computation that redid the rotations before it (twice as slow).  A fixed
+    number of sweeps, no data-dependent control flow: elementwise over the batch.  Odd m is padded with
+    a zero row, which no rotation moves.
+    """
+    m = x.shape[0]
+    if m % 2:
+        x = jnp.concatenate([x, jnp.zeros_like(x[:1])])
+    rounds = _round_robin_pairs(x.shape[0])
+
+    def sweep(_, rows):
+        for pairs in rounds:
+            rows = _rotate_pairs(rows, pairs)
+        return rows
+
+    # A loop over sweeps: one sweep compiled, not ``sweeps`` copies of it.
+    rows = jax.lax.fori_loop(0, sweeps, sweep, [x[i] for i in range(x.shape[0])])
+    return jnp.stack(rows[:m])
 
 
 def _smallest_of(values, *others):
