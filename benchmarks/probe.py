@@ -22,6 +22,10 @@ from pathlib import Path
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from benchmarks import cores  # noqa: E402
+
+cores.restore()  # started by the pinned suite: its one-core pin is not this probe's (several devices, wall seconds)
+
 import numpy as np  # noqa: E402
 
 

@@ -14,9 +14,10 @@ Writes ``OUT/benchmarks.json``, ``OUT/benchmarks.md`` and
 (under a minute) is what CI runs.
 
 The in-process comparisons are per core and in CPU seconds: ftws runs on one CPU device
-(``FTWS_CPU_DEVICES=1`` unless set), as numpy's batched SVD runs on one core, and each side is
-timed by ``time.process_time``.  The fresh-process sections (scaling, chunk lever, devices) are
-wall seconds of the ftws call alone.
+(``FTWS_CPU_DEVICES=1`` unless set) in a process pinned to one core (``benchmarks.cores``), as
+numpy's batched SVD runs on one core, and each side is timed by ``time.process_time``.  The
+fresh-process sections (scaling, chunk lever, devices) get every core back and are wall seconds of
+the ftws call alone.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ftws  # noqa: E402
-from benchmarks import baselines, cases  # noqa: E402
+from benchmarks import baselines, cases, cores  # noqa: E402
 from ftws.kernel import measures as _measures
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -426,4 +427,9 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
+    # And on one core: left free to use both, XLA ran the one device's program on two threads, which
+    # cost more CPU seconds than the same work on one core (benchmarks/cores.py has the numbers).  Here,
+    # not at import: the tests import this module.  JAX starts its CPU client, which sizes its thread
+    # pool by the cores allowed, at the first computation, after this.
+    cores.pin_to_one_core()
     main()
