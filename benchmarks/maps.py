@@ -34,7 +34,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ftws  # noqa: E402
-from benchmarks import baselines  # noqa: E402
+from benchmarks import baselines, cores  # noqa: E402
 from benchmarks.cases import DH7_FULL  # noqa: E402
 from benchmarks.probe import max_rss_mib  # noqa: E402
 from benchmarks.run import environment  # noqa: E402  (the same machine description as the main suite)
@@ -383,7 +383,7 @@ def markdown(results) -> str:
         f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores, {busy}; "
         f"CPU seconds of each side, time.process_time; load average "
         f"{load}), {env['platform']}; jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; "
-        f"mode {'quick' if results['quick'] else 'full'}; float32; one CPU device; machine f32 FMA rate "
+        f"mode {'quick' if results['quick'] else 'full'}; float32; one CPU device on one core; machine f32 FMA rate "
         f"{results['fma_flops'] / 1e9:.1f} GFLOP/s (one device).",
         "",
         "**Every map** (ftws: the public call, compiled, on the whole grid, in a fresh process; numpy: the same "
@@ -451,4 +451,7 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
+    # Per core on one core, as `python -m benchmarks` (benchmarks/cores.py): the probes it starts inherit
+    # the pin (after their imports, which give a pinned suite's probes their cores back, this pins again).
+    cores.pin_to_one_core()
     main()
