@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import h5py
 import matplotlib.image
@@ -20,6 +21,7 @@ from ftws.results.binned import tip_rho_z
 from ftws.results.summaries import map_summary
 
 F64 = np.float64
+RESULTS = Path(__file__).resolve().parent.parent / "results"
 
 
 def grid_points(grid):
@@ -371,9 +373,12 @@ def test_regions_weigh_cells_by_the_rings_they_sweep():
 
 
 def test_the_plot_overlays_the_spatial_ftws_boundary_and_the_critical_values(tmp_path, pk_map):
-    arm = ftws.catalog["pk1996-5dof"]
     result = pk_map
-    section = ftws.spatial_ftws(arm, **PK)
+    # The committed cross-section of the same arm (its FTWS and critical values): what the plot draws is
+    # the section's own data, whatever grid made it; computing one here compiled the arm's singular image,
+    # which no other test needs (half a minute of the suite).
+    section = ftws.load(RESULTS / "pk1996-5dof-ftws-k1.h5")
+    assert section.robot.describe() == result.robot.describe()
     fig = ftws.plot_max_k_map(result, tmp_path / "o.png", section=section, critical=section)
     ax = fig.axes[0]
     labels = [line.get_label() for line in ax.get_lines()]
