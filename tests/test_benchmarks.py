@@ -132,12 +132,15 @@ def test_each_map_pipeline_does_the_work_of_its_map(case):
 
 
 def test_maps_quick_mode_runs_and_writes_its_table(tmp_path):
-    name = "max_k_map pk1996-5dof k=1"
+    # The map cheapest to compile: its probe process (one CPU device, a program of its own) and the flop
+    # count compile everything afresh, which for the 5-joint max-K map took two minutes of the suite.
+    name = "locked_joint_ftws planar 3R k=1"
     results = maps.main(["--quick", "--out", str(tmp_path), "--only", name])
     saved = json.loads((tmp_path / "benchmarks-maps.json").read_text())
     assert saved["environment"]["jax"] and saved["quick"] is True and saved["fma_flops"] > 0
     (row,) = saved["maps"]
-    assert row["map"] == name and row["configs"] == 12**4
+    case = next(c for c in maps.MAPS if c.name == name)
+    assert row["map"] == name and row["configs"] == case.quick_resolution  # one lock angle per grid point (k = 1)
     assert row["ratio"] == pytest.approx(row["configs_per_s"] / row["numpy_configs_per_s"])
     assert row["flops_per_config"] > 0 and row["rss_peak_mib"] > 0
     assert results["maps"][0]["map"] == name
