@@ -5,14 +5,15 @@ through ``ftws.kernel.engine``.  A JAX process fixes its devices at start-up, so
 subprocesses, all at once: one CPU device (``FTWS_CPU_DEVICES=1``), 2 forced host devices
 (``XLA_FLAGS``, the user's choice, which ftws leaves alone), and 2 processes joined by
 ``jax.distributed`` on 127.0.0.1; the test session itself runs with ftws's default (one CPU
-device per core).  Every kernel runs on the two devices; the two joined processes run one map of
-each kind (a planar curve, the locked-joint FTWS, the singular image, the spatial cross-section),
-which between them take every fold the engine merges across processes.  Slabs and merges do not
-depend on the kernel, and a joined process compiles every program itself (its programs are not
-those of a one-process run, so the session's compile cache does not serve them): the spatial
-5-joint curve was most of each one's compiling.  The engine's folds are checked against brute
-force over the materialized grid, and the merge of per-worker carries against a brute-force
-lexicographic choice.
+device per core).  Every map runs on the two devices; the two joined processes run a planar curve
+and a toy scan that takes every fold the engine merges across processes (max and min per bin with
+payloads, a dense min, an or over a 2-D cell grid, with many ties).  Slabs and merges do not depend
+on the kernel (``engine.scan`` gathers and merges every map's carries the same way), and a joined
+process compiles every program itself (its programs are not those of a one-process run, so the
+session's compile cache does not serve them): the locked-joint FTWS, the singular image and the
+spatial cross-section were two thirds of each one's compiling, for merges the toy scan takes too.
+The engine's folds are checked against brute force over the materialized grid, and the merge of
+per-worker carries against a brute-force lexicographic choice.
 """
 
 import math
@@ -21,6 +22,7 @@ import socket
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -55,31 +57,40 @@ SINGULAR_FIELDS = ("grid_sigma", "points", "q", "sigma_min")
 # spatial_ftws: chunks of 999 points, 12 of them, so slabs and device runs are uneven too.
 SPATIAL = dict(resolution=12, bins=(16, 32), critical=False, chunk_size=999)
 SPATIAL_FIELDS = ("ftws", "reachable", "tolerant")
+# The toy scan's 21 x 17 grid in chunks of 29: 13 chunks, split unevenly between the joined processes.
+TOY_CHUNK = 29
+TOY_FIELDS = ("max/value", "max/payload", "min/value", "min/payload", "dense/value", "dense/payload", "or")
 
 RUNNER = textwrap.dedent("""
     import sys, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
-    if len(sys.argv) > 2:
+    joined = len(sys.argv) > 2
+    if joined:
         jax.distributed.initialize(coordinator_address=sys.argv[2], num_processes=int(sys.argv[3]),
                                    process_id=int(sys.argv[4]), initialization_timeout=60)
     import ftws
+    sys.path.insert(0, TESTS)
+    import test_sharding
     out = {"devices": len(jax.devices()), "processes": jax.process_count()}
-    for name, robot, failures, resolution, chunk in CURVES[:PROCESS_CURVES] if len(sys.argv) > 2 else CURVES:
+    for name, robot, failures, resolution, chunk in CURVES[:PROCESS_CURVES] if joined else CURVES:
         c = ftws.max_k_curve(eval(robot), failures, resolution=resolution, bins=23, chunk_size=chunk,
                              dtype=np.float64, progress=False)
         for field in CURVE_FIELDS:
             out[name + "/" + field] = getattr(c, field)
         out[name + "/meta_processes"] = c.metadata["processes"]
         out[name + "/meta_cpu_devices"] = str(c.metadata["cpu_devices"])
-    results = {
-        "locked": ftws.locked_joint_ftws(ftws.Planar([1.0, 1.0, 1.0, 1.0, 1.0]), 2, **LOCKED, dtype=np.float64,
-                                         progress=False),
-        "singular": ftws.singular_image(ftws.Planar([1.0, 0.8, 0.5]), **SINGULAR, dtype=np.float64, progress=False),
-        "spatial": ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], **SPATIAL, dtype=np.float64, progress=False),
-    }
-    for kind, fields in (("locked", LOCKED_FIELDS), ("singular", SINGULAR_FIELDS), ("spatial", SPATIAL_FIELDS)):
-        for field in fields:
-            out[kind + "/" + field] = getattr(results[kind], field)
+    out.update(test_sharding.toy_scan(TOY_CHUNK))
+    if not joined:
+        results = {
+            "locked": ftws.locked_joint_ftws(ftws.Planar([1.0, 1.0, 1.0, 1.0, 1.0]), 2, **LOCKED, dtype=np.float64,
+                                             progress=False),
+            "singular": ftws.singular_image(ftws.Planar([1.0, 0.8, 0.5]), **SINGULAR, dtype=np.float64,
+                                            progress=False),
+            "spatial": ftws.spatial_ftws(ftws.catalog["pk1996-5dof"], **SPATIAL, dtype=np.float64, progress=False),
+        }
+        for kind, fields in (("locked", LOCKED_FIELDS), ("singular", SINGULAR_FIELDS), ("spatial", SPATIAL_FIELDS)):
+            for field in fields:
+                out[kind + "/" + field] = getattr(results[kind], field)
     np.savez(sys.argv[1], **out)
     if len(sys.argv) > 2:
         jax.distributed.shutdown()
@@ -95,6 +106,8 @@ CONSTANTS = dict(
     SINGULAR_FIELDS=SINGULAR_FIELDS,
     SPATIAL=SPATIAL,
     SPATIAL_FIELDS=SPATIAL_FIELDS,
+    TOY_CHUNK=TOY_CHUNK,
+    TESTS=str(Path(__file__).resolve().parent),
 )
 
 
@@ -190,11 +203,14 @@ def test_the_reference_run_is_one_device_and_nontrivial(runs):
     assert one["locked/annuli"].size and np.isfinite(one["locked/margin"]).all()
     assert np.isfinite(one["singular/grid_sigma"]).sum() > 10 and one["singular/points"].shape[0] > 0
     assert one["spatial/ftws"].any() and not one["spatial/ftws"].all()
+    # The toy scan as the fold test below checks it against brute force, in this process.
+    for key, value in toy_scan(TOY_CHUNK).items():
+        np.testing.assert_array_equal(one[key], value, err_msg=key)
 
 
 MAP_FIELDS = len(LOCKED_FIELDS + SINGULAR_FIELDS + SPATIAL_FIELDS)
-ALL_FIELDS = len(CURVES) * len(CURVE_FIELDS) + MAP_FIELDS
-PROCESS_FIELDS = PROCESS_CURVES * len(CURVE_FIELDS) + MAP_FIELDS
+ALL_FIELDS = len(CURVES) * len(CURVE_FIELDS) + MAP_FIELDS + len(TOY_FIELDS)
+PROCESS_FIELDS = PROCESS_CURVES * len(CURVE_FIELDS) + len(TOY_FIELDS)
 
 
 def test_two_devices_give_the_one_device_maps(runs):
@@ -279,17 +295,31 @@ def _toy_kernel(replicated, chunk):
     }
 
 
-@pytest.mark.parametrize("chunk_size", [1, 29, 1000])
-def test_the_folds_match_brute_force_with_ties_to_the_lowest_point(chunk_size):
+def _toy_grid_and_scan(chunk_size):
     grid = ftws.joint_grid(ftws.Planar([1.0, 1.0, 1.0]), (21, 17))
     folds = {
         "max": _engine.Max((15,), np.dtype(np.float64), payload=(3,)),
         "min": _engine.Min((15,), np.dtype(np.float64), payload=(3,)),
         "dense": _engine.Min((3,), np.dtype(np.float64), payload=(3,)),
-        "or": _engine.Or((15,)),
+        "or": _engine.Or((3, 5)),  # a 2-D cell grid, as the spatial maps' (flat cells, reshaped at the end)
     }
     with jax.enable_x64(True):
-        out = _engine.scan(_toy_kernel, folds, grid, chunk_size, (np.float64(1.0),), name="toy_step")
+        return grid, _engine.scan(_toy_kernel, folds, grid, chunk_size, (np.float64(1.0),), name="toy_step")
+
+
+def toy_scan(chunk_size):
+    """The toy scan's merged carries, keyed ``toy/`` + :data:`TOY_FIELDS` (joined processes: each gets all)."""
+    _, out = _toy_grid_and_scan(chunk_size)
+    arrays = {"or": out["or"]}
+    for key in ("max", "min", "dense"):
+        arrays[key + "/value"], arrays[key + "/payload"] = out[key].value, out[key].payload
+    return {"toy/" + key: np.asarray(value) for key, value in arrays.items()}
+
+
+@pytest.mark.parametrize("chunk_size", [1, TOY_CHUNK, 1000])
+def test_the_folds_match_brute_force_with_ties_to_the_lowest_point(chunk_size):
+    grid, out = _toy_grid_and_scan(chunk_size)
+    with jax.enable_x64(True):
         found = {key: np.asarray(_digits(jnp.asarray(out[key].payload), grid)) for key in ("max", "min", "dense")}
     # Brute force over the whole grid, in numpy, in point order (last joint fastest).
     i, j = (x.ravel() for x in np.meshgrid(np.arange(21), np.arange(17), indexing="ij"))
@@ -302,7 +332,7 @@ def test_the_folds_match_brute_force_with_ties_to_the_lowest_point(chunk_size):
         assert out["max"].value[c] == value[top] and out["min"].value[c] == value[bottom]
         np.testing.assert_array_equal(found["max"][c], [i[top], j[top]])
         np.testing.assert_array_equal(found["min"][c], [i[bottom], j[bottom]])
-        assert out["or"][c] == np.any(value[members] > 2)
+        assert out["or"].shape == (3, 5) and out["or"].ravel()[c] == np.any(value[members] > 2)
     dense = value[:, None] * np.array([1.0, -1.0, 0.5])
     winners = np.argmin(dense, axis=0)
     np.testing.assert_array_equal(out["dense"].value, dense.min(axis=0))
