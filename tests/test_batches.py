@@ -36,7 +36,8 @@ def test_batches_of_one_bucket_trace_the_core_once():
         sigmas = [ftws.reduced_sigmas(ARM, q, 3, dtype=np.float64) for q in qs]
         ks = [ftws.fault_tolerance(ARM, q, 3, dtype=np.float64) for q in qs]
     # Once each, or not at all if this process has run that bucket already; one trace per shape before.
-    assert traces[("robot", "sigmas")] <= 1 and traces[("robot", "k")] <= 1, dict(traces)
+    # K runs the sigmas' program: no trace of its own.
+    assert traces[("robot", "sigmas")] <= 1 and len(traces) <= 1, dict(traces)
     for q, sigma, k in zip(qs, sigmas, ks):
         assert sigma.shape == q.shape[:-1] + (20,) and k.shape == q.shape[:-1]
         np.testing.assert_array_equal(sigma, unpadded_sigmas(q))
@@ -107,7 +108,7 @@ def test_a_batch_above_the_ceiling_runs_in_pieces_of_one_program(monkeypatch):
     q = configurations((41,))
     with measures.counting() as traces:
         k = ftws.fault_tolerance(ARM, q, 3, dtype=np.float64)  # 16 + 16 rows, and 9 padded to 16
-    assert traces[("robot", "k")] <= 1, dict(traces)
+    assert traces[("robot", "sigmas")] <= 1 and len(traces) <= 1, dict(traces)
     np.testing.assert_array_equal(k, unpadded_sigmas(q).min(axis=-1))
 
 

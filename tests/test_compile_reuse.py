@@ -47,8 +47,8 @@ def test_counting_scopes_nest_and_count_only_their_block():
             ftws.fault_tolerance(arm, np.zeros((13, 5)), 2, dtype=np.float64)
             ftws.fault_tolerance(arm, np.ones((16, 5)), 2, dtype=np.float64)  # 13 and 16 rows: one bucket of 16
         ftws.fault_tolerance(arm, np.ones((17, 5)), 2, dtype=np.float64)  # past it, the bucket of 32: a new trace
-    assert inner == {("robot", "k"): 1}
-    assert outer == {("robot", "k"): 2}
+    assert inner == {("robot", "sigmas"): 1}  # K runs the sigmas' program
+    assert outer == {("robot", "sigmas"): 2}
 
 
 def test_other_joint_limits_share_the_refinement_program():

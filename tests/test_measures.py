@@ -248,7 +248,7 @@ def test_new_values_do_not_retrace():
     assert not traces
     with _measures.counting() as traces:
         ftws.fault_tolerance(ftws.Planar([1.0, 1, 1, 1, 1]), q, failures=3)  # a new structure: one new trace
-    assert traces["robot", "k"] == 1
+    assert traces == {("robot", "sigmas"): 1}  # K runs the sigmas' program
 
 
 # -------------------------------------------------------------- bad input

@@ -49,9 +49,9 @@ def _batch_jac(fn, jac, *args):
 
 @functools.partial(jax.jit, static_argnames=("failures", "measure"))
 def _robot_core(robot, q, failures, measure):
-    """``q`` (*batch, n) -> (*batch, C(n, k)) for "sigmas" and "k" (callers take the min), "rho"; (*batch, m)."""
+    """``q`` (*batch, n) -> (*batch, C(n, k)) for "sigmas" (K callers take the min), "rho"; (*batch, m)."""
     traced(("robot", measure))
-    if measure in ("sigmas", "k"):
+    if measure == "sigmas":
 
         def kernel(flat):
             # Structure of arrays: one (N,) array per joint, so the kinematics and
@@ -133,7 +133,9 @@ def _robot_measure(robot, q, failures, measure, dtype):
         q = _as_q(robot, q, dtype)
         finite, q = _finite_rows(q, 1)
         robot = structure_only(unit)
-        out = in_buckets(lambda rows: _robot_core(robot, rows, failures, measure), q)
+        # K is the min of the sigmas on the host: "k" runs the "sigmas" program, one compile for both.
+        core = "sigmas" if measure == "k" else measure
+        out = in_buckets(lambda rows: _robot_core(robot, rows, failures, core), q)
     if measure == "k":
         out = out.min(axis=-1)
     if scale != 1.0:
@@ -160,7 +162,8 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     scale = np.ldexp(np.ones_like(largest), exponent - 1)  # entries in [1, 2): 2^exponent can overflow
     with precision(dtype):
         scaled = (jac / scale[..., None, None]).astype(dtype)
-        out = in_buckets(lambda rows: _jacobian_core(rows, failures, measure), scaled, event_dims=2)
+        core = "sigmas" if measure == "k" else measure  # one compile for both, as above
+        out = in_buckets(lambda rows: _jacobian_core(rows, failures, core), scaled, event_dims=2)
     if measure == "k":
         out = out.min(axis=-1)
     if measure != "rho":

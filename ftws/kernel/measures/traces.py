@@ -11,7 +11,7 @@ calls in a scope, as Equinox's ``assert_max_traces`` does per function::
 
     with counting() as traces:
         ftws.fault_tolerance(arm, q)
-    assert traces["robot", "k"] <= 1
+    assert traces["robot", "sigmas"] <= 1
 """
 
 from __future__ import annotations
