@@ -50,10 +50,11 @@ from ftws.maps.refine.discovery import (
     hop_starts,
 )
 from ftws.maps.refine.model import JointSpace
-from ftws.maps.refine.sqp import ITERATIONS, maximize_k, maximize_single
+from ftws.maps.refine.sqp import ITERATIONS, LANES, maximize_k, maximize_single
 
 ROUNDS = 60  # at most this many rounds of propagation between neighbouring bins
 COMPETITIVE = 0.02  # relative: branches this close to a bin's best restart its neighbours
+SPREAD = 4  # bins each way a new branch restarts in one round at most, where the queue's lanes would idle
 
 
 def _nearest_filled(valid: np.ndarray) -> np.ndarray:
@@ -66,6 +67,14 @@ def _nearest_filled(valid: np.ndarray) -> np.ndarray:
     above = idx[np.clip(pos, 0, idx.size - 1)]
     bins = np.arange(valid.size)
     return np.where(np.abs(bins - below) <= np.abs(above - bins), below, above)
+
+
+def _distinct(target: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each (bin, start) pair once, in the order of its first appearance: the SQP is deterministic, so a
+    repeated pair (an empty bin borrows the same neighbour's grid point three times) only repeats a result."""
+    _, first = np.unique(np.column_stack([target, starts]), axis=0, return_index=True)
+    first = np.sort(first)
+    return target[first], starts[first]
 
 
 def refine_curve(
@@ -136,8 +145,13 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
             # about to matter, and would crawl along the curve a bin per round.
             competitive = branches.k >= branches.k[:, :1] - COMPETITIVE * np.abs(branches.k[:, :1])
             src, slot = np.nonzero(branches.fresh & competitive)
-            target = np.concatenate([src - 1, src + 1])
-            starts = np.concatenate([branches.q[src, slot]] * 2)
+            # A round costs one pass of the queue's LANES lanes however few starts it has, and a new
+            # branch spreads a bin per round: where lanes would idle, it restarts bins up to ``reach``
+            # away at once, so that the tail of rounds a few starts each is shorter.
+            reach = int(np.clip(LANES // max(1, 2 * src.size), 1, SPREAD))
+            offsets = np.concatenate([-np.arange(1, reach + 1), np.arange(1, reach + 1)])
+            target = (src[None, :] + offsets[:, None]).ravel()
+            starts = np.tile(branches.q[src, slot], (offsets.size, 1))
             inside = (target >= 0) & (target < bins)
             target, starts = target[inside], starts[inside]
             if done == 2 and hop > 0:
@@ -145,6 +159,7 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
                 hops = hop_starts(branches.q[:, 0], joints, hop)[has]
                 target = np.concatenate([target, np.repeat(np.nonzero(has)[0], hops.shape[1])])
                 starts = np.concatenate([starts, hops.reshape(-1, robot.n_joints)])
+        target, starts = _distinct(target, starts)
         if target.size == 0:
             break
         q, k, _ = maximize_k(

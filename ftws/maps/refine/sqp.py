@@ -65,7 +65,8 @@ from ftws.maps.refine.qp import cholesky, qp_interior_point
 
 ITERATIONS = 60  # SQP steps per start
 QP_ITERATIONS = 20  # interior-point steps per QP
-STALL = 6  # rejected steps in a row that end a start
+STALL = 6  # steps in a row without progress (rejected, or raising K by at most STALL_RTOL) that end a start
+STALL_RTOL = 1e-12  # relative: a kept step that raises K by no more than this is no progress
 HESSIAN_STEP = 1e-5  # radians, forward differences of the gradients
 LANES = 128  # starts the SQP runs at once, each lane taking the next start of the queue when its own stops
 QUEUE = 4096  # starts per compiled call (a fixed shape: one compilation serves every call for an arm)
@@ -288,6 +289,10 @@ def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iter
         trial = jnp.where(use_soc, step.soc, step.plain)
         at_trial = _where(use_soc, at_soc, step.at_plain)
         better = step.convex & jnp.all(jnp.isfinite(trial)) & (at_trial.k > state.at.k)
+        # At a converged maximum the trial points' K differ from x's in the last bits, about half of them
+        # higher: kept, they reset the stall count and ran a start on for many steps.  So a step counts
+        # as progress only when it raises K by more than STALL_RTOL (from an infeasible x any kept step).
+        progress = better & ~(at_trial.k - state.at.k <= STALL_RTOL * jnp.abs(state.at.k))
         delta = jnp.where(better, jnp.minimum(3 * state.delta, 1e3 / scale), 0.25 * state.delta)
         ok = jnp.all(jnp.isfinite(step.y)) & jnp.isfinite(step.nu)
         # The multiplier of c_i: its upper row's minus its lower row's, or the equality's when pinned.
@@ -299,11 +304,11 @@ def sqp_parts(robot, constraint: Constraint, scale, *, grid, failures: int, iter
             y_sig=jnp.where(ok, step.y[:sets], state.y_sig),
             y_con=jnp.where(ok, y_con, state.y_con),
             iteration=state.iteration + 1,
-            stall=jnp.where(better, 0, state.stall + 1),
+            stall=jnp.where(progress, 0, state.stall + 1),
         )
 
     def going(state: SQPState):
-        # STALL rejections in a row shrink Delta by 4^STALL: converged.
+        # STALL steps in a row without progress: converged (rejections alone shrink Delta by 4^STALL).
         return (state.iteration < iterations) & (state.stall < STALL)
 
     def begin(x, at: Evaluation) -> SQPState:
