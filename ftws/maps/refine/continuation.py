@@ -96,7 +96,8 @@ def refine_curve(
     discovery grid (:func:`~ftws.maps.refine.discovery.discovery_starts`, the same whatever the curve's
     grid); round 2 also hops from each bin's best by +-``hop`` radians along
     each joint into neighbouring basins; every round restarts the
-    neighbours of each bin from its new branches, so a branch spreads
+    neighbours of each bin from its new branches (in a round of few starts
+    the bins up to SPREAD away on either side), so a branch spreads
     along the curve as long as it stays among the ``keep`` best and within
     2% of the best, until no branch is new or ``rounds`` is reached.  The
     result keeps the grid value and configuration wherever refinement does
