@@ -79,15 +79,20 @@ def _stacked(sigmas, lead, dtype):
     return jnp.stack(sig, axis=-1).reshape(lead + (len(sig),))
 
 
-def _jacobian_measure(jac, failures, measure):
-    """The measure, except that "k" returns all reduced sigmas: callers take the min.
+def _core_measure(measure: str) -> str:
+    """The jitted cores' measure for a public one: K runs the "sigmas" program and takes the min on the host.
 
     XLA contracts multiplies and adds differently in different fusions, so a
     min fused into the kernel could differ in the last bit from the min of
     the sigmas the "sigmas" measure returns; the same program for both makes
-    K exactly the smallest reported sigma.
+    K exactly the smallest reported sigma, and compiles once for both.
     """
-    if measure in ("sigmas", "k"):
+    return "sigmas" if measure == "k" else measure
+
+
+def _jacobian_measure(jac, failures, measure):
+    """The measure of the Jacobians: "sigmas", "rho" or "singular_values" (K: :func:`_core_measure`)."""
+    if measure == "sigmas":
 
         def kernel(flat):
             cols = columns_of(jnp.moveaxis(flat, 0, -1))
@@ -133,8 +138,7 @@ def _robot_measure(robot, q, failures, measure, dtype):
         q = _as_q(robot, q, dtype)
         finite, q = _finite_rows(q, 1)
         robot = structure_only(unit)
-        # K is the min of the sigmas on the host: "k" runs the "sigmas" program, one compile for both.
-        core = "sigmas" if measure == "k" else measure
+        core = _core_measure(measure)
         out = in_buckets(lambda rows: _robot_core(robot, rows, failures, core), q)
     if measure == "k":
         out = out.min(axis=-1)
@@ -162,7 +166,7 @@ def _jacobian_measure_np(jac, failures, measure, dtype):
     scale = np.ldexp(np.ones_like(largest), exponent - 1)  # entries in [1, 2): 2^exponent can overflow
     with precision(dtype):
         scaled = (jac / scale[..., None, None]).astype(dtype)
-        core = "sigmas" if measure == "k" else measure  # one compile for both, as above
+        core = _core_measure(measure)
         out = in_buckets(lambda rows: _jacobian_core(rows, failures, core), scaled, event_dims=2)
     if measure == "k":
         out = out.min(axis=-1)
