@@ -236,7 +236,7 @@ def singular_image(
     planar = isinstance(robot, Planar)
     if resolution is None:
         resolution = 64 if planar else 40
-    chunk_size = check_options(chunk_size=chunk_size, progress=progress, default_chunk=CHUNK_SIZE)
+    chunk_size = check_options(chunk_size=chunk_size, progress=progress, default_chunk=DEFAULT_CHUNK)
     iterations = integer_at_least("iterations", iterations, 0)
     grid = grid_for(robot, resolution, chunk_size=chunk_size)
     if bins is None:

@@ -126,7 +126,7 @@ def max_k_curve(
     bins = positive_int("bins", bins)
     check_result_size("bins", bins, curve_bytes(robot.n_joints, failures, bins))
     chunk_size = check_options(
-        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=DEFAULT_CHUNK
     )
     drop_idle = bool(drop_idle)
     center = center_point(robot, center)

@@ -118,7 +118,7 @@ def max_k_map(
     cells = integers("bins", bins, 2, 1, "(B_rho, B_z)")
     check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, cells))
     chunk_size = check_options(
-        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=DEFAULT_CHUNK
     )
     if resolution is None:
         resolution = default_resolution(robot)

@@ -59,7 +59,7 @@ def check_options(
 def check_options(*, chunk_size=CHUNK_SIZE, progress=PROGRESS, cache=None, overwrite=OVERWRITE, default_chunk=None):
     """Check the shared options a map was given; returns ``chunk_size`` as an int.
 
-    None is the map's own choice: ``default_chunk`` (the grid maps pass :data:`CHUNK_SIZE`), or None
+    None is the map's own choice: ``default_chunk`` (a grid map passes its ``DEFAULT_CHUNK``), or None
     where the map sizes its chunks itself.
     """
     for option, value in (("progress", progress), ("overwrite", overwrite)):

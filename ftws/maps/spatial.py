@@ -340,7 +340,7 @@ def spatial_ftws(
     phi_bins = integer_at_least("phi_bins", phi_bins, 4)
     dilation = integer_at_least("dilation", dilation, 0)
     chunk_size = check_options(
-        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=DEFAULT_CHUNK
     )
     if critical_resolution is not None:
         critical_resolution = positive_int("critical_resolution", critical_resolution)

@@ -134,7 +134,7 @@ def max_k_voxels(
     voxels = integers("bins", bins, 3, 1, "(B_x, B_y, B_z)")
     check_result_size("bins", bins, binned_map_bytes(robot.n_joints, failures, voxels))
     chunk_size = check_options(
-        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=CHUNK_SIZE
+        chunk_size=chunk_size, progress=progress, cache=cache, overwrite=overwrite, default_chunk=DEFAULT_CHUNK
     )
     if resolution is None:
         resolution = default_voxel_resolution(robot)
