@@ -15,7 +15,9 @@ Writes ``OUT/benchmarks.json``, ``OUT/benchmarks.md`` and
 
 The in-process comparisons are per core and in CPU seconds: ftws runs on one CPU device
 (``FTWS_CPU_DEVICES=1`` unless set) in a process pinned to one core (``benchmarks.cores``), as
-numpy's batched SVD runs on one core, and each side is timed by ``time.process_time``.  The
+numpy's batched SVD runs on one core, and each side is timed by ``time.process_time``, the methods
+in turn round after round and each one's best kept (``best_times``), so that a drift of the host's
+speed reaches both sides of a ratio alike.  The
 fresh-process sections (scaling, chunk lever, devices) get every core back and are wall seconds of
 the ftws call alone.
 """
@@ -82,19 +84,29 @@ def environment() -> dict:
     }
 
 
-def best_time(fn, budget: float, max_repeats: int = 50) -> float:
-    """Best CPU time of fn() over repeats that fit in ``budget`` CPU seconds (after one warm-up call).
+def best_times(fns: dict, rounds: int, budget: float = 0.0, warm: bool = True) -> dict:
+    """Best CPU time of each of ``fns`` (name -> callable), the methods timed in turn, round after round.
 
     CPU seconds of this process (``time.process_time``), not wall seconds: on a shared machine the
-    wall clock also counts the other work, and both sides run on one core (module doc).
+    wall clock also counts the other work, and both sides run on one core (module doc).  Interleaved
+    (A, B, C, A, B, C, ...) rather than each method's repeats in a row: the host's speed drifts (this
+    2-core machine's SIMD rate has halved and recovered within minutes), and a ratio of two best times
+    taken minutes apart measured the drift as much as the code.  At least ``rounds`` rounds, more
+    while a round's total stays within ``budget`` CPU seconds spent (at most 50); one untimed warm-up
+    call each first unless ``warm`` is false (the caller has just called them).
     """
-    fn()
-    best, spent, repeats = float("inf"), 0.0, 0
-    while repeats < max_repeats and (repeats < 2 or spent < budget):
-        start = time.process_time()
-        fn()
-        elapsed = time.process_time() - start
-        best, spent, repeats = min(best, elapsed), spent + elapsed, repeats + 1
+    if warm:
+        for fn in fns.values():
+            fn()
+    best = {name: float("inf") for name in fns}
+    spent, done = 0.0, 0
+    while done < 50 and (done < rounds or spent < budget):
+        for name, fn in fns.items():
+            start = time.process_time()
+            fn()
+            elapsed = time.process_time() - start
+            best[name], spent = min(best[name], elapsed), spent + elapsed
+        done += 1
     return best
 
 
@@ -123,11 +135,9 @@ def kernel_case(case, dtype, quick: bool) -> dict:
         "numpy_closed_form": lambda: baselines.numpy_closed_form_k(jac, k),
         "jax_vmap_svd": lambda: _ready(baselines.vmap_k(case.robot.n_joints, k)(jac)),
     }
-    rates, values = {}, {}
     with _measures.precision(dtype):
-        for name, fn in methods.items():
-            values[name] = np.asarray(fn(), dtype=np.float64)
-            rates[name] = count / best_time(fn, budget)
+        values = {name: np.asarray(fn(), dtype=np.float64) for name, fn in methods.items()}  # also the warm-up
+        rates = {name: count / t for name, t in best_times(methods, 2, budget * len(methods), warm=False).items()}
     reference = baselines.numpy_svd_k(jac64, k)
     sigma_max = np.linalg.svd(jac64, compute_uv=False)[:, 0]
     errors = {name: float(np.max(np.abs(v - reference) / sigma_max)) for name, v in values.items()}
@@ -157,32 +167,28 @@ def curve_case(case, dtype, quick: bool) -> dict:
     start = time.perf_counter()
     curve = ftws.max_k_curve(case.robot, k, resolution=resolution, bins=bins, dtype=dtype, progress=False)
     first = time.perf_counter() - start
-    repeats = [first]
-    for _ in range(1 if quick else 2):
-        start = time.process_time()  # CPU seconds, as the baselines (best_time)
-        curve = ftws.max_k_curve(case.robot, k, resolution=resolution, bins=bins, dtype=dtype, progress=False)
-        repeats.append(time.process_time() - start)
     points = curve.grid.size
     grid = curve.grid
-    rates = {"ftws": points / min(repeats[1:])}
-    counts = {"ftws": points}
     n_numpy = min(points, case.numpy_configs // (8 if quick else 1))
     n_vmap = min(points, case.vmap_configs // (8 if quick else 1))
     n_vmap -= n_vmap % (1 << 12)
+    counts = {"ftws": points, "numpy_svd": n_numpy, "numpy_closed_form": n_numpy, "jax_vmap_svd": n_vmap}
     pipelines = {
-        "numpy_svd": (n_numpy, lambda: baselines.numpy_curve(case.robot, grid, k, bins, n_numpy, dtype)),
-        "numpy_closed_form": (
-            n_numpy,
-            lambda: baselines.numpy_curve(
-                case.robot, grid, k, bins, n_numpy, dtype, kernel=baselines.numpy_closed_form_k
-            ),
+        "ftws": lambda: ftws.max_k_curve(case.robot, k, resolution=resolution, bins=bins, dtype=dtype, progress=False),
+        "numpy_svd": lambda: baselines.numpy_curve(case.robot, grid, k, bins, n_numpy, dtype),
+        "numpy_closed_form": lambda: baselines.numpy_curve(
+            case.robot, grid, k, bins, n_numpy, dtype, kernel=baselines.numpy_closed_form_k
         ),
-        "jax_vmap_svd": (n_vmap, lambda: baselines.vmap_curve(case.robot, grid, k, bins, n_vmap, dtype, chunk=1 << 12)),
+        "jax_vmap_svd": lambda: baselines.vmap_curve(case.robot, grid, k, bins, n_vmap, dtype, chunk=1 << 12),
     }
+    # A grid too small for the vmap pipeline's chunks (a full-pose case forced into --quick): no such row.
+    pipelines = {name: fn for name, fn in pipelines.items() if counts[name]}
     with _measures.precision(dtype):
-        for name, (count, fn) in pipelines.items():
-            counts[name] = count
-            rates[name] = count / best_time(fn, 0.0 if quick else 0.5, max_repeats=2)
+        # The pipelines' warm-up calls (ftws's was the first call above, timed as such), then the rounds.
+        for name in pipelines.keys() - {"ftws"}:
+            pipelines[name]()
+        best = best_times(pipelines, 1 if quick else 3, warm=False)
+    rates = {name: counts[name] / best[name] for name in pipelines}
     return {
         "case": case.name,
         "dtype": np.dtype(dtype).name,
@@ -262,7 +268,8 @@ def markdown(results) -> str:
         f"Measured {env['date']} on {env['cpu']} ({env['cpu_count']} cores), {env['platform']}; "
         f"jax {env['jax']}, numpy {env['numpy']}, ftws {env['ftws']}; mode "
         f"{'quick' if results['quick'] else 'full'}; in-process comparisons on {len(env['devices'])} ftws "
-        f"device(s), in CPU seconds (time.process_time), each side on one core.",
+        f"device(s), in CPU seconds (time.process_time), each side on one core, the best of rounds that "
+        f"time the methods in turn.",
         "",
     ]
     baselines = ("numpy_svd", "numpy_closed_form", "jax_vmap_svd")
@@ -276,7 +283,10 @@ def markdown(results) -> str:
             ["case", "dtype", "ftws", "numpy SVD (a)", "numpy closed form (b)", "jax.vmap SVD (c)"],
             [
                 [row["case"], row["dtype"], _fmt_rate(row["configs_per_s"]["ftws"])]
-                + [f"{_fmt_rate(row['configs_per_s'][b])} ({row['ratio'][b]:.0f}x)" for b in baselines]
+                + [
+                    f"{_fmt_rate(row['configs_per_s'][b])} ({row['ratio'][b]:.0f}x)" if b in row["ratio"] else "-"
+                    for b in baselines
+                ]
                 for row in rows
             ],
         )
