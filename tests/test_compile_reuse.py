@@ -5,11 +5,19 @@ types and task must add none, and its values must still be its own (checked agai
 configurations found, and those against numpy SVD).
 """
 
+import contextlib
+import threading
+
+import jax
 import numpy as np
+import pytest
 from helpers import numpy_reduced_sigmas
 
 import ftws
 from ftws.kernel import measures
+from ftws.maps import curve as curve_module
+from ftws.maps.curve import within_bounds
+from ftws.maps.refine import sqp
 
 FIRST = ftws.DH(d=[0.3, 0.0, 0.1, 0.2], a=[0.0, 0.5, 0.4, 0.1], alpha=[np.pi / 2, 0.0, np.pi / 2, 0.0], name="first")
 SECOND = ftws.DH(d=[0.2, 0.1, 0.0, 0.3], a=[0.1, 0.7, 0.2, 0.3], alpha=[np.pi / 2, 0.3, -np.pi / 2, 0.5], name="second")
@@ -71,3 +79,73 @@ def test_other_joint_limits_share_the_refinement_program():
     moved = q[inside][:, list(narrow.joints)]
     assert np.all((moved >= lo - 1e-12) & (moved <= hi + 1e-12))
     np.testing.assert_allclose(k[inside], ftws.fault_tolerance(SECOND, q[inside], 1, dtype=np.float64), rtol=1e-9)
+
+
+@contextlib.contextmanager
+def optimizer_compiles():
+    """The names of the threads that ran each XLA compile (or cache load) of the SQP's program in the block."""
+    threads: list[str] = []
+
+    def listen(event, duration, **kw):
+        if event == "/jax/core/compile/backend_compile_duration" and "_maximize" in str(kw.get("fun_name", "")):
+            threads.append(threading.current_thread().name)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield threads
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+
+
+# A joint space no other test refines (joint 2 limited, joint 3 turning fully): its SQP program is compiled here.
+AHEAD_ARM = ftws.Planar([1.0, 0.8, 0.6], name="ahead")
+AHEAD_RANGES = [None, (-2.5, 2.5), None]
+
+
+def ahead_curve(refine=True):
+    return ftws.max_k_curve(
+        AHEAD_ARM, 1, resolution=6, bins=5, ranges=AHEAD_RANGES, dtype=np.float64, refine=refine, progress=False
+    )
+
+
+def test_the_optimizer_compiles_beside_the_grid_pass_and_gives_the_same_curve(monkeypatch):
+    # The reference: the grid curve refined afterwards, its optimizer compiled by the refinement itself, in this
+    # thread, as a function of its own (a jit of the same function would share its traces and executables).
+    plain = sqp._maximize.__wrapped__
+
+    def own_maximize(*args, **kwargs):
+        return plain(*args, **kwargs)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(sqp, "_maximize", jax.jit(own_maximize, static_argnames=("failures", "iterations")))
+        with optimizer_compiles() as threads, measures.counting() as traces:
+            grid_only = ahead_curve(refine=False)
+        assert "refine" not in traces and not threads  # refine=False compiles no optimizer
+        reference = within_bounds(ftws.refine_curve(grid_only))
+    with optimizer_compiles() as threads, measures.counting() as traces:
+        curve = ahead_curve()
+    assert traces["refine"] == 1  # traced once, in the second thread; the refinement reuses it
+    assert threads == ["ftws-compile-optimizer"], threads  # compiled there, and not again by the refinement
+    assert not [t for t in threading.enumerate() if t.name == "ftws-compile-optimizer"] and not sqp._AHEAD
+    assert curve.metadata["refine_ahead_compile_time_s"] > 0
+    assert curve.metadata["refine_ahead_wall_time_s"] >= curve.metadata["refine_ahead_compile_time_s"]
+    assert curve.metadata["refine_compile_time_s"] <= curve.metadata["refine_wall_time_s"]
+    # Bit for bit the curve refined without the background compile.
+    for field in ("max_k", "argmax_q", "argmax_distance", "sigmas"):
+        np.testing.assert_array_equal(getattr(curve, field), getattr(reference, field), err_msg=field)
+    assert curve.metadata["refine_starts"] == reference.metadata["refine_starts"]
+    # And K is the arm's K at the configurations found (numpy SVD of its Jacobian).
+    found = np.isfinite(curve.max_k)
+    jac = np.asarray(ftws.jacobian(AHEAD_ARM, curve.argmax_q[found]), np.float64)
+    np.testing.assert_allclose(curve.max_k[found], numpy_reduced_sigmas(jac, 1).min(axis=-1), rtol=1e-9)
+
+
+@pytest.mark.parametrize("interrupt", [RuntimeError, KeyboardInterrupt])
+def test_no_compile_thread_outlives_an_interrupted_grid_pass(monkeypatch, interrupt):
+    def broken(*args, **kwargs):
+        raise interrupt("stopped in the grid pass")
+
+    monkeypatch.setattr(curve_module, "_grid_curve", broken)
+    with pytest.raises(interrupt, match="stopped in the grid pass"):
+        ahead_curve()
+    assert not [t for t in threading.enumerate() if t.name == "ftws-compile-optimizer"] and not sqp._AHEAD

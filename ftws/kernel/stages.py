@@ -13,6 +13,7 @@ tracing and lowering.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 
 import jax.monitoring
@@ -27,12 +28,20 @@ COMPILE_EVENTS = frozenset(
     }
 )
 
-_OPEN: list[list[float]] = []  # per open stage, [compile seconds so far]
+# Per thread, per open stage, [compile seconds so far]: JAX reports a compile in the thread that ran it, so a
+# program compiled in a second thread (the optimizer beside a curve's grid pass) is not counted as the grid's.
+_THREAD = threading.local()
+
+
+def _open() -> list[list[float]]:
+    if not hasattr(_THREAD, "stages"):
+        _THREAD.stages = []
+    return _THREAD.stages
 
 
 def _on_duration(event: str, duration_secs: float, **_: str | int) -> None:
     if event in COMPILE_EVENTS:
-        for seconds in _OPEN:
+        for seconds in _open():
             seconds[0] += duration_secs
 
 
@@ -44,16 +53,17 @@ def timed(stage: str, into: dict):
     """Time the block as ``stage``: ``into`` gains ``{stage}_wall_time_s``, ``_cpu_time_s``, ``_compile_time_s``.
 
     CPU seconds are this process's (all threads); compile seconds are those of the programs traced or
-    compiled inside the block, included in its wall time.  Stages nest: an inner stage's compiles count
+    compiled inside the block by this thread, included in its wall time.  Stages nest: an inner stage's compiles count
     in the outer one too.
     """
     compile_seconds = [0.0]
-    _OPEN.append(compile_seconds)
+    opened = _open()
+    opened.append(compile_seconds)
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         yield into
     finally:
-        del _OPEN[next(i for i, s in enumerate(_OPEN) if s is compile_seconds)]  # by identity, not by value
+        del opened[next(i for i, s in enumerate(opened) if s is compile_seconds)]  # by identity, not by value
         into[f"{stage}_wall_time_s"] = time.perf_counter() - wall
         into[f"{stage}_cpu_time_s"] = time.process_time() - cpu
         into[f"{stage}_compile_time_s"] = compile_seconds[0]

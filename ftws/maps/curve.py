@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
+from contextlib import nullcontext
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from ftws.kinematics.robots import Planar, robot_label
 from ftws.maps.curve_grid import evaluate_at, scan_grid
 from ftws.maps.options import CHUNK_SIZE, check_options, curve_bytes
 from ftws.maps.refine import refine_curve
+from ftws.maps.refine.sqp import optimizer_ahead
 from ftws.maps.request import (
     InvalidValue,
     MapRequest,
@@ -146,12 +148,18 @@ def max_k_curve(
         key["center"] = center.tolist()  # absent without a centre: earlier files keep their keys
 
     def compute() -> MaxKCurve:
-        curve = _grid_curve(
-            robot, failures, grid, bins, dtype, chunk_size, progress, request.k_opt, request.name, center
-        )
-        curve.metadata["dropped_joints"] = dropped
-        if refine:
-            curve = refine_curve(curve, progress=progress)
+        ahead: dict = {}
+        # The optimizer's program needs only the arm's structure, the grid's joint space and k: it compiles in
+        # a second thread beside the grid pass, and the refinement runs it (bit for bit the same program).
+        beside = optimizer_ahead(robot, failures, grid, center=center, into=ahead) if refine else nullcontext()
+        with beside:
+            curve = _grid_curve(
+                robot, failures, grid, bins, dtype, chunk_size, progress, request.k_opt, request.name, center
+            )
+            curve.metadata["dropped_joints"] = dropped
+            if refine:
+                curve = refine_curve(curve, progress=progress)
+        curve.metadata.update(ahead)
         return within_bounds(curve)
 
     curve = obtained(MaxKCurve, key, compute, cache=cache, overwrite=overwrite)

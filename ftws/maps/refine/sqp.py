@@ -50,16 +50,18 @@ program's compile nearly twice as long.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from typing import NamedTuple, Protocol
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ftws.kernel import measures
+from ftws.kernel import measures, stages
 from ftws.maps.refine.model import JointSpace, kinematics_and_derivatives, sigma_gradients, squared_distance
 from ftws.maps.refine.qp import cholesky, qp_interior_point
 
@@ -556,9 +558,85 @@ def maximize_k(robot, failures: int, q0, lower, upper, *, grid, iterations: int 
         raise ValueError(
             f"expected q0 (P, {robot.n_joints}) and bounds (P,), got {q0.shape}, {lower.shape}, {upper.shape}"
         )
+    _await_ahead()
     maximize = _maximize if center is None else functools.partial(_maximize, center=np.asarray(center, np.float64))
     q, k, s = in_chunks(maximize, robot, grid, q0, lower**2, upper**2, failures=failures, iterations=int(iterations))
     return q, k, np.sqrt(s)
+
+
+# The threads of :func:`optimizer_ahead` still compiling; maximize_k waits for them rather than compiling the
+# same program a second time beside them (JAX would: the executable is cached only once compiled).
+_AHEAD: set[threading.Thread] = set()
+_AHEAD_LOCK = threading.Lock()
+
+
+def _await_ahead() -> None:
+    with _AHEAD_LOCK:
+        pending = [t for t in _AHEAD if t is not threading.current_thread()]
+    for thread in pending:
+        thread.join()
+
+
+def compile_maximize_k(robot, failures: int, grid, *, iterations: int = ITERATIONS, center=None, cancel=None) -> None:
+    """Compile the program that :func:`maximize_k` runs for this arm, joint space (``grid``), ``failures``,
+    ``iterations`` and ``center`` (None or a point), without running it.
+
+    The program depends on the arm's structure, not on the starts or the bounds, so a later
+    ``maximize_k`` with these arguments runs this executable (JAX's caches of the jitted ``_maximize`` hold
+    it, as after a first call), bit for bit the one it would have compiled.  ``cancel``: a
+    :class:`threading.Event`; when it is set once the program is lowered, XLA's compile is skipped.
+    """
+    zeros = np.zeros(QUEUE)
+    with measures.precision(np.float64):
+        args, static = queue_arguments(robot, grid, np.zeros((QUEUE, len(grid.joints))), zeros, zeros, 0)
+        if center is not None:  # passed only when given, as maximize_k does: the call signature is in the key
+            static["center"] = np.asarray(center, np.float64)
+        lowered = _maximize.lower(*args, **static, failures=failures, iterations=int(iterations))
+        if cancel is None or not cancel.is_set():
+            lowered.compile()
+
+
+@contextlib.contextmanager
+def optimizer_ahead(robot, failures: int, grid, *, center=None, into: dict | None = None) -> Iterator[None]:
+    """Compile :func:`maximize_k`'s program (:func:`compile_maximize_k`) in a second thread while the block runs.
+
+    The optimizer's program depends only on what is known before a curve's grid pass (the arm's
+    structure, its joint space, the failure count), and XLA's backend compile releases the GIL, so it
+    compiles beside the grid step's compile and run; a ``maximize_k`` in the block (or after it) waits for
+    it instead of compiling it again.  The thread ends with the block: on an error or a
+    KeyboardInterrupt the compile is skipped if it has not begun and waited for if it has (XLA cannot
+    stop it), so no thread outlives the call.  An error in the thread is dropped: ``maximize_k`` then
+    compiles the program itself, and raises what it raises.  ``into``: gains
+    ``refine_ahead_wall_time_s`` and ``refine_ahead_compile_time_s`` (this thread's tracing and
+    compiling, :mod:`ftws.kernel.stages`).
+    """
+    cancel = threading.Event()
+    times: dict = {}
+
+    def work() -> None:
+        try:
+            with stages.timed("refine_ahead", times):
+                compile_maximize_k(robot, failures, grid, center=center, cancel=cancel)
+        except Exception:  # noqa: BLE001 (maximize_k compiles it again and reports its own error)
+            times.clear()
+        finally:
+            with _AHEAD_LOCK:
+                _AHEAD.discard(threading.current_thread())
+
+    thread = threading.Thread(target=work, name="ftws-compile-optimizer")
+    with _AHEAD_LOCK:
+        _AHEAD.add(thread)
+    thread.start()
+    try:
+        yield
+    except BaseException:
+        cancel.set()
+        raise
+    finally:
+        thread.join()
+        if into is not None and times:
+            into["refine_ahead_wall_time_s"] = times["refine_ahead_wall_time_s"]
+            into["refine_ahead_compile_time_s"] = times["refine_ahead_compile_time_s"]
 
 
 def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
@@ -584,19 +662,24 @@ def in_chunks(maximize, robot, grid, q0, lower, upper, **static):
     with measures.precision(np.float64):
         for i in range(0, padded, QUEUE):
             part = slice(i, i + QUEUE)
-            out.append(
-                maximize(
-                    measures.structure_only(robot),  # another arm of the same structure reuses the program
-                    jnp.asarray(x0[part]),
-                    jnp.asarray(lo[part]),
-                    jnp.asarray(hi[part]),
-                    jnp.asarray(float(robot.reach())),
-                    jnp.asarray(min(QUEUE, count - i), jnp.int32),
-                    grid=JointSpace.of(grid),
-                    **static,
-                )
-            )
+            args, space = queue_arguments(robot, grid, x0[part], lo[part], hi[part], min(QUEUE, count - i))
+            out.append(maximize(*args, **space, **static))
     x, k, c, inside = (np.concatenate([np.asarray(o[j]) for o in out])[:count] for j in range(4))
     q = np.broadcast_to(np.asarray(grid.fixed, np.float64), q0.shape).copy()
     q[:, joints] = x
     return q, np.where(inside, k, -np.inf), c
+
+
+def queue_arguments(robot, grid, x0, lower, upper, count: int) -> tuple[tuple, dict]:
+    """The arguments of a compiled ``maximize`` of :func:`in_chunks` for one queue: (robot, x0, lower, upper,
+    scale, count) and ``{"grid": ...}``, built one way for the calls and for :func:`compile_maximize_k`, so
+    that both have one compile key.  Call it with float64 on (:func:`ftws.kernel.measures.precision`)."""
+    args = (
+        measures.structure_only(robot),  # another arm of the same structure reuses the program
+        jnp.asarray(x0),
+        jnp.asarray(lower),
+        jnp.asarray(upper),
+        jnp.asarray(float(robot.reach())),
+        jnp.asarray(count, jnp.int32),
+    )
+    return args, {"grid": JointSpace.of(grid)}
