@@ -299,7 +299,16 @@ def check_task(task: str, tasks: tuple[str, ...], model: str) -> None:
 
 
 def as_length_scale(length_scale) -> float:
-    """A length per radian, which turns a Jacobian's angular rows into lengths: a finite number > 0, as a float."""
+    """A length per radian, which turns a Jacobian's angular rows into lengths: a finite number > 0, as a float.
+
+    A robot's ``length_scale`` is a pytree leaf: a tracer (a robot JAX rebuilds inside a transformation) is
+    returned as it is, and a 0-d real array (a robot put on a device) is read as its number.
+    """
+    if length_scale is not None and not is_concrete(length_scale):
+        return length_scale
+    if isinstance(length_scale, (np.ndarray, jax.Array)) and length_scale.shape == ():
+        if np.issubdtype(length_scale.dtype, np.floating) or np.issubdtype(length_scale.dtype, np.integer):
+            length_scale = length_scale.item()
     if not is_real_number(length_scale):
         raise TypeError(f"length_scale must be a number, got {length_scale!r}")
     if not (math.isfinite(length_scale) and length_scale > 0):

@@ -18,6 +18,7 @@ from ftws.kernel import measures
 from ftws.maps import curve as curve_module
 from ftws.maps.curve import within_bounds
 from ftws.maps.refine import sqp
+from ftws.maps.refine.sqp import maximize_k
 
 FIRST = ftws.DH(d=[0.3, 0.0, 0.1, 0.2], a=[0.0, 0.5, 0.4, 0.1], alpha=[np.pi / 2, 0.0, np.pi / 2, 0.0], name="first")
 SECOND = ftws.DH(d=[0.2, 0.1, 0.0, 0.3], a=[0.1, 0.7, 0.2, 0.3], alpha=[np.pi / 2, 0.3, -np.pi / 2, 0.5], name="second")
@@ -149,3 +150,56 @@ def test_no_compile_thread_outlives_an_interrupted_grid_pass(monkeypatch, interr
     with pytest.raises(interrupt, match="stopped in the grid pass"):
         ahead_curve()
     assert not [t for t in threading.enumerate() if t.name == "ftws-compile-optimizer"] and not sqp._AHEAD
+
+
+# A 7-joint full-pose arm (benchmarks/cases.py's DH7_FULL), mapped as tests/test_joints.py maps its full-pose
+# arm (resolution 3, 400 bins, float64): one grid program of this structure for the session.
+FULL7 = ftws.DH(
+    d=[0.34, 0.0, 0.40, 0.0, 0.40, 0.0, 0.126],
+    a=[0.05] * 7,
+    alpha=[-np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, 0.0],
+    task="full",
+    length_scale=0.5,
+)
+
+
+FACTOR = 1.7
+RNG = np.random.default_rng(11)
+Q7 = RNG.uniform(-np.pi, np.pi, (6, 7))
+STARTS7 = RNG.uniform(-np.pi, np.pi, (3, 7))
+
+
+def numpy_scaled_sigmas(q):
+    """The scaled arm's reduced sigmas by numpy SVD: its Jacobian is FULL7's times FACTOR, both row kinds."""
+    return numpy_reduced_sigmas(FACTOR * np.asarray(ftws.jacobian(FULL7, q), np.float64), 1)
+
+
+def test_a_scaled_full_pose_arm_traces_nothing_new_in_the_grid_pass():
+    """``length_scale`` is data: ``arm.scaled(f)`` (every length and the length per radian times f) runs the
+    first arm's grid step and measures, and its values are its own: J and K times f."""
+    scaled = FULL7.scaled(FACTOR)
+    options = dict(resolution=3, bins=400, dtype=np.float64, progress=False)
+    ftws.max_k_curve(FULL7, 1, **options)
+    ftws.reduced_sigmas(FULL7, Q7, 1, dtype=np.float64)
+    with measures.counting() as traces:
+        curve = ftws.max_k_curve(scaled, 1, **options)
+        sigmas = ftws.reduced_sigmas(scaled, Q7, 1, dtype=np.float64)
+    assert not traces, dict(traces)
+    np.testing.assert_allclose(sigmas, numpy_scaled_sigmas(Q7), rtol=1e-9, atol=1e-12)
+    found = np.isfinite(curve.max_k)
+    assert found.sum() > 100
+    expected = numpy_scaled_sigmas(curve.argmax_q[found]).min(axis=-1)
+    np.testing.assert_allclose(curve.max_k[found], expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.slow  # the 7-joint full-pose optimizer is among the longest programs to compile (about 2 minutes)
+def test_a_scaled_full_pose_arm_shares_the_optimizer():
+    scaled = FULL7.scaled(FACTOR)
+    lower, upper = np.array([0.3, 0.4, 0.5]), np.array([0.5, 0.6, 0.7])
+    maximize_k(FULL7, 1, STARTS7, lower, upper, grid=ftws.joint_grid(FULL7, 3))
+    with measures.counting() as traces:
+        q, k, _ = maximize_k(scaled, 1, STARTS7, FACTOR * lower, FACTOR * upper, grid=ftws.joint_grid(scaled, 3))
+    assert not traces, dict(traces)
+    feasible = np.isfinite(k)
+    assert feasible.any()
+    np.testing.assert_allclose(k[feasible], numpy_scaled_sigmas(q[feasible]).min(axis=-1), rtol=1e-9)

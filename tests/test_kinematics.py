@@ -172,7 +172,7 @@ def test_dh_validation():
 def test_robots_are_pytrees_with_static_structure():
     arm = ftws.Planar([1.0, 2.0, 3.0], task="pose")
     leaves, treedef = jax.tree_util.tree_flatten(arm)
-    assert len(leaves) == 1 and leaves[0].shape == (3,)
+    assert len(leaves) == 2 and leaves[0].shape == (3,) and leaves[1] == 1.0  # the lengths and length_scale: data
     assert jax.tree_util.tree_unflatten(treedef, leaves).task == "pose"
     dh = dh_arms()[1]
     assert len(jax.tree_util.tree_leaves(dh)) == 4  # d, a, alpha, offset; joint types are structure

@@ -40,7 +40,7 @@ def test_a_refined_curve_records_both_stages_and_a_warm_one_compiles_nothing():
         assert 0 <= compile_s <= wall and cpu >= 0
     assert first["wall_time_s"] >= first["grid_wall_time_s"] + first["refine_wall_time_s"]
     with measures.counting() as traces:
-        # Other link lengths, not arm.scaled(): a scaled arm carries a scaled length_scale, a static field.
+        # Other link lengths and another name: the same structure.
         again = ftws.max_k_curve(ftws.Planar([0.7, 1.1, 0.4], name="other"), **kw).metadata
     assert not traces  # the same structure: nothing traced, so nothing compiled
     assert again["grid_compile_time_s"] == 0.0 and again["refine_compile_time_s"] == 0.0

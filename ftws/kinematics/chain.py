@@ -156,7 +156,7 @@ class Chain:
     base: ArrayLike | None = None  # (4, 4) or None
     tool: ArrayLike | None = None  # (4, 4) or None
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
-    length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
+    length_scale: float | None = None  # a leaf (data) where it is a number: other scales share the programs
     limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
     name: str | None = dataclasses.field(default=None, metadata=dict(static=True))
     notes: tuple = dataclasses.field(default=(), metadata=dict(static=True))

@@ -140,8 +140,9 @@ def geometric_columns(robot, origins, axes, p):
         else:
             linear, angular = _cross(zi, tuple(pr - orr for pr, orr in zip(p, oi))), zi
         if robot.task == "full":
-            scale = cast(float, robot.length_scale)  # set for every full-pose arm (checked when it is built)
-            linear = linear + tuple(scale * w for w in angular)
+            # Set for every full-pose arm (checked when it is built); a leaf, so a traced scalar in a kernel.
+            scale = cast(float, robot.length_scale)
+            linear = linear + (angular if robot.prismatic[i] else tuple(scale * w for w in angular))
         columns.append(linear)
     return columns
 

@@ -59,7 +59,8 @@ class Planar:
 
     lengths: ArrayLike  # (n,)
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
-    length_scale: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+    # A leaf (data), like the lengths: a scaled arm or another length per radian reuses the compiled programs.
+    length_scale: float = 1.0
     # Joint limits shape the grids (static, like their resolution), not the kinematics.
     limits: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
     # A label for plots, summaries and result files (a catalog key, a URDF's robot name); no kinematics.
@@ -181,7 +182,7 @@ class DH:
     # n bools once constructed; given as None (all revolute) or any sequence of n bools.
     prismatic: Any = dataclasses.field(default=None, metadata=dict(static=True))
     task: str = dataclasses.field(default="position", metadata=dict(static=True))
-    length_scale: float | None = dataclasses.field(default=None, metadata=dict(static=True))
+    length_scale: float | None = None  # a leaf (data) where it is a number, as for Planar
     # Ranges of prismatic joints for grids: static, they are grid structure.
     prismatic_range: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
     convention: str = dataclasses.field(default="standard", metadata=dict(static=True))
