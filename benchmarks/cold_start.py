@@ -9,11 +9,12 @@ its compile is the default's, and it refines about a tenth of the starts.
 Each case runs in a new process with the persistent compile cache off (``FTWS_COMPILE_CACHE=0``), as a
 new user's first run on a new machine, in a notebook on a cluster node or in CI: ``max_k_curve`` with
 ``refine=True`` (the CLI's default) at the default grid (``--quick``: a small one), then the same for a
-second arm of the same structure (the first's link offsets times 1.1, another name), which must compile
-nothing.  Per stage it prints the wall, CPU and compile seconds the result records (``metadata``, see
-:mod:`ftws.kernel.stages`).  There is no numpy baseline: numpy compiles nothing, and the numpy rates of
-the grid kernels are in ``python -m benchmarks``.  On a loaded machine read the CPU seconds: the wall
-seconds include waiting for a core.
+second arm of the same structure (the first scaled by 1.1, ``arm.scaled(1.1)``: every length and the
+full-pose ``length_scale``, all data), which must compile nothing.  Per stage it prints the wall, CPU and
+compile seconds the result records (``metadata``, see :mod:`ftws.kernel.stages`), and the seconds the
+optimizer spent compiling in its own thread beside the grid pass (``refine_ahead_*``).  There is no numpy
+baseline: numpy compiles nothing, and the numpy rates of the grid kernels are in ``python -m benchmarks``.
+On a loaded machine read the CPU seconds: the wall seconds include waiting for a core.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ import ftws
 CASES = {
     "UR5 position": ("ur_description/urdf/ur5_robot.urdf", "tool0", "position"),
     "Panda position": ("panda_description/urdf/panda.urdf", "panda_link8", "position"),
-    "UR5 full pose": ("ur_description/urdf/ur5_robot.urdf", "tool0", "full"),
+    # Full pose with k = 1 needs a seventh joint (a 6-joint arm has none to spare for a 6-row task).
+    "Panda full pose": ("panda_description/urdf/panda.urdf", "panda_link8", "full"),
 }
 
 QUICK = ["UR5 position"]
@@ -50,9 +52,10 @@ kw = {{}} if task == "position" else {{"task": "full", "length_scale": 0.5}}
 arm = ftws.load_urdf(path, tip_link=tip, **kw)
 imported = time.perf_counter() - start
 keys = [f"{{s}}_{{t}}_time_s" for s in ("grid", "refine") for t in ("wall", "cpu", "compile")]
+keys += ["refine_ahead_wall_time_s", "refine_ahead_compile_time_s"]
 rows = {{"import_s": imported}}
-# Other link offsets, the same structure (not arm.scaled(), which also scales the static length_scale).
-other = dataclasses.replace(arm, xyz=np.asarray(arm.xyz) * 1.1, name="second")
+# The same structure: every length (and the full-pose length_scale, a leaf) times 1.1, another name.
+other = dataclasses.replace(arm.scaled(1.1), name="second")
 for label, robot in (("first", arm), ("second", other)):
     options = {{}} if bins is None else {{"bins": bins}}
     curve = ftws.max_k_curve(robot, 1, resolution=resolution, refine=True, progress=False, **options)
@@ -89,7 +92,7 @@ def main(argv=None) -> list[dict]:
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"{platform.processor() or platform.machine()} x{os.cpu_count()}, {platform.platform()}, load average {load}")
     print(f"ftws {ftws.__version__}, jax {jax.__version__}, numpy {np.__version__}, python {platform.python_version()}")
-    print("seconds; wall / CPU / of which compiling; the second arm has the first's structure")
+    print("seconds; wall / CPU / of which compiling (this thread); the second arm has the first's structure")
     rows = []
     for name in args.case or (QUICK if args.quick else list(CASES)):
         urdf, tip, task = CASES[name]
@@ -100,7 +103,9 @@ def main(argv=None) -> list[dict]:
                 f"{s} {r[f'{s}_wall_time_s']:7.1f} / {r[f'{s}_cpu_time_s']:7.1f} / {r[f'{s}_compile_time_s']:6.1f}"
                 for s in ("grid", "refine")
             )
-            print(f"{name:<16} {label:<7} grid {r['grid']:<12} {stages}")
+            ahead = r.get("refine_ahead_compile_time_s")
+            beside = "" if ahead is None else f"  optimizer beside the grid pass {ahead:6.1f}"
+            print(f"{name:<16} {label:<7} grid {r['grid']:<12} {stages}{beside}")
             rows.append({"case": name, "arm": label, **r})
     print(f"load average at the end {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return rows

@@ -73,8 +73,9 @@ STAGES = ("grid", "refine")
 
 
 def stage_line(metadata: dict) -> str | None:
-    """The stage times of a result's metadata in one line, ``grid 3.1 s (compile 2.0 s), refine ...``; None
-    when it records none (a file written before stages were timed)."""
+    """The stage times of a result's metadata in one line, ``grid 3.1 s (compile 2.0 s), refine ...`` (and the
+    seconds of the optimizer's compile in a second thread, when it ran there); None when it records none (a
+    file written before stages were timed)."""
     parts = []
     for stage in STAGES:
         wall = metadata.get(f"{stage}_wall_time_s")
@@ -84,4 +85,7 @@ def stage_line(metadata: dict) -> str | None:
         name = "refinement" if stage == "refine" else f"{stage} pass"
         extra = "" if compile_s is None else f" (compiling {float(compile_s):.1f} s)"
         parts.append(f"{name} {float(wall):.1f} s{extra}")
+    ahead = metadata.get("refine_ahead_compile_time_s")
+    if ahead is not None and parts:
+        parts.append(f"optimizer compiled beside the grid pass {float(ahead):.1f} s")
     return ", ".join(parts) or None

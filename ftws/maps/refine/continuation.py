@@ -102,7 +102,8 @@ def refine_curve(
     2% of the best, until no branch is new or ``rounds`` is reached.  The
     result keeps the grid value and configuration wherever refinement does
     not strictly raise K as evaluated in the curve's dtype, so it never
-    decreases.  ``progress``: a bar over the rounds (at most ``rounds``), whose first round compiles the SQP.
+    decreases.  ``progress``: a bar over the rounds (at most ``rounds``), whose first round compiles the SQP
+    (or waits for :func:`ftws.maps.refine.sqp.optimizer_ahead` to).
 
     The metadata gains ``refine_wall_time_s``, ``refine_cpu_time_s`` and ``refine_compile_time_s``
     (:func:`ftws.kernel.stages.timed`), and ``wall_time_s`` becomes the grid's and the refinement's together.
@@ -124,7 +125,7 @@ def _refine_curve(curve, iterations, rounds, keep, hop, progress):
     branches = Branches(robot, joints, bins, keep)
     solved = 0
     done = 0
-    note(f"refine: {bins} bins by multi-start SQP; its first round compiles the optimizer", progress)
+    note(f"refine: {bins} bins by multi-start SQP; its first round compiles the optimizer (or waits for it)", progress)
     bar = progress_bar(rounds, progress, "refine (compiling)", unit="round")
     for done in range(1, rounds + 1):
         if done == 1:
