@@ -142,16 +142,16 @@ def _secular_smallest_root(lam, w, steps: int):
     (S >= w_1^2 / delta, S <= |w|^2 / delta, mu >= 0 as a Gram eigenvalue); each step is clamped there.
     """
     m = len(lam)
-    lam1, (w1,) = _smallest_of(lam, w)
-    _, (first,) = _smallest_of(lam, list(range(m)))
-    gaps = [jnp.maximum(x - lam1, 0) for x in lam]
-    wsq = [x * x for x in w]
-    others = [jnp.where(first == j, 0, x) for j, x in enumerate(wsq)]  # the weights of phi
-    big = jnp.finfo(lam1.dtype).max
-    d2 = functools.reduce(jnp.minimum, [jnp.where(first == j, big, g) for j, g in enumerate(gaps)])
+    lam1, (w1, first) = _smallest_of(lam, w, list(range(m)))
+    # The other poles and weights, slot ``first`` taking slot 0's: the secular step then has m - 1
+    # poles to divide by, not m with one of them masked to zero weight.
+    rest = [(jnp.where(first == j, lam[0], lam[j]), jnp.where(first == j, w[0], w[j])) for j in range(1, m)]
+    gaps = [jnp.maximum(x - lam1, 0) for x, _ in rest]
+    others = [y * y for _, y in rest]  # the weights of phi
+    d2 = functools.reduce(jnp.minimum, gaps)
     w1sq = w1 * w1
     lo = w1sq
-    hi = jnp.maximum(jnp.minimum(jnp.maximum(lam1, 0), _sum(wsq)), lo)
+    hi = jnp.maximum(jnp.minimum(jnp.maximum(lam1, 0), w1sq + _sum(others)), lo)
     tiny = jnp.finfo(lam1.dtype).tiny
 
     def step(_, delta):
@@ -253,44 +253,59 @@ def _reflection(x, ys):
     return v0, inv, [(v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv for y in ys]
 
 
-def _gram_det_and_null_space(columns):
-    """(det(M^T M), N) for the L x m matrix M (L >= m) with these m columns (each a tuple of L arrays):
-    N, L rows of L - m arrays, an orthonormal basis of the null space of M^T.
+def _householder_step(block, s):
+    """One Householder step on the trailing columns ``block`` ((m - s, L - s, *batch): column s first, each
+    from row s down): (|x|^2, (v_0, x[1:], 1 / (v^T v / 2)), the later columns reflected, rows s + 1 on).
 
-    One Householder QR M = Q R: det(M^T M) = prod_s R_ss^2 as in :func:`_det_sq`, and N is Q's last
-    L - m columns, H_0 ... H_{m-1} applied (last first) to the trailing unit vectors.  Each step's
-    reflection and result computed once, as there.
+    x is column s; the reflection takes it to a multiple of e_0 and each later column y to y - beta v
+    (v = x but v_0 = x_0 + sign(x_0) |x|, no cancellation; a zero x reflects nothing), row 0 of which
+    (R's row s) is not needed and dropped.
     """
-    cols = [list(c) for c in columns]
-    m, size = len(cols), len(cols[0])
-    det, reflections = None, []
+    x = block[0]
+    norm_sq = _sum(x[i] * x[i] for i in range(x.shape[0]))
+    alpha = jnp.sqrt(norm_sq)
+    v0 = x[0] + jnp.where(x[0] >= 0, alpha, -alpha)
+    half_vv = alpha * (alpha + jnp.abs(x[0]))
+    inv = jnp.where(half_vv > 0, 1 / jnp.where(half_vv > 0, half_vv, 1), 0)
+    later = block[1:]
+    if not later.shape[0]:
+        return norm_sq, (v0, x[1:], inv), later
+    betas = (v0 * later[:, 0] + _sum(x[i] * later[:, i] for i in range(1, x.shape[0]))) * inv
+    return norm_sq, (v0, x[1:], inv), later[:, 1:] - betas[:, None] * x[1:]
+
+
+def _gram_det_and_null_space(a):
+    """(det(A A^T), N) for the m x L matrix A (m <= L), an (m, L, *batch) array: N, an (L - m, L, *batch)
+    array, is an orthonormal basis of A's null space, one vector per row.
+
+    One Householder QR A^T = Q R: det(A A^T) = prod_s R_ss^2, R_ss^2 the squared norm of column s of
+    A^T below row s once the reflections before it are applied, and N is Q's last L - m columns,
+    H_0 ... H_{m-1} applied (last first) to the trailing unit vectors.  Backward stable without
+    pivoting, so det's relative error is ~eps cond (as with pivoted elimination), and branch-free.
+    Each step is computed once (``fusion.computed_once``): fused, XLA recomputed every coefficient
+    (a dot product) inside each entry it updates and every reflected entry inside the next step's
+    readers.  The matrix is held as one array per step, not an array per entry: an entry per array
+    made each step a fusion (and a loop-state copy) per entry, ~270 thunks for the 7-DOF arm.
+    """
+    m, size = a.shape[:2]
+    det, reflections, block = None, [], a
     for s in range(m):
-        x = cols[s][s:]
-        norm_sq = _sum(xi * xi for xi in x)
+        norm_sq, reflection, block = fusion.computed_once(_householder_step, block, s)
         det = norm_sq if det is None else det * norm_sq
-        v0, inv, betas = fusion.computed_once(_reflection, x, [cols[c][s:] for c in range(s + 1, m)])
-        reflections.append((v0, x[1:], inv))
-        if s == m - 1:
-            break
-        for c, beta in zip(range(s + 1, m), betas):
-            cols[c][s + 1 :] = [yi - beta * xi for xi, yi in zip(x[1:], cols[c][s + 1 :])]
-        det, tail = fusion.computed_once(lambda *state: state, det, [cols[c][s + 1 :] for c in range(s + 1, m)])
-        for c, entries in zip(range(s + 1, m), tail):
-            cols[c][s + 1 :] = entries
-    one, zero = jnp.ones_like(det), jnp.zeros_like(det)
-    basis = [[one if i == m + j else zero for i in range(size)] for j in range(size - m)]
+        reflections.append(reflection)
+    unit = jnp.eye(size - m, size, m, dtype=a.dtype).reshape((size - m, size) + (1,) * (a.ndim - 2))
+    basis = jnp.broadcast_to(unit, (size - m, size) + a.shape[2:])
     for s in reversed(range(m)):
 
         def reflect(basis, reflection, s=s):
             v0, x, inv = reflection
-            out = []
-            for e in basis:
-                beta = (v0 * e[s] + _sum(xi * ei for xi, ei in zip(x, e[s + 1 :]))) * inv
-                out.append(e[:s] + [e[s] - beta * v0] + [ei - beta * xi for xi, ei in zip(x, e[s + 1 :])])
-            return out
+            e = basis[:, s:]
+            beta = (v0 * e[:, 0] + _sum(x[i] * e[:, i + 1] for i in range(x.shape[0]))) * inv
+            head = e[:, :1] - (beta * v0)[:, None]
+            return jnp.concatenate([basis[:, :s], head, e[:, 1:] - beta[:, None] * x], axis=1)
 
         basis = fusion.computed_once(reflect, basis, reflections[s])
-    return det, [[e[i] for e in basis] for i in range(size)]
+    return det, basis
 
 
 def _pick(x, index):
@@ -326,16 +341,15 @@ def _sigma_min_gram(cols, k: int, dtype):
     # squared norm of row l of N.  A QR per set did C(n, k) times the work, and with XLA
     # recomputing inside the steps (see _det_sq) the single QR had lost to it.
     def determinants(jac):
-        det_g, null = _gram_det_and_null_space([tuple(jac[r, c] for c in range(n)) for r in range(m)])
+        det_g, null = _gram_det_and_null_space(jac)  # null: (n - m, n, *batch)
         if not k:
             return det_g[None]
         if n - m < k:  # fewer than m columns kept: every set singular
             return jnp.zeros((len(sets),) + det_g.shape, det_g.dtype)
-        if k == 1:
-            return det_g * jnp.stack([_sum(x * x for x in null[joint]) for (joint,) in sets])
+        if k == 1:  # the sets (0,), (1,), ... in order: row l of N's squared norm for each l
+            return det_g * _sum(null[j] * null[j] for j in range(n - m))
         # det(N_F N_F^T) by the QR of N_F^T ((n - m) x k), stacked over the sets.
-        columns = [jnp.stack([row[j] for row in null]) for j in range(n - m)]  # (n, *batch) each
-        return det_g * _det_sq([tuple(_pick(col, [f[a] for f in sets]) for col in columns) for a in range(k)])
+        return det_g * _det_sq([tuple(_pick(col, [f[a] for f in sets]) for col in null) for a in range(k)])
 
     # One Gram per prefix P (the set without its last joint), diagonalized once: the one-sided
     # Jacobi on the rows of J_P (J without P's columns) leaves V^T J_P, whose squared row norms are
@@ -351,9 +365,11 @@ def _sigma_min_gram(cols, k: int, dtype):
         which = [prefixes.index(f[:-1]) for f in sets]
         # The downdated column of each set in the eigenbasis of its prefix's Gram: (C, *batch) per row.
         w = [jnp.stack([rows[j, kept[p].index(f[-1]), p] for p, f in zip(which, sets)]) for j in range(m)]
+        if len(prefixes) == 1:  # k = 1: one Gram for every set, its eigenvalues (1, *batch) broadcast where read
+            return lam, w
         return [_pick(x, which) for x in lam], w
 
-    lam, w = fusion.computed_once(spectrum, rows)  # (C, *batch) each; for k = 0, (1, *batch)
+    lam, w = fusion.computed_once(spectrum, rows)  # (C, *batch) each (w); lam (1, *batch) for k <= 1
     scale = functools.reduce(jnp.maximum, lam)
 
     if not k:
