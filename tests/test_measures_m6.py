@@ -69,6 +69,15 @@ def test_intact_sigma_min_matches_numpy():
     assert np.max(np.abs(got - ref[:, -1]) / ref[:, 0]) < 1e-12
 
 
+def test_square_jacobian_has_no_null_space():
+    """k = 0 of a square 6 x 6 Jacobian (a 6-strut platform's M^T, the hexapod's map with no failure):
+    the determinant QR has no null space to build."""
+    jac = _jacobians(6, count=50)
+    got = np.asarray(batched._jacobian_core(jac, 0, "sigmas"))[:, 0]
+    ref = np.linalg.svd(jac, compute_uv=False)
+    assert np.max(np.abs(got - ref[:, -1]) / ref[:, 0]) < 1e-12
+
+
 def test_full_pose_arm_from_q_matches_numpy_svd_of_its_jacobian():
     """The kernel from joint values (kinematics fused in) agrees with numpy SVD of ftws.jacobian."""
     arm = ftws.DH(

@@ -295,6 +295,8 @@ def _gram_det_and_null_space(a):
         reflections.append(reflection)
     unit = jnp.eye(size - m, size, m, dtype=a.dtype).reshape((size - m, size) + (1,) * (a.ndim - 2))
     basis = jnp.broadcast_to(unit, (size - m, size) + a.shape[2:])
+    if size == m:  # square: no null space
+        return det, basis
     for s in reversed(range(m)):
 
         def reflect(basis, reflection, s=s):
