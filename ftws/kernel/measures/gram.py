@@ -253,8 +253,8 @@ def _reflection(x, ys):
     return v0, inv, [(v0 * y[0] + _sum(xi * yi for xi, yi in zip(x[1:], y[1:]))) * inv for y in ys]
 
 
-def _householder_step(block, s):
-    """One Householder step on the trailing columns ``block`` ((m - s, L - s, *batch): column s first, each
+def _householder_step(block):
+    """Householder step s on the trailing columns ``block`` ((m - s, L - s, *batch): column s first, each
     from row s down): (|x|^2, (v_0, x[1:], 1 / (v^T v / 2)), the later columns reflected, rows s + 1 on).
 
     x is column s; the reflection takes it to a multiple of e_0 and each later column y to y - beta v
@@ -289,8 +289,8 @@ def _gram_det_and_null_space(a):
     """
     m, size = a.shape[:2]
     det, reflections, block = None, [], a
-    for s in range(m):
-        norm_sq, reflection, block = fusion.computed_once(_householder_step, block, s)
+    for _ in range(m):
+        norm_sq, reflection, block = fusion.computed_once(_householder_step, block)
         det = norm_sq if det is None else det * norm_sq
         reflections.append(reflection)
     unit = jnp.eye(size - m, size, m, dtype=a.dtype).reshape((size - m, size) + (1,) * (a.ndim - 2))
