@@ -310,9 +310,20 @@ def _browser_reason() -> str | None:
     return browser.missing()
 
 
-@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+needs_browser = pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    """One headless Chromium for the file's pages (each in a context of its own): Playwright's driver and the
+    browser start once, not once per test."""
+    with browser.launch() as launched:
+        yield launched
+
+
+@needs_browser
 @pytest.mark.parametrize("kind", ["voxels", "platform"])
-def test_page_in_headless_chromium(kind, voxels, tmp_path):
+def test_page_in_headless_chromium(kind, voxels, chromium, tmp_path):
     if kind == "voxels":
         result, top, volume_of = voxels, float(np.nanmax(voxels.max_k)), lambda tau: voxels.region(tau).volume
     else:
@@ -322,7 +333,7 @@ def test_page_in_headless_chromium(kind, voxels, tmp_path):
     v = ftws.view(result, port=port, block=False, verbose=False)
     try:
         assert v.port == port
-        with browser.page(v.url, size=(800, 600), timeout=90) as tab:
+        with browser.page(v.url, size=(800, 600), timeout=90, chromium=chromium) as tab:
             shot = browser.wait_for_colors(tab, v.drawn_colors(), timeout=90)
             pixels = browser.png_pixels(shot)
             # the cells are drawn in the colour map's colours, which the page has nowhere else
@@ -414,28 +425,24 @@ def test_urdf_meshes_follow_the_picked_configuration(voxels, tmp_path):
         viewer.Viewer(scene, port=free_port(), urdf=other)
 
 
-@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
-def test_html_export_opens_offline_in_chromium(voxels, tmp_path):
+@needs_browser
+def test_html_export_opens_offline_in_chromium(voxels, chromium, tmp_path):
     v = ftws.view(voxels, port=free_port(), block=False, verbose=False)
     try:
         page = viewer.write_html(v, tmp_path / "scene.html")
         colors = v.drawn_colors()
     finally:
         v.stop()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        chromium = playwright.chromium.launch(executable_path=browser.find_browser(), args=list(browser.BROWSER_ARGS))
-        try:
-            tab = chromium.new_page(viewport={"width": 800, "height": 600})
-            tab.set_default_timeout(120_000)  # the page decodes its inlined scene first
-            requested = []
-            # offline: every request but the file itself fails, so the page must carry all it needs
-            tab.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else (
-                requested.append(route.request.url), route.abort()))  # fmt: skip
-            tab.goto(page.as_uri())
-            shot = browser.wait_for_colors(tab, colors, timeout=90)
-            assert browser.has_colors(browser.png_pixels(shot), colors)
-            assert requested == []  # it asked for nothing beyond the file
-        finally:
-            chromium.close()
+    tab = chromium.new_page(viewport={"width": 800, "height": 600})  # a context of its own: its routes stay there
+    try:
+        tab.set_default_timeout(120_000)  # the page decodes its inlined scene first
+        requested = []
+        # offline: every request but the file itself fails, so the page must carry all it needs
+        tab.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else (
+            requested.append(route.request.url), route.abort()))  # fmt: skip
+        tab.goto(page.as_uri())
+        shot = browser.wait_for_colors(tab, colors, timeout=90)
+        assert browser.has_colors(browser.png_pixels(shot), colors)
+        assert requested == []  # it asked for nothing beyond the file
+    finally:
+        tab.context.close()

@@ -59,24 +59,45 @@ def has_colors(pixels: np.ndarray, colors: np.ndarray, tolerance: int = 40, at_l
 
 
 @contextlib.contextmanager
-def page(url: str, *, size=(1200, 900), timeout: float = 60.0):
-    """A headless Chromium page at ``url`` once the viewer's GUI has arrived (its W(tau) line is shown)."""
+def launch():
+    """A headless Chromium (Playwright's ``Browser``), for several :func:`page` calls (``chromium=``).
+
+    Starting Playwright's driver and the browser is a second or more each time; a caller that opens
+    many pages (the tests) starts them once.
+    """
     reason = missing()
     if reason is not None:
         raise RuntimeError(f"a browser is needed: {reason}")
     from playwright.sync_api import sync_playwright  # deferred: optional, and heavy
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=find_browser(), args=list(BROWSER_ARGS))
+        chromium = playwright.chromium.launch(executable_path=find_browser(), args=list(BROWSER_ARGS))
         try:
-            tab = browser.new_page(viewport={"width": int(size[0]), "height": int(size[1])})
-            tab.set_default_timeout(1000 * timeout)
-            tab.goto(url)
-            tab.add_style_tag(content=HIDE_NOTES)
-            tab.get_by_text("W(tau =").first.wait_for()
-            yield tab
+            yield chromium
         finally:
-            browser.close()
+            chromium.close()
+
+
+@contextlib.contextmanager
+def page(url: str, *, size=(1200, 900), timeout: float = 60.0, chromium=None):
+    """A headless Chromium page at ``url`` once the viewer's GUI has arrived (its W(tau) line is shown).
+
+    ``chromium``: a browser from :func:`launch` to open the page in (its own context, closed after);
+    None launches one for this page alone.
+    """
+    if chromium is None:
+        with launch() as own, page(url, size=size, timeout=timeout, chromium=own) as tab:
+            yield tab
+        return
+    tab = chromium.new_page(viewport={"width": int(size[0]), "height": int(size[1])})
+    try:
+        tab.set_default_timeout(1000 * timeout)
+        tab.goto(url)
+        tab.add_style_tag(content=HIDE_NOTES)
+        tab.get_by_text("W(tau =").first.wait_for()
+        yield tab
+    finally:
+        tab.context.close()  # Browser.new_page made a context of its own for the page
 
 
 def wait_for_colors(tab, colors: np.ndarray, timeout: float = 60.0) -> bytes:
