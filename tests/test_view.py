@@ -200,9 +200,13 @@ def test_platform_scene_struts_against_inverse_kinematics():
     assert scene.extent_unit == "length^3" and "platform" in scene.notes + scene.robot_word
 
 
-def test_platform_orientation_scene_is_drawn_over_degrees():
-    cells = (3, 3, 2)
-    result = ftws.platform_map("ogsp-4-3", 1, "orientation", bins=cells, dtype=F64, progress=False)
+# An orientation map (ogsp-4-3, 3 x 3 x 2 cells of roll, pitch, yaw, float64) as ftws.platform_map computed it:
+# its 7-strut orientation program is one no other fast test compiles, and the scene only reads the result.
+ORIENTATION_FILE = Path(__file__).resolve().parent / "data" / "ogsp-4-3-platform-orientation-k1.h5"
+ORIENTATION = dict(bins=(3, 3, 2), dtype=F64, progress=False)
+
+
+def check_orientation_scene(result):
     scene = view_scene(result)
     check_platform_scene(result, scene)
     # each cell drawn at its angles in degrees, angle_scale length units per degree from angle_origin
@@ -213,6 +217,21 @@ def test_platform_orientation_scene_is_drawn_over_degrees():
     assert [label.split()[0] for label, _, _ in scene.axes] == ["roll", "pitch", "yaw"]
     assert all("deg" in label for label, _, _ in scene.axes) and "degrees" in scene.notes
     assert scene.extent_unit == "rad^3" and scene.region(0.0)[1] == pytest.approx(result.region(-1.0).volume)
+
+
+def test_platform_orientation_scene_is_drawn_over_degrees():
+    result = ftws.load(ORIENTATION_FILE)
+    assert result.workspace == "orientation" and result.bins == ORIENTATION["bins"]
+    check_orientation_scene(result)
+
+
+@pytest.mark.slow  # the file's map computed afresh: a 7-strut program no other fast test compiles
+def test_platform_orientation_map_computed_now_is_drawn_over_degrees():
+    result = ftws.platform_map("ogsp-4-3", 1, "orientation", **ORIENTATION)
+    committed = ftws.load(ORIENTATION_FILE)
+    np.testing.assert_array_equal(result.reachable, committed.reachable)
+    np.testing.assert_allclose(result.k_worst[result.reachable], committed.k_worst[committed.reachable], rtol=1e-12)
+    check_orientation_scene(result)
 
 
 def test_other_results_are_refused():
