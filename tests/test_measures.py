@@ -24,7 +24,9 @@ def random_dh(n, task="position"):
         alpha=RNG.uniform(-np.pi, np.pi, n),
         offset=RNG.uniform(-np.pi, np.pi, n),
         task=task,
-        length_scale=0.7 if task == "full" else None,
+        # 0.5: the full-pose 7-joint arm of tests/test_measures_m6.py (a length scale is a static field of the
+        # arm, so another value compiled the same 7-joint full-pose program from q a second time).
+        length_scale=0.5 if task == "full" else None,
     )
 
 
@@ -63,8 +65,11 @@ ROBOTS = [
 # Each full-pose program compiles for 10-20 s, k = 2 of an 8-joint arm (28 failure sets) the longest.  The
 # kernel's k enters only after the Jacobian's columns, which come from q here and from random 6 x 8
 # Jacobians in tests/test_measures_m6.py (k = 1 and 2, near-singular and rank-deficient ones too): the
-# 8-joint arm is checked from q at k = 1.
-FAILURES = {"dh8-full": (1,)}
+# 8-joint arm is checked from q at k = 1.  Likewise for m = 3, where every failure set's kernel is the
+# same 3 x 3 Gram eigenproblem whatever k: the 7-joint arm from q at k = 1 (7 sets of 6 columns) and
+# k = 4 (35 square 3 x 3 sets), each a program of its own; k = 2 and 3 (5 and 4 columns kept) from q in
+# planar6-pose and from random 3 x 6 Jacobians in the raw-Jacobian test below.
+FAILURES = {"dh7": (1, 4), "dh8-full": (1,)}
 
 
 @pytest.mark.parametrize("name,make", ROBOTS, ids=[r[0] for r in ROBOTS])
@@ -87,8 +92,12 @@ def test_raw_jacobians_match_numpy_including_rank_deficient(m, n):
     # columns are (nearly) singular, where a naive lambda_min = tr/2 - sqrt(...) loses every digit.
     jac[200:, :, -1] = jac[200:, :, 0] + 1e-7 * RNG.normal(size=(200, m))
     jac[300:, :, 1] = 3 * jac[300:, :, 2]
-    # 6 x 8 at k = 2: tests/test_measures_m6.py (near-singular and rank-deficient sets too); here k = 1, whose
-    # compiled program (400 Jacobians) the isotropic-bound and published-Jacobian tests below reuse.
+    # 6 x 8 at k = 2: tests/test_measures_m6.py (near-singular and rank-deficient sets too); here k = 1 on
+    # 1600 Jacobians (1200 more from a generator of their own, so that the module's RNG is drawn as before):
+    # the batch size of tests/test_measures_m6.py, whose compiled 6 x 8 program (a canonical batch of 2048)
+    # this and the isotropic-bound and published-Jacobian tests below reuse instead of compiling one of 512.
+    if m == 6:
+        jac = np.concatenate([jac, np.random.default_rng(68).normal(size=(1200, m, n))])
     for k in range(1, (n - m if m < 6 else 1) + 1):
         check_against_numpy(jac, k, ftws.reduced_sigmas_of(jac, k))
 
@@ -161,8 +170,8 @@ def test_optimal_planar_3r_jacobian():
 
 def test_published_optimal_6x8_jacobian():
     """Ben-Gharbia et al. 2014: K_1 = sqrt(2/3) and rho = 0.5 for all eight failures (4 decimals: ~1e-3)."""
-    # As batches of the shapes the tests around compile for (400 and 100 Jacobians): no new 6 x 8 programs.
-    assert_close(ftws.reduced_sigmas_of(np.broadcast_to(PUBLISHED_6X8, (400, 6, 8)), 1), math.sqrt(2 / 3), rtol=1e-3)
+    # As batches of the shapes the tests around compile for (1600 and 100 Jacobians): no new 6 x 8 programs.
+    assert_close(ftws.reduced_sigmas_of(np.broadcast_to(PUBLISHED_6X8, (1600, 6, 8)), 1), math.sqrt(2 / 3), rtol=1e-3)
     assert_close(ftws.relative_manipulability_of(np.broadcast_to(PUBLISHED_6X8, (100, 6, 8)), 1), 0.5, rtol=1e-3)
 
 
@@ -170,12 +179,12 @@ def test_published_optimal_6x8_jacobian():
 def test_isotropic_single_failure_bound(m, n):
     """Ben-Gharbia et al. 2014: K_1 <= sigma sqrt((n - m) / n), with equality when all columns have equal norm."""
     sigma = 1.7
-    # 400 frames, as the raw-Jacobian test compiled for; the second 200 from their own generator, so that the
-    # module's RNG (the later tests' inputs) is drawn as before.
-    extra = np.random.default_rng(10 * m + n).normal(size=(200, n, m))
+    # 400 frames (1600 for 6 x 8), as the raw-Jacobian test compiled for; the rest after the first 200 from
+    # their own generator, so that the module's RNG (the later tests' inputs) is drawn as before.
+    extra = np.random.default_rng(10 * m + n).normal(size=(1400 if m == 6 else 200, n, m))
     rows, _ = np.linalg.qr(np.concatenate([RNG.normal(size=(200, n, m)), extra]))
     jac = sigma * np.swapaxes(rows, -1, -2)  # J J^T = sigma^2 I
-    # K_1 as the smallest reduced sigma: the program the raw-Jacobian test compiled for 400 of them.
+    # K_1 as the smallest reduced sigma: the program the raw-Jacobian test compiled for as many of them.
     k1 = ftws.reduced_sigmas_of(jac, 1).min(axis=-1)
     assert np.all(k1 <= sigma * math.sqrt((n - m) / n) * (1 + 1e-12))
     # Equal column norms: a tight frame.  The regular-simplex-like frame of m=2 is the planar optimum.
