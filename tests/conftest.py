@@ -67,7 +67,8 @@ def pytest_unconfigure(config):
 # whole files to the workers in collection order (``--dist loadfile --no-loadscope-reorder``), so a long file
 # starts early instead of running alone at the end while the other worker idles.  A file that compiles a
 # program another file reuses comes well before it (test_benchmarks before test_joints: the panda and 7-DOF
-# full-pose curves; test_max_k_map before test_voxels and test_cli_map), so that the second finds it in the
+# full-pose curves; test_max_k_map before test_voxels and test_cli_map; test_measures before test_measures_m6:
+# the 7-joint full-pose arm from q and the 6 x 8 Jacobians), so that the second finds it in the
 # session's cache instead of compiling it at the same time.  Every other file follows in its usual order.
 # A guess at order only: a file missing here runs all the same.
 LONGEST_FIRST = (
