@@ -200,9 +200,13 @@ def test_platform_scene_struts_against_inverse_kinematics():
     assert scene.extent_unit == "length^3" and "platform" in scene.notes + scene.robot_word
 
 
-def test_platform_orientation_scene_is_drawn_over_degrees():
-    cells = (3, 3, 2)
-    result = ftws.platform_map("ogsp-4-3", 1, "orientation", bins=cells, dtype=F64, progress=False)
+# An orientation map (ogsp-4-3, 3 x 3 x 2 cells of roll, pitch, yaw, float64) as ftws.platform_map computed it:
+# its 7-strut orientation program is one no other fast test compiles, and the scene only reads the result.
+ORIENTATION_FILE = Path(__file__).resolve().parent / "data" / "ogsp-4-3-platform-orientation-k1.h5"
+ORIENTATION = dict(bins=(3, 3, 2), dtype=F64, progress=False)
+
+
+def check_orientation_scene(result):
     scene = view_scene(result)
     check_platform_scene(result, scene)
     # each cell drawn at its angles in degrees, angle_scale length units per degree from angle_origin
@@ -213,6 +217,21 @@ def test_platform_orientation_scene_is_drawn_over_degrees():
     assert [label.split()[0] for label, _, _ in scene.axes] == ["roll", "pitch", "yaw"]
     assert all("deg" in label for label, _, _ in scene.axes) and "degrees" in scene.notes
     assert scene.extent_unit == "rad^3" and scene.region(0.0)[1] == pytest.approx(result.region(-1.0).volume)
+
+
+def test_platform_orientation_scene_is_drawn_over_degrees():
+    result = ftws.load(ORIENTATION_FILE)
+    assert result.workspace == "orientation" and result.bins == ORIENTATION["bins"]
+    check_orientation_scene(result)
+
+
+@pytest.mark.slow  # the file's map computed afresh: a 7-strut program no other fast test compiles
+def test_platform_orientation_map_computed_now_is_drawn_over_degrees():
+    result = ftws.platform_map("ogsp-4-3", 1, "orientation", **ORIENTATION)
+    committed = ftws.load(ORIENTATION_FILE)
+    np.testing.assert_array_equal(result.reachable, committed.reachable)
+    np.testing.assert_allclose(result.k_worst[result.reachable], committed.k_worst[committed.reachable], rtol=1e-12)
+    check_orientation_scene(result)
 
 
 def test_other_results_are_refused():
@@ -310,9 +329,20 @@ def _browser_reason() -> str | None:
     return browser.missing()
 
 
-@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+needs_browser = pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    """One headless Chromium for the file's pages (each in a context of its own): Playwright's driver and the
+    browser start once, not once per test."""
+    with browser.launch() as launched:
+        yield launched
+
+
+@needs_browser
 @pytest.mark.parametrize("kind", ["voxels", "platform"])
-def test_page_in_headless_chromium(kind, voxels, tmp_path):
+def test_page_in_headless_chromium(kind, voxels, chromium, tmp_path):
     if kind == "voxels":
         result, top, volume_of = voxels, float(np.nanmax(voxels.max_k)), lambda tau: voxels.region(tau).volume
     else:
@@ -322,7 +352,7 @@ def test_page_in_headless_chromium(kind, voxels, tmp_path):
     v = ftws.view(result, port=port, block=False, verbose=False)
     try:
         assert v.port == port
-        with browser.page(v.url, size=(800, 600), timeout=90) as tab:
+        with browser.page(v.url, size=(800, 600), timeout=90, chromium=chromium) as tab:
             shot = browser.wait_for_colors(tab, v.drawn_colors(), timeout=90)
             pixels = browser.png_pixels(shot)
             # the cells are drawn in the colour map's colours, which the page has nowhere else
@@ -414,28 +444,24 @@ def test_urdf_meshes_follow_the_picked_configuration(voxels, tmp_path):
         viewer.Viewer(scene, port=free_port(), urdf=other)
 
 
-@pytest.mark.skipif(_browser_reason() is not None, reason=f"no browser test: {_browser_reason()}")
-def test_html_export_opens_offline_in_chromium(voxels, tmp_path):
+@needs_browser
+def test_html_export_opens_offline_in_chromium(voxels, chromium, tmp_path):
     v = ftws.view(voxels, port=free_port(), block=False, verbose=False)
     try:
         page = viewer.write_html(v, tmp_path / "scene.html")
         colors = v.drawn_colors()
     finally:
         v.stop()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        chromium = playwright.chromium.launch(executable_path=browser.find_browser(), args=list(browser.BROWSER_ARGS))
-        try:
-            tab = chromium.new_page(viewport={"width": 800, "height": 600})
-            tab.set_default_timeout(120_000)  # the page decodes its inlined scene first
-            requested = []
-            # offline: every request but the file itself fails, so the page must carry all it needs
-            tab.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else (
-                requested.append(route.request.url), route.abort()))  # fmt: skip
-            tab.goto(page.as_uri())
-            shot = browser.wait_for_colors(tab, colors, timeout=90)
-            assert browser.has_colors(browser.png_pixels(shot), colors)
-            assert requested == []  # it asked for nothing beyond the file
-        finally:
-            chromium.close()
+    tab = chromium.new_page(viewport={"width": 800, "height": 600})  # a context of its own: its routes stay there
+    try:
+        tab.set_default_timeout(120_000)  # the page decodes its inlined scene first
+        requested = []
+        # offline: every request but the file itself fails, so the page must carry all it needs
+        tab.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:") else (
+            requested.append(route.request.url), route.abort()))  # fmt: skip
+        tab.goto(page.as_uri())
+        shot = browser.wait_for_colors(tab, colors, timeout=90)
+        assert browser.has_colors(browser.png_pixels(shot), colors)
+        assert requested == []  # it asked for nothing beyond the file
+    finally:
+        tab.context.close()
